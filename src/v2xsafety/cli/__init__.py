@@ -1,0 +1,63 @@
+"""The ``v2xsafety`` command line.
+
+Every command follows the same conventions: exit status 0 on success; on bad
+input (a missing, unreadable or malformed file, an invalid value, an unknown
+option) exit status 2 with a one-line ``error: ...`` on stderr and no
+traceback; ``--json`` prints one JSON object on stdout; long work shows a
+progress bar when stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from v2xsafety import __version__
+from v2xsafety.cli.common import CliParser
+from v2xsafety.errors import InputError
+
+# Each name is a module v2xsafety.cli.<name> with ``register(subparsers)``.
+COMMANDS = ("scenario",)
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every command registered."""
+    parser = CliParser(
+        prog="v2xsafety",
+        description=(
+            "Infrastructure-assisted emergency braking of connected and automated vehicles: "
+            "braking physics, platoon consensus control with an event-triggered add-on, and "
+            "warning delivery without infrastructure (NC), over LTE (V2I) and over 5G slicing "
+            "(SV2I)."
+        ),
+        epilog="Run 'v2xsafety COMMAND --help' for the options of a command.",
+    )
+    parser.add_argument("--version", action="version", version=f"v2xsafety {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=CliParser)
+    sub.required = True
+    for name in COMMANDS:
+        importlib.import_module(f"v2xsafety.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.handler(args) or 0)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""Parameters of the consensus controller and its event-triggered add-on (eqs. (1), (4))."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from v2xsafety.params import Params, param
+
+TOPOLOGIES = ("predecessor", "bidirectional", "leader_predecessor")
+
+
+@dataclass(frozen=True)
+class ControllerParams(Params):
+    """Gains c^p, c^v, c_0^p, c_0^v and add-on Delta_c^p, Delta_c^v (paper Sec. 5)."""
+
+    section: ClassVar[str] = "controller"
+
+    cp: float = param(0.10, "gain_unit", "relative position gain c^p_ij", ge=0.0, le=100.0)
+    cv: float = param(0.23, "gain_unit", "relative velocity gain c^v_ij", ge=0.0, le=100.0)
+    cp0: float = param(0.08, "gain_unit", "absolute position gain c_0^p", ge=0.0, le=100.0)
+    cv0: float = param(0.05, "gain_unit", "absolute velocity gain c_0^v", ge=0.0, le=100.0)
+    delta_cp: float = param(0.04, "gain_unit", "add-on position gain Delta_c^p", ge=0.0, le=100.0)
+    delta_cv: float = param(0.11, "gain_unit", "add-on velocity gain Delta_c^v", ge=0.0, le=100.0)
+    gain_unit: str = param(
+        "g",
+        "",
+        "unit of the gains: 'si' (1/s^2, 1/s) or 'g' (per g: multiplied by 9.81 m/s^2)",
+        choices=("si", "g"),
+    )
+    topology: str = param("predecessor", "", "neighbour graph N_i", choices=TOPOLOGIES)
+    sample_time_s: float = param(0.01, "s", "controller sampling time T_s", gt=0.0, le=1.0)
+    noise_variance_m2ps4: float = param(
+        0.0, "m^2/s^4", "variance of the Gaussian acceleration noise (paper: 0.2)", ge=0.0, le=10.0
+    )
+    standstill_spacing_m: float = param(
+        10.0, "m", "desired CG-to-CG distance at standstill (paper Sec. 5)", gt=0.0, le=200.0
+    )

@@ -1,0 +1,215 @@
+"""Typed, validated parameter dataclasses.
+
+Every parameter section of a scenario is a frozen dataclass deriving from
+:class:`Params`.  Each field is declared with :func:`param`, which records its
+SI unit, its allowed range and a one-line description.  Validation runs in
+``__post_init__``, so a section built from Python is checked exactly like one
+read from a scenario file.
+
+Example
+-------
+>>> from dataclasses import dataclass
+>>> @dataclass(frozen=True)
+... class Body(Params):
+...     mass_kg: float = param(1580.0, "kg", "vehicle mass", gt=0.0)
+>>> Body(mass_kg=-1.0)
+Traceback (most recent call last):
+...
+v2xsafety.errors.InputError: mass_kg = -1.0 is out of range: allowed (0, inf) kg
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
+
+from v2xsafety.errors import InputError
+
+__all__ = ["Params", "param", "describe"]
+
+_INF = math.inf
+
+
+def param(
+    default: Any,
+    unit: str = "",
+    doc: str = "",
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    min_len: int | None = None,
+) -> Any:
+    """Declare a validated parameter field.
+
+    Parameters
+    ----------
+    default : object
+        Default value (a tuple for list-valued fields).
+    unit : str
+        SI unit, shown in error messages and ``--help`` output (``""`` when
+        dimensionless).
+    doc : str
+        One-line description.
+    gt, ge, lt, le : float, optional
+        Open (``gt``/``lt``) or closed (``ge``/``le``) bounds.  For list-valued
+        fields they apply to every element.
+    choices : tuple of str, optional
+        Allowed values of a string field (compared case-insensitively; the
+        stored value is the canonical spelling from ``choices``).
+    min_len : int, optional
+        Minimal length of a list-valued field.
+    """
+    meta = {
+        "unit": unit,
+        "doc": doc,
+        "gt": gt,
+        "ge": ge,
+        "lt": lt,
+        "le": le,
+        "choices": choices,
+        "min_len": min_len,
+    }
+    if isinstance(default, list):
+        default = tuple(default)
+    return field(default=default, metadata=meta)
+
+
+def _range_text(meta: dict[str, Any]) -> str:
+    lo, lo_b = (meta["gt"], "(") if meta["gt"] is not None else (meta["ge"], "[")
+    hi, hi_b = (meta["lt"], ")") if meta["lt"] is not None else (meta["le"], "]")
+    if lo is None:
+        lo, lo_b = -_INF, "("
+    if hi is None:
+        hi, hi_b = _INF, ")"
+    unit = f" {meta['unit']}" if meta["unit"] else ""
+    return f"{lo_b}{_fmt(lo)}, {_fmt(hi)}{hi_b}{unit}"
+
+
+def _fmt(x: float) -> str:
+    if x in (_INF, -_INF):
+        return "inf" if x > 0 else "-inf"
+    return repr(float(x)) if not float(x).is_integer() else str(int(x)) if abs(x) < 1e15 else repr(x)
+
+
+def _in_range(x: float, meta: dict[str, Any]) -> bool:
+    if not math.isfinite(x):
+        return False
+    if meta["gt"] is not None and not x > meta["gt"]:
+        return False
+    if meta["ge"] is not None and not x >= meta["ge"]:
+        return False
+    if meta["lt"] is not None and not x < meta["lt"]:
+        return False
+    if meta["le"] is not None and not x <= meta["le"]:
+        return False
+    return True
+
+
+def _annotation(tp: Any) -> str:
+    """The annotation as a string ("float", "tuple[float, ...]"), however it was written."""
+    if isinstance(tp, str):
+        return tp.replace(" ", "").replace(",...", ", ...")
+    return getattr(tp, "__name__", None) if isinstance(tp, type) else repr(tp).replace(" ", "")
+
+
+def _coerce_scalar(name: str, value: Any, tp: str, meta: dict[str, Any]) -> Any:
+    if tp == "bool":
+        if not isinstance(value, bool):
+            raise InputError(f"{name} = {value!r} has the wrong type: expected true or false")
+        return value
+    if tp == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise InputError(f"{name} = {value!r} has the wrong type: expected an integer")
+    elif tp == "float":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"{name} = {value!r} has the wrong type: expected a number")
+        value = float(value)
+    elif tp == "str":
+        if not isinstance(value, str):
+            raise InputError(f"{name} = {value!r} has the wrong type: expected a string")
+        if meta["choices"] is not None:
+            canon = {c.lower(): c for c in meta["choices"]}
+            if value.lower() not in canon:
+                raise InputError(
+                    f"{name} = {value!r} is not allowed: choose one of {', '.join(meta['choices'])}"
+                )
+            value = canon[value.lower()]
+        return value
+    if not _in_range(float(value), meta):
+        raise InputError(f"{name} = {value!r} is out of range: allowed {_range_text(meta)}")
+    return value
+
+
+@dataclass(frozen=True)
+class Params:
+    """Base class of all parameter sections: validates every field on creation.
+
+    Subclasses may override :meth:`_check` for constraints that involve
+    several fields; it raises :class:`~v2xsafety.errors.InputError` naming the
+    field.
+    """
+
+    section: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            tp = _annotation(f.type)
+            value = getattr(self, f.name)
+            meta = dict(f.metadata) if f.metadata else None
+            if meta is None:
+                continue
+            if tp.startswith("tuple"):
+                inner = tp[tp.index("[") + 1 : tp.index(",")] if "," in tp else tp[6:-1]
+                if not isinstance(value, list | tuple):
+                    raise InputError(f"{f.name} = {value!r} has the wrong type: expected a list")
+                items = tuple(
+                    _coerce_scalar(f"{f.name}[{k}]", v, inner.strip(), meta)
+                    for k, v in enumerate(value)
+                )
+                if meta["min_len"] is not None and len(items) < meta["min_len"]:
+                    raise InputError(
+                        f"{f.name} has {len(items)} entries: at least {meta['min_len']} needed"
+                    )
+                object.__setattr__(self, f.name, items)
+            else:
+                object.__setattr__(self, f.name, _coerce_scalar(f.name, value, tp, meta))
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field constraints (override in subclasses)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The section as a plain dict of TOML-compatible values."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    def replace(self, **changes: Any) -> Params:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+def describe(cls: type[Params]) -> list[tuple[str, str, str, str]]:
+    """Rows ``(name, unit, allowed range or choices, description)`` of a section."""
+    rows = []
+    for f in fields(cls):
+        meta = f.metadata
+        if not meta:
+            continue
+        allowed = (
+            " | ".join(meta["choices"])
+            if meta["choices"]
+            else ("true/false" if _annotation(f.type) == "bool" else _range_text(dict(meta)))
+        )
+        rows.append((f.name, meta["unit"], allowed, meta["doc"]))
+    return rows

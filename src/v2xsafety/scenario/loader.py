@@ -1,0 +1,151 @@
+"""Reading, overriding, validating and writing scenario files (TOML).
+
+Validation happens before any computation: an unknown key (with a
+did-you-mean suggestion), a wrong type or a value out of its physical range
+raises :class:`~v2xsafety.errors.InputError` whose message names the key path
+(``section.key``), the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from v2xsafety.errors import InputError
+from v2xsafety.io import atomic_write_text
+from v2xsafety.scenario.schema import SECTION_TYPES, Scenario
+
+__all__ = ["load_scenario", "scenario_from_dict", "parse_override", "dump_scenario", "write_scenario"]
+
+_TOP_KEYS = ("name", "description")
+
+
+def _suggest(word: str, options: list[str]) -> str:
+    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _unknown(kind: str, key: str, options: list[str]) -> InputError:
+    return InputError(f"unknown {kind} {key!r}{_suggest(key.split('.')[-1], options)}")
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """Split ``section.key=value`` into its parts; the value is read as TOML.
+
+    A value that is not valid TOML (``surface=wet``) is taken as a string.
+    """
+    if "=" not in text:
+        raise InputError(f"--set {text!r} is malformed: expected section.key=value")
+    path, raw = text.split("=", 1)
+    path = path.strip()
+    parts = path.split(".")
+    if len(parts) != 2 or not all(parts):
+        raise InputError(f"--set {text!r} is malformed: expected section.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts[0], parts[1], value
+
+
+def scenario_from_dict(data: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Validate a nested dict (as read from TOML) and overrides into a :class:`Scenario`."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for text in overrides:
+        sec, key, value = parse_override(text)
+        if sec not in SECTION_TYPES:
+            raise _unknown("section", sec, list(SECTION_TYPES))
+        data.setdefault(sec, {})[key] = value
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in _TOP_KEYS:
+            if not isinstance(value, str):
+                raise InputError(f"{key} = {value!r} has the wrong type: expected a string")
+            kwargs[key] = value
+            continue
+        if key not in SECTION_TYPES:
+            raise _unknown("section", key, list(SECTION_TYPES) + list(_TOP_KEYS))
+        if not isinstance(value, dict):
+            raise InputError(f"{key} has the wrong type: expected a table [{key}]")
+        cls = SECTION_TYPES[key]
+        names = [f.name for f in fields(cls) if f.metadata]
+        for k in value:
+            if k not in names:
+                raise _unknown("key", f"{key}.{k}", names)
+        try:
+            kwargs[key] = cls(**value)
+        except InputError as exc:
+            raise exc.with_prefix(f"{key}.") from None
+    return Scenario(**kwargs)
+
+
+def load_scenario(path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Read a scenario file (or the defaults when ``path`` is None) and apply ``--set`` overrides.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        TOML scenario file.
+    overrides : sequence of str
+        ``section.key=value`` strings, applied after the file.
+
+    Raises
+    ------
+    InputError
+        The file is missing, unreadable or malformed, or a value is invalid.
+    """
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            raw = p.read_bytes()
+        except FileNotFoundError:
+            raise InputError(f"scenario file {str(p)!r} does not exist") from None
+        except IsADirectoryError:
+            raise InputError(f"scenario file {str(p)!r} is a directory") from None
+        except OSError as exc:
+            raise InputError(f"scenario file {str(p)!r} cannot be read: {exc.strerror}") from None
+        try:
+            data = tomllib.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise InputError(f"scenario file {str(p)!r} is not UTF-8 text") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+    return scenario_from_dict(data, overrides)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The resolved scenario as TOML text; loading it back gives an equal scenario."""
+    d = scenario.to_dict()
+    lines = ["# Resolved v2xsafety scenario: every value used, defaults included.", ""]
+    for k in _TOP_KEYS:
+        lines.append(f"{k} = {_toml_value(d[k])}")
+    for sec in Scenario.SECTIONS:
+        lines += ["", f"[{sec}]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in d[sec].items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_scenario(scenario: Scenario, path: str | Path) -> Path:
+    """Write the resolved scenario atomically to ``path``."""
+    return atomic_write_text(path, dump_scenario(scenario))

@@ -1,0 +1,155 @@
+"""The scenario: every parameter section of one simulation setup.
+
+A scenario file (TOML) has one table per section below; a missing table or
+key takes its default.  See ``scenarios/*.toml`` and ``v2xsafety scenario --help``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
+
+from v2xsafety.comm.params import CommParams
+from v2xsafety.control.params import ControllerParams
+from v2xsafety.errors import InputError
+from v2xsafety.params import Params, param
+from v2xsafety.vehicle.params import AbsParams, BrakeParams, TyreParams, VehicleParams
+
+
+@dataclass(frozen=True)
+class PlatoonParams(Params):
+    """The string of vehicles: vehicle 0 is the lead that faces the danger."""
+
+    section: ClassVar[str] = "platoon"
+
+    initial_speeds_kph: tuple[float, ...] = param(
+        (80.0, 95.0), "km/h", "initial speed of each vehicle, lead first", ge=0.0, le=300.0, min_len=1
+    )
+    initial_gaps_m: tuple[float, ...] = param(
+        (40.0,),
+        "m",
+        "initial CG-to-CG distance from each vehicle to its predecessor",
+        gt=0.0,
+        le=1000.0,
+    )
+
+    def _check(self) -> None:
+        n = len(self.initial_speeds_kph)
+        if len(self.initial_gaps_m) != n - 1:
+            raise InputError(
+                f"initial_gaps_m has {len(self.initial_gaps_m)} entries: "
+                f"exactly {n - 1} needed (one per follower in initial_speeds_kph)"
+            )
+
+    @property
+    def n_vehicles(self) -> int:
+        """Number of vehicles N, the lead included."""
+        return len(self.initial_speeds_kph)
+
+
+@dataclass(frozen=True)
+class DangerParams(Params):
+    """The danger event and the lead vehicle's own (ADAS) braking response."""
+
+    section: ClassVar[str] = "danger"
+
+    mode: str = param(
+        "scripted",
+        "",
+        "scripted: the danger occurs at time_s; bernoulli: each step with rate_per_s * T_s",
+        choices=("scripted", "bernoulli"),
+    )
+    time_s: float = param(0.0, "s", "time of a scripted danger", ge=0.0)
+    rate_per_s: float = param(
+        0.01, "1/s", "mean rate of dangers in bernoulli mode", gt=0.0, le=100.0
+    )
+    lead_decel_mps2: float = param(
+        4.0, "m/s^2", "deceleration the lead's ADAS requests after detection", gt=0.0, le=15.0
+    )
+
+
+@dataclass(frozen=True)
+class SimParams(Params):
+    """Time integration and randomness."""
+
+    section: ClassVar[str] = "sim"
+
+    dt_s: float = param(0.001, "s", "integration time step of the vehicle dynamics", gt=0.0, le=0.1)
+    horizon_s: float = param(15.0, "s", "simulated duration", gt=0.0, le=36000.0)
+    seed: int = param(0, "", "seed of every random draw", ge=0, le=2**63 - 1)
+    trace_every: int = param(
+        10, "", "keep every n-th integration step in traces", ge=1, le=100000
+    )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated simulation setup.
+
+    Build one with :func:`v2xsafety.scenario.load_scenario` (from a TOML file)
+    or directly from the section dataclasses.
+    """
+
+    name: str = "scenario"
+    description: str = ""
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    tyre: TyreParams = field(default_factory=TyreParams)
+    brakes: BrakeParams = field(default_factory=BrakeParams)
+    abs: AbsParams = field(default_factory=AbsParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    comm: CommParams = field(default_factory=CommParams)
+    platoon: PlatoonParams = field(default_factory=PlatoonParams)
+    danger: DangerParams = field(default_factory=DangerParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+    SECTIONS: ClassVar[tuple[str, ...]] = (
+        "vehicle", "tyre", "brakes", "abs", "controller", "comm", "platoon", "danger", "sim",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        self._check()
+
+    def _check(self) -> None:
+        """Constraints across sections."""
+        fastest = min(self.brakes.tau_p_s, self.vehicle.powertrain_tau_s)
+        if self.sim.dt_s > fastest:
+            raise InputError(
+                f"sim.dt_s = {self.sim.dt_s!r} is out of range: allowed (0, {fastest!r}] s "
+                "(no larger than the fastest actuator time constant, brakes.tau_p_s or "
+                "vehicle.powertrain_tau_s)"
+            )
+        ratio = self.controller.sample_time_s / self.sim.dt_s
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise InputError(
+                f"controller.sample_time_s = {self.controller.sample_time_s!r} is out of range: "
+                f"allowed a whole multiple of sim.dt_s = {self.sim.dt_s!r} s"
+            )
+
+    @property
+    def control_substeps(self) -> int:
+        """Integration steps per controller sample, T_s / dt."""
+        return int(round(self.controller.sample_time_s / self.sim.dt_s))
+
+    def section_params(self, name: str) -> Params:
+        """The section dataclass called ``name``."""
+        return getattr(self, name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as nested plain dicts (TOML-compatible)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for s in self.SECTIONS:
+            out[s] = getattr(self, s).to_dict()
+        return out
+
+    def replace(self, **sections: Any) -> Scenario:
+        """A validated copy with some sections replaced."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        kw.update(sections)
+        return Scenario(**kw)
+
+
+SECTION_TYPES: dict[str, type[Params]] = {
+    f.name: f.default_factory  # type: ignore[misc]
+    for f in fields(Scenario)
+    if f.name in Scenario.SECTIONS
+}

@@ -1,0 +1,117 @@
+"""Parameter sections of the vehicle model: chassis, tyre, brakes and ABS.
+
+Defaults are the paper's vehicle (Sec. 5: M = 1580 kg, R_e = 0.30 m,
+wheelbase 2.34 m); every other value is documented in docs/assumptions.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from v2xsafety.errors import InputError
+from v2xsafety.params import Params, param
+
+SURFACES = ("dry", "wet", "snow", "ice")
+
+
+@dataclass(frozen=True)
+class VehicleParams(Params):
+    """Chassis of one vehicle (all vehicles of a scenario are identical)."""
+
+    section: ClassVar[str] = "vehicle"
+
+    mass_kg: float = param(1580.0, "kg", "vehicle mass M (paper Sec. 5)", gt=0.0, le=60000.0)
+    wheelbase_m: float = param(2.34, "m", "wheelbase W_b (paper Sec. 5)", gt=0.0, le=20.0)
+    cg_to_front_axle_m: float = param(
+        0.936, "m", "distance from the centre of gravity to the front axle", gt=0.0
+    )
+    cg_height_m: float = param(0.55, "m", "height of the centre of gravity", gt=0.0, le=3.0)
+    wheel_radius_m: float = param(0.30, "m", "effective tyre radius R_e (paper Sec. 5)", gt=0.0, le=2.0)
+    wheel_inertia_front_kgm2: float = param(
+        1.8, "kg m^2", "rotational inertia of the front axle (both wheels)", gt=0.0, le=100.0
+    )
+    wheel_inertia_rear_kgm2: float = param(
+        1.6, "kg m^2", "rotational inertia of the rear axle (both wheels)", gt=0.0, le=100.0
+    )
+    length_m: float = param(4.7, "m", "body length (for bumper-to-bumper gaps)", gt=0.0, le=30.0)
+    drag_coefficient: float = param(0.30, "", "aerodynamic drag coefficient c_d", ge=0.0, le=2.0)
+    frontal_area_m2: float = param(2.2, "m^2", "frontal area", ge=0.0, le=20.0)
+    air_density_kgpm3: float = param(1.2, "kg/m^3", "air density", ge=0.0, le=2.0)
+    rolling_resistance: float = param(0.010, "", "rolling resistance coefficient", ge=0.0, le=0.1)
+    max_drive_accel_mps2: float = param(
+        3.0, "m/s^2", "largest acceleration the powertrain can deliver", ge=0.0, le=15.0
+    )
+    powertrain_tau_s: float = param(
+        0.3, "s", "first-order time constant of the drive torque", gt=0.0, le=5.0
+    )
+
+    def _check(self) -> None:
+        if not self.cg_to_front_axle_m < self.wheelbase_m:
+            raise InputError(
+                f"cg_to_front_axle_m = {self.cg_to_front_axle_m!r} is out of range: "
+                f"allowed (0, wheelbase_m = {self.wheelbase_m!r}) m"
+            )
+
+
+@dataclass(frozen=True)
+class TyreParams(Params):
+    """Tyre-road contact: a Magic Formula surface preset."""
+
+    section: ClassVar[str] = "tyre"
+
+    surface: str = param("dry", "", "road surface preset", choices=SURFACES)
+    friction_scale: float = param(
+        1.0, "", "multiplier on the preset's peak friction D (mu_peak = scale * D)", gt=0.0, le=1.5
+    )
+    relaxation_length_m: float = param(
+        0.0, "m", "longitudinal relaxation length (0: steady-state slip)", ge=0.0, le=2.0
+    )
+
+
+@dataclass(frozen=True)
+class BrakeParams(Params):
+    """Hydraulic brake actuator."""
+
+    section: ClassVar[str] = "brakes"
+
+    tau_p_s: float = param(
+        0.05, "s", "pressure build-up time constant tau_p (first-order lag)", gt=0.0, le=1.0
+    )
+    max_torque_front_nm: float = param(
+        6000.0, "N m", "largest brake torque on the front axle", gt=0.0, le=1e5
+    )
+    max_torque_rear_nm: float = param(
+        3000.0, "N m", "largest brake torque on the rear axle", gt=0.0, le=1e5
+    )
+    max_torque_rate_nmps: float = param(
+        1.0e5, "N m/s", "largest rate of change of brake torque per axle", gt=0.0
+    )
+    front_share: float = param(
+        0.70, "", "share of the requested brake force on the front axle", gt=0.0, lt=1.0
+    )
+
+
+@dataclass(frozen=True)
+class AbsParams(Params):
+    """Slip-based anti-lock braking controller, one per axle."""
+
+    section: ClassVar[str] = "abs"
+
+    enabled: bool = param(True, "", "ABS on (true) or off (false)")
+    slip_release: float = param(
+        0.20, "", "|slip| above which brake pressure is released", gt=0.0, lt=1.0
+    )
+    slip_reapply: float = param(
+        0.10, "", "|slip| below which brake pressure is built up again", gt=0.0, lt=1.0
+    )
+    cutoff_speed_mps: float = param(
+        1.5, "m/s", "speed below which ABS stops modulating", ge=0.0, le=10.0
+    )
+
+    def _check(self) -> None:
+        if not self.slip_reapply < self.slip_release:
+            raise InputError(
+                f"slip_reapply = {self.slip_reapply!r} is out of range: "
+                f"allowed (0, slip_release = {self.slip_release!r})"
+            )
