@@ -93,7 +93,9 @@ def _range_text(meta: dict[str, Any]) -> str:
 def _fmt(x: float) -> str:
     if x in (_INF, -_INF):
         return "inf" if x > 0 else "-inf"
-    return repr(float(x)) if not float(x).is_integer() else str(int(x)) if abs(x) < 1e15 else repr(x)
+    return (
+        repr(float(x)) if not float(x).is_integer() else str(int(x)) if abs(x) < 1e15 else repr(x)
+    )
 
 
 def _in_range(x: float, meta: dict[str, Any]) -> bool:

@@ -19,7 +19,13 @@ from v2xsafety.errors import InputError
 from v2xsafety.io import atomic_write_text
 from v2xsafety.scenario.schema import SECTION_TYPES, Scenario
 
-__all__ = ["load_scenario", "scenario_from_dict", "parse_override", "dump_scenario", "write_scenario"]
+__all__ = [
+    "load_scenario",
+    "scenario_from_dict",
+    "parse_override",
+    "dump_scenario",
+    "write_scenario",
+]
 
 _TOP_KEYS = ("name", "description")
 
@@ -52,7 +58,9 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return parts[0], parts[1], value
 
 
-def scenario_from_dict(data: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+def scenario_from_dict(
+    data: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()
+) -> Scenario:
     """Validate a nested dict (as read from TOML) and overrides into a :class:`Scenario`."""
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
     for text in overrides:

@@ -23,7 +23,12 @@ class PlatoonParams(Params):
     section: ClassVar[str] = "platoon"
 
     initial_speeds_kph: tuple[float, ...] = param(
-        (80.0, 95.0), "km/h", "initial speed of each vehicle, lead first", ge=0.0, le=300.0, min_len=1
+        (80.0, 95.0),
+        "km/h",
+        "initial speed of each vehicle, lead first",
+        ge=0.0,
+        le=300.0,
+        min_len=1,
     )
     initial_gaps_m: tuple[float, ...] = param(
         (40.0,),
@@ -77,9 +82,7 @@ class SimParams(Params):
     dt_s: float = param(0.001, "s", "integration time step of the vehicle dynamics", gt=0.0, le=0.1)
     horizon_s: float = param(15.0, "s", "simulated duration", gt=0.0, le=36000.0)
     seed: int = param(0, "", "seed of every random draw", ge=0, le=2**63 - 1)
-    trace_every: int = param(
-        10, "", "keep every n-th integration step in traces", ge=1, le=100000
-    )
+    trace_every: int = param(10, "", "keep every n-th integration step in traces", ge=1, le=100000)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,9 @@ class VehicleParams(Params):
         0.936, "m", "distance from the centre of gravity to the front axle", gt=0.0
     )
     cg_height_m: float = param(0.55, "m", "height of the centre of gravity", gt=0.0, le=3.0)
-    wheel_radius_m: float = param(0.30, "m", "effective tyre radius R_e (paper Sec. 5)", gt=0.0, le=2.0)
+    wheel_radius_m: float = param(
+        0.30, "m", "effective tyre radius R_e (paper Sec. 5)", gt=0.0, le=2.0
+    )
     wheel_inertia_front_kgm2: float = param(
         1.8, "kg m^2", "rotational inertia of the front axle (both wheels)", gt=0.0, le=100.0
     )
