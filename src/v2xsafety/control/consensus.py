@@ -1,0 +1,212 @@
+"""Second-order consensus control of a vehicular network (paper Sec. 2, eqs. (1), (2), (4)).
+
+Notation (paper Sec. 2.1): for vehicle i, ``p^i`` and ``v^i`` are the position and
+speed errors against its desired trajectory; the control input is
+
+.. math::
+
+    u^i = -\\sum_{j \\in N_i} (\\bar c^p_{ij} + \\theta^i \\Delta c^p_i)(p^i - p^j)
+          -\\sum_{j \\in N_i} (\\bar c^v_{ij} + \\theta^i \\Delta c^v_i)(v^i - v^j)
+          - c_0^p p^i - c_0^v v^i                                   \\quad (1), (4)
+
+Stacked over the network, :math:`u = -[c_0^p I + L_{c^p},\\; c_0^v I + L_{c^v}]\\,x`
+(eq. (5), ``controller_disc_overall``) and the closed loop is
+:math:`\\dot x = \\bar A x + \\bar B \\varrho` (eq. (2)), discretised with a zero-order
+hold: :math:`A = e^{\\bar A T_s}`, :math:`B = \\int_0^{T_s} e^{\\bar A \\tau} d\\tau\\, \\bar B`.
+
+The weighted Laplacians are row-wise: vehicle i's row carries the gains of
+*its* edges, so with the add-on the Laplacian of vehicle i is scaled by its own
+trigger :math:`\\theta^i` (eq. (4): the add-on is :math:`\\Delta c_i`, indexed by the
+receiving vehicle).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from v2xsafety.control.params import ControllerParams
+from v2xsafety.errors import InputError
+
+__all__ = [
+    "G",
+    "Gains",
+    "adjacency",
+    "weighted_laplacian",
+    "closed_loop_matrices",
+    "zoh_discretize",
+    "check_stability",
+    "StabilityWarning",
+    "consensus_input",
+]
+
+G = 9.81  # [m/s^2] standard gravity, for gains given per g
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Controller gains in SI units (position gains in 1/s^2, velocity gains in 1/s).
+
+    Built from :class:`ControllerParams` with :meth:`from_params`, which applies
+    ``gain_unit`` ("g": the paper's numbers are per g and multiplied by 9.81).
+    """
+
+    cp: float
+    cv: float
+    cp0: float
+    cv0: float
+    delta_cp: float
+    delta_cv: float
+
+    @classmethod
+    def from_params(cls, p: ControllerParams) -> Gains:
+        s = G if p.gain_unit == "g" else 1.0
+        return cls(p.cp * s, p.cv * s, p.cp0 * s, p.cv0 * s, p.delta_cp * s, p.delta_cv * s)
+
+
+def adjacency(n: int, topology: str) -> np.ndarray:
+    """Unweighted neighbour matrix ``W[i, j] = 1`` if j is in N_i (vehicle 0 is the lead).
+
+    Parameters
+    ----------
+    n : int
+        Number of vehicles N, the lead included.
+    topology : {"predecessor", "bidirectional", "leader_predecessor"}
+        predecessor: N_i = {i-1}; bidirectional: N_i = {i-1, i+1};
+        leader_predecessor: N_i = {i-1, 0}.  The lead (row 0) has no neighbours in
+        the predecessor topologies.
+    """
+    if n < 1:
+        raise InputError(f"number of vehicles = {n} is out of range: allowed >= 1")
+    W = np.zeros((n, n))
+    for i in range(1, n):
+        W[i, i - 1] = 1.0
+        if topology == "bidirectional":
+            W[i - 1, i] = 1.0
+        elif topology == "leader_predecessor":
+            W[i, 0] = 1.0
+        elif topology != "predecessor":
+            raise InputError(
+                f"controller.topology = {topology!r} is not allowed: "
+                "choose one of predecessor, bidirectional, leader_predecessor"
+            )
+    return W
+
+
+def weighted_laplacian(W: np.ndarray, row_gain: np.ndarray) -> np.ndarray:
+    """Laplacian ``L = diag(W g) - diag(g) W`` with row i weighted by ``row_gain[i]``.
+
+    ``(L x)_i = sum_j g_i W_ij (x_i - x_j)``: the consensus sum of eq. (1) with
+    edge weights :math:`\\bar c_{ij} = g_i W_{ij}`.
+    """
+    Wg = W * np.asarray(row_gain, dtype=float)[:, None]
+    return np.diag(Wg.sum(axis=1)) - Wg
+
+
+def closed_loop_matrices(
+    gains: Gains, W: np.ndarray, theta: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous closed loop (eq. (2)): ``x' = Abar x + Bbar rho``, ``x = [p; v]``.
+
+    Parameters
+    ----------
+    gains : Gains
+        SI gains.
+    W : ndarray, shape (N, N)
+        Neighbour matrix from :func:`adjacency`.
+    theta : float or ndarray, shape (N,)
+        Trigger theta^i of each vehicle (0: base gains; 1: with the add-on, eq. (4)).
+
+    Returns
+    -------
+    Abar : ndarray, shape (2N, 2N)
+    Bbar : ndarray, shape (2N, N)
+    """
+    n = W.shape[0]
+    th = np.broadcast_to(np.asarray(theta, dtype=float), (n,))
+    Lp = weighted_laplacian(W, gains.cp + th * gains.delta_cp)
+    Lv = weighted_laplacian(W, gains.cv + th * gains.delta_cv)
+    eye = np.eye(n)
+    Abar = np.block([[np.zeros((n, n)), eye], [-gains.cp0 * eye - Lp, -gains.cv0 * eye - Lv]])
+    Bbar = np.vstack([np.zeros((n, n)), eye])
+    return Abar, Bbar
+
+
+def zoh_discretize(Abar: np.ndarray, Bbar: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation ``A = e^{Abar Ts}``, ``B = int_0^Ts e^{Abar t} dt Bbar``.
+
+    Computed exactly from the exponential of the block matrix ``[[Abar, Bbar], [0, 0]] Ts``
+    (Van Loan 1978), valid for singular ``Abar``.
+    """
+    if not ts > 0:
+        raise InputError(f"controller.sample_time_s = {ts!r} is out of range: allowed (0, 1] s")
+    n, m = Bbar.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = Abar
+    M[:n, n:] = Bbar
+    E = scipy.linalg.expm(M * ts)
+    return E[:n, :n], E[:n, n:]
+
+
+class StabilityWarning(UserWarning):
+    """The chosen gains give an unstable closed loop."""
+
+
+def check_stability(
+    gains: Gains, W: np.ndarray, ts: float, theta: np.ndarray | float = 0.0, warn: bool = True
+) -> dict[str, float | bool]:
+    """Eigenvalue check of the closed loop, continuous (eq. (2)) and sampled (ZOH).
+
+    Returns the largest real part of the eigenvalues of ``Abar``, the spectral
+    radius of ``A`` and whether both indicate asymptotic stability; warns with
+    :class:`StabilityWarning` when they do not.
+    """
+    Abar, Bbar = closed_loop_matrices(gains, W, theta)
+    A, _ = zoh_discretize(Abar, Bbar, ts)
+    max_re = float(np.max(np.linalg.eigvals(Abar).real))
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    stable = max_re < 0.0 and rho < 1.0
+    if warn and not stable:
+        warnings.warn(
+            f"unstable closed loop: max Re(eig(Abar)) = {max_re:.4g} 1/s, "
+            f"spectral radius of A = {rho:.6g} (needs < 0 and < 1)",
+            StabilityWarning,
+            stacklevel=2,
+        )
+    return {"max_real_eig_per_s": max_re, "spectral_radius": rho, "stable": stable}
+
+
+@njit(cache=True)
+def consensus_input(i, p, v, W, theta_i, cp, cv, cp0, cv0, dcp, dcv):
+    """Control input u^i of eq. (4) for vehicle i from error vectors p, v [m, m/s].
+
+    Parameters
+    ----------
+    i : int
+        Vehicle index.
+    p, v : 1-D float arrays
+        Position and speed errors p^j, v^j of all vehicles.
+    W : 2-D float array
+        Neighbour matrix (row i lists N_i).
+    theta_i : float
+        Trigger theta_k^i (eq. (3)): 1 with the add-on, 0 without.
+    cp, cv, cp0, cv0, dcp, dcv : float
+        SI gains.
+
+    Returns
+    -------
+    float
+        u^i [m/s^2].
+    """
+    kp = cp + theta_i * dcp
+    kv = cv + theta_i * dcv
+    u = -cp0 * p[i] - cv0 * v[i]
+    for j in range(W.shape[1]):
+        w = W[i, j]
+        if w != 0.0:
+            u -= w * (kp * (p[i] - p[j]) + kv * (v[i] - v[j]))
+    return u

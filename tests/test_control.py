@@ -1,0 +1,112 @@
+"""Consensus controller (eqs. (1), (2), (4), (5)) against hand computations and scipy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from v2xsafety.control import (
+    G,
+    ControllerParams,
+    Gains,
+    StabilityWarning,
+    adjacency,
+    check_stability,
+    closed_loop_matrices,
+    consensus_input,
+    weighted_laplacian,
+    zoh_discretize,
+)
+
+PAPER = Gains.from_params(ControllerParams(gain_unit="si"))
+
+
+def test_gain_units():
+    g = Gains.from_params(ControllerParams(gain_unit="g"))
+    assert g.cp == pytest.approx(0.1 * G) and g.delta_cv == pytest.approx(0.11 * G)
+    assert PAPER.cp == 0.1 and PAPER.cv0 == 0.05
+
+
+def test_adjacency_topologies():
+    np.testing.assert_array_equal(adjacency(3, "predecessor"), [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    np.testing.assert_array_equal(adjacency(3, "bidirectional"), [[0, 1, 0], [1, 0, 1], [0, 1, 0]])
+    np.testing.assert_array_equal(
+        adjacency(4, "leader_predecessor"),
+        [[0, 0, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0], [1, 0, 1, 0]],
+    )
+
+
+def test_laplacian_rows_sum_to_zero_and_match_eq1():
+    W = adjacency(4, "bidirectional")
+    L = weighted_laplacian(W, np.array([0.1, 0.2, 0.3, 0.4]))
+    np.testing.assert_allclose(L.sum(axis=1), 0.0, atol=1e-15)
+    x = np.array([1.0, -2.0, 0.5, 3.0])
+    # hand: row 2 = 0.3*((x2-x1) + (x2-x3))
+    assert (L @ x)[2] == pytest.approx(0.3 * ((0.5 + 2.0) + (0.5 - 3.0)))
+
+
+def test_controller_hand_computed_two_vehicles():
+    """u^1 for a follower behind the lead, eq. (4), computed by hand."""
+    W = adjacency(2, "predecessor")
+    p = np.array([0.0, 2.0])  # follower 2 m ahead of its slot
+    v = np.array([0.0, 1.5])  # and 1.5 m/s too fast
+    g = PAPER
+    u0 = consensus_input(1, p, v, W, 0.0, g.cp, g.cv, g.cp0, g.cv0, g.delta_cp, g.delta_cv)
+    assert u0 == pytest.approx(-(0.1 * 2.0) - 0.23 * 1.5 - 0.08 * 2.0 - 0.05 * 1.5)
+    u1 = consensus_input(1, p, v, W, 1.0, g.cp, g.cv, g.cp0, g.cv0, g.delta_cp, g.delta_cv)
+    assert u1 == pytest.approx(-(0.14 * 2.0) - 0.34 * 1.5 - 0.08 * 2.0 - 0.05 * 1.5)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    n=st.integers(2, 6),
+    topo=st.sampled_from(["predecessor", "bidirectional", "leader_predecessor"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_kernel_matches_stacked_form_eq5(n, topo, seed):
+    """u = -[c0p I + Lp, c0v I + Lv] x (eq. (5)) equals the per-vehicle sum of eq. (4)."""
+    rng = np.random.default_rng(seed)
+    p, v = rng.normal(size=n), rng.normal(size=n)
+    theta = rng.integers(0, 2, size=n).astype(float)
+    W = adjacency(n, topo)
+    g = PAPER
+    Abar, _ = closed_loop_matrices(g, W, theta)
+    u_stacked = Abar[n:, :] @ np.concatenate([p, v])
+    u_kernel = [
+        consensus_input(i, p, v, W, theta[i], g.cp, g.cv, g.cp0, g.cv0, g.delta_cp, g.delta_cv)
+        for i in range(n)
+    ]
+    np.testing.assert_allclose(u_kernel, u_stacked, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("ts", [0.001, 0.01, 0.1])
+@pytest.mark.parametrize("topo", ["predecessor", "bidirectional"])
+def test_zoh_matches_scipy(ts, topo):
+    Abar, Bbar = closed_loop_matrices(PAPER, adjacency(3, topo), 1.0)
+    A, B = zoh_discretize(Abar, Bbar, ts)
+    n = Abar.shape[0]
+    Ad, Bd, *_ = scipy.signal.cont2discrete((Abar, Bbar, np.eye(n), np.zeros_like(Bbar)), ts, "zoh")
+    np.testing.assert_allclose(A, Ad, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(B, Bd, rtol=1e-10, atol=1e-13)
+
+
+def test_zoh_of_double_integrator_closed_form():
+    """With zero gains each vehicle is a double integrator: A = [[1, T], [0, 1]], B = [T^2/2, T]."""
+    zero = Gains(0, 0, 0, 0, 0, 0)
+    A, B = zoh_discretize(*closed_loop_matrices(zero, adjacency(1, "predecessor")), 0.2)
+    np.testing.assert_allclose(A, [[1, 0.2], [0, 1]], atol=1e-15)
+    np.testing.assert_allclose(B, [[0.02], [0.2]], atol=1e-15)
+
+
+def test_paper_gains_are_stable_and_negative_gains_warn():
+    W = adjacency(5, "predecessor")
+    for theta in (0.0, 1.0):
+        res = check_stability(Gains.from_params(ControllerParams()), W, 0.01, theta)
+        assert res["stable"]
+    bad = Gains(-0.5, 0.23, 0.08, 0.05, 0.0, 0.0)
+    with pytest.warns(StabilityWarning, match="unstable closed loop"):
+        res = check_stability(bad, W, 0.01)
+    assert not res["stable"]
