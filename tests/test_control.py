@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2xsafety.control import (
-    G,
     ControllerParams,
+    G,
     Gains,
     StabilityWarning,
     adjacency,
