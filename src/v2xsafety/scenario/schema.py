@@ -31,7 +31,7 @@ class PlatoonParams(Params):
         min_len=1,
     )
     initial_gaps_m: tuple[float, ...] = param(
-        (40.0,),
+        (20.0,),
         "m",
         "initial CG-to-CG distance from each vehicle to its predecessor",
         gt=0.0,
@@ -69,7 +69,7 @@ class DangerParams(Params):
         0.01, "1/s", "mean rate of dangers in bernoulli mode", gt=0.0, le=100.0
     )
     lead_decel_mps2: float = param(
-        4.0, "m/s^2", "deceleration the lead's ADAS requests after detection", gt=0.0, le=15.0
+        5.0, "m/s^2", "deceleration the lead's ADAS requests after detection", gt=0.0, le=15.0
     )
 
 

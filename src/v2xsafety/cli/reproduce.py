@@ -1,0 +1,106 @@
+"""``v2xsafety reproduce``: the paper's two cases under NC, V2I and SV2I, end to end."""
+
+from __future__ import annotations
+
+import argparse
+
+from v2xsafety.cli.common import add_json_arg, emit, nonneg_int, positive_int
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's Case 1 and Case 2 under NC, V2I and SV2I",
+        description=(
+            "Run both cases of the paper (Sec. 5: lead 80 / follower 95 km/h and 85 / 110 km/h) "
+            "under NC, V2I and SV2I. Writes DIR/metrics.csv and DIR/metrics.parquet (one row per "
+            "case and scheme: the representative run 0 of the seed), DIR/montecarlo.csv/.parquet "
+            "(statistics over --runs random draws of the warning delay), the paper's figures as "
+            "PNG and PDF under DIR/figures/, the traces as Parquet under DIR/traces/ and the "
+            "resolved scenarios under DIR/scenarios/, then prints a summary table."
+        ),
+    )
+    p.add_argument(
+        "--out",
+        default="results/paper",
+        metavar="DIR",
+        help="output directory (default: results/paper)",
+    )
+    p.add_argument(
+        "--seed", type=nonneg_int, default=0, help="seed of every random draw (default: 0)"
+    )
+    p.add_argument(
+        "--runs",
+        type=positive_int,
+        default=200,
+        help="Monte Carlo runs per case and scheme (default: 200)",
+    )
+    p.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+        help="override a value in both cases (repeatable), e.g. --set tyre.surface=wet",
+    )  # fmt: skip
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _table(res) -> str:
+    head = (
+        f"{'case':<6} {'scheme':<5} {'delay':>7} {'coll':>5} {'t_coll':>6} {'min_gap':>8} "
+        f"{'slip_f':>7} {'slip_r':>7} {'decel':>6} {'req':>6} {'abs_s':>6} | "
+        f"{'P(coll)':>7} {'slip_f':>7} {'slip_r':>7}"
+    )
+    lines = [
+        "representative run (run 0)                                                     | "
+        "Monte Carlo means",
+        head,
+        "-" * len(head),
+    ]
+    for k in range(len(res.rows["case"])):
+        r = {c: v[k] for c, v in res.rows.items()}
+        m = {c: v[k] for c, v in res.mc_rows.items()}
+        tc = f"{r['collision_time_s']:.2f}" if r["collision"] else "-"
+        coll = "yes" if r["collision"] else "no"
+        lines.append(
+            f"{r['case']:<6} {r['scheme']:<5} {r['warning_delay_s']:7.3f} {coll:>5} "
+            f"{tc:>6} {r['min_gap_m']:8.2f} {100 * r['max_slip_front']:6.1f}% "
+            f"{100 * r['max_slip_rear']:6.1f}% {r['max_decel_mps2']:6.2f} "
+            f"{r['max_requested_decel_mps2']:6.2f} {r['abs_active_s']:6.2f} | "
+            f"{m['collision_probability']:7.2f} {100 * m['max_slip_front_mean']:6.1f}% "
+            f"{100 * m['max_slip_rear_mean']:6.1f}%"
+        )
+    lines.append("delay [s], min_gap [m] bumper to bumper, decel and req(uested) [m/s^2]")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.experiments.paper import reproduce
+    from v2xsafety.scenario import load_scenario
+
+    load_scenario(None, args.overrides)  # validate the overrides before any work
+    res = reproduce(
+        args.out,
+        seed=args.seed,
+        n_mc=args.runs,
+        overrides=args.overrides,
+        figures=not args.no_figures,
+    )
+    if args.json:
+        rows = [{c: v[k] for c, v in res.rows.items()} for k in range(len(res.rows["case"]))]
+        mc = [{c: v[k] for c, v in res.mc_rows.items()} for k in range(len(res.mc_rows["case"]))]
+        emit(
+            args,
+            {
+                "out": str(args.out),
+                "seed": args.seed,
+                "runs": args.runs,
+                "metrics": rows,
+                "montecarlo": mc,
+            },
+        )
+    else:
+        print(_table(res))
+        print(
+            f"outputs in {args.out}/ (metrics.csv, montecarlo.csv, figures/, traces/, scenarios/)"
+        )
+    return 0

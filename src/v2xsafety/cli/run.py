@@ -1,0 +1,86 @@
+"""``v2xsafety run``: simulate any platoon scenario and write its metrics and traces."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    emit,
+    load_from_args,
+    nonneg_int,
+    positive_int,
+    scheme_arg,
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="simulate a platoon scenario (N vehicles) under one scheme",
+        description=(
+            "Simulate the platoon of SCENARIO.toml: the lead brakes for the danger, the followers "
+            "are warned under the scheme and brake under the consensus law with the add-on. "
+            "Prints one row of metrics per follower; with --out writes DIR/metrics.csv and "
+            "DIR/metrics.parquet (one row per run and follower), DIR/trace.parquet (run 0) and "
+            "the resolved DIR/scenario.toml."
+        ),
+    )
+    add_scenario_args(p)
+    p.add_argument(
+        "--scheme", type=scheme_arg, help="NC, V2I or SV2I (any case); default: comm.scheme"
+    )
+    p.add_argument("--seed", type=nonneg_int, help="seed of every random draw (default: sim.seed)")
+    p.add_argument("--runs", type=positive_int, default=1, help="Monte Carlo runs (default: 1)")
+    p.add_argument("--out", metavar="DIR", help="write metrics, trace and resolved scenario to DIR")
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.experiments.platoon import simulate_platoon
+    from v2xsafety.io import write_table
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    extra = [] if args.seed is None else [f"sim.seed={args.seed}"]
+    if args.scheme is not None:
+        extra.append(f"comm.scheme={args.scheme}")
+    sc = load_from_args(args, extra)
+    res = simulate_platoon(sc, n_runs=args.runs, n_trace=1)
+    table = res.follower_table()
+    if args.out:
+        out = Path(args.out)
+        meta = {"scenario": dump_scenario(res.scenario)}
+        write_table(out / "metrics.csv", table)
+        write_table(out / "metrics.parquet", table, meta)
+        write_table(out / "trace.parquet", res.trace_table(0), meta)
+        write_scenario(res.scenario, out / "scenario.toml")
+    rows = [
+        {k: (v[r].item() if isinstance(v[r], np.generic) else v[r]) for k, v in table.items()}
+        for r in range(len(table["run"]))
+    ]
+    if args.json:
+        emit(
+            args, {"scenario": sc.name, "scheme": res.scheme, "runs": args.runs, "followers": rows}
+        )
+    else:
+        for row in rows[:20]:
+            coll = (
+                f"COLLISION at {row['collision_time_s']:.2f} s"
+                if row["collision"]
+                else "no collision"
+            )
+            print(
+                f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
+                f"delay {row['warning_delay_s']:.3f} s, {coll}, "
+                f"min gap {row['min_gap_m']:.2f} m, slip front/rear {100 * row['max_slip_front']:.1f}/"
+                f"{100 * row['max_slip_rear']:.1f} %, decel {row['max_decel_mps2']:.2f} m/s^2 "
+                f"(requested {row['max_requested_decel_mps2']:.2f})"
+            )
+        if len(rows) > 20:
+            print(f"... {len(rows) - 20} more rows (use --out or --json)")
+    return 0

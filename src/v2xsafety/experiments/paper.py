@@ -1,0 +1,155 @@
+"""The paper's experiments (Sec. 5): both cases under NC, V2I and SV2I, end to end.
+
+For each case and scheme the engine runs ``n_mc`` Monte Carlo runs (the
+warning delays are random: tau_q under V2I, tau_f under SV2I).  Run 0 is the
+*representative run* of the seed: its metrics form ``metrics.csv`` and its
+traces the figures.  ``montecarlo.csv`` summarises all runs (means,
+5th/95th percentiles, collision probability), which is where statements about a
+scheme, rather than about one draw of its delay, are read.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from v2xsafety.comm.params import SCHEMES
+from v2xsafety.experiments.engine import METRICS
+from v2xsafety.experiments.platoon import PlatoonResult, simulate_platoon
+from v2xsafety.io import write_json, write_table
+from v2xsafety.progress import progress
+from v2xsafety.scenario import Scenario, dump_scenario, load_scenario, write_scenario
+
+__all__ = ["CASES", "case_scenario", "ReproduceResult", "reproduce", "SUMMARY_COLUMNS"]
+
+CASES = ("case1", "case2")
+SUMMARY_COLUMNS = (
+    "warning_delay_s",
+    "collision",
+    "collision_time_s",
+    "min_gap_m",
+    "max_slip_front",
+    "max_slip_rear",
+    "max_decel_mps2",
+    "max_requested_decel_mps2",
+    "abs_active_s",
+)
+
+
+def case_scenario(case: str, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """The packaged scenario of ``case`` ("case1" or "case2"), with overrides."""
+    if case not in CASES:
+        raise ValueError(case)
+    ref = importlib.resources.files("v2xsafety") / "data" / f"{case}.toml"
+    with importlib.resources.as_file(ref) as path:
+        return load_scenario(path, overrides)
+
+
+@dataclass
+class ReproduceResult:
+    """Rows of ``metrics.csv`` and ``montecarlo.csv`` and the simulated results."""
+
+    rows: dict[str, list[Any]]
+    mc_rows: dict[str, list[Any]]
+    results: dict[tuple[str, str], PlatoonResult]
+    files: list[Path]
+
+    def row(self, case: str, scheme: str) -> dict[str, Any]:
+        """The metrics row of one case and scheme (representative run)."""
+        for k in range(len(self.rows["case"])):
+            if self.rows["case"][k] == case and self.rows["scheme"][k] == scheme:
+                return {c: v[k] for c, v in self.rows.items()}
+        raise KeyError((case, scheme))
+
+    def mc(self, case: str, scheme: str) -> dict[str, Any]:
+        """The Monte Carlo summary row of one case and scheme."""
+        for k in range(len(self.mc_rows["case"])):
+            if self.mc_rows["case"][k] == case and self.mc_rows["scheme"][k] == scheme:
+                return {c: v[k] for c, v in self.mc_rows.items()}
+        raise KeyError((case, scheme))
+
+
+def _summary(res: PlatoonResult) -> dict[str, float]:
+    out: dict[str, float] = {"runs": float(res.run_ids.shape[0])}
+    for m in METRICS:
+        x = res.metrics[m][:, 1]
+        if m == "collision":
+            out["collision_probability"] = float(np.mean(x))
+            continue
+        fin = x[np.isfinite(x)]
+        out[f"{m}_mean"] = float(np.mean(fin)) if fin.size else float("nan")
+        out[f"{m}_p05"] = float(np.percentile(fin, 5)) if fin.size else float("nan")
+        out[f"{m}_p95"] = float(np.percentile(fin, 95)) if fin.size else float("nan")
+    return out
+
+
+def reproduce(
+    out_dir: str | Path | None,
+    *,
+    seed: int = 0,
+    n_mc: int = 200,
+    overrides: list[str] | tuple[str, ...] = (),
+    figures: bool = True,
+) -> ReproduceResult:
+    """Run both cases under every scheme; write metrics, traces, figures and scenarios.
+
+    Parameters
+    ----------
+    out_dir : path or None
+        Output directory (``None``: compute only, write nothing).
+    seed : int
+        Seed of every random draw (``sim.seed``).
+    n_mc : int
+        Monte Carlo runs per case and scheme (run 0 is the representative run).
+    overrides : sequence of str
+        ``section.key=value`` applied to both cases.
+    figures : bool
+        Draw the paper's figures.
+    """
+    out = Path(out_dir) if out_dir is not None else None
+    scenarios = {c: case_scenario(c, [*overrides, f"sim.seed={seed}"]) for c in CASES}
+    rows: dict[str, list[Any]] = {"case": [], "scheme": []}
+    for m in METRICS:
+        rows[m] = []
+    mc_rows: dict[str, list[Any]] = {"case": [], "scheme": []}
+    results: dict[tuple[str, str], PlatoonResult] = {}
+    files: list[Path] = []
+    jobs = [(c, s) for c in CASES for s in SCHEMES]
+    for case, scheme in progress(jobs, label="reproduce"):
+        res = simulate_platoon(scenarios[case], scheme=scheme, n_runs=n_mc, n_trace=1)
+        results[(case, scheme)] = res
+        rows["case"].append(case)
+        rows["scheme"].append(scheme)
+        for m in METRICS:
+            v = res.metrics[m][0, 1]
+            rows[m].append(bool(v) if m == "collision" else float(v))
+        summ = _summary(res)
+        mc_rows["case"].append(case)
+        mc_rows["scheme"].append(scheme)
+        for k, v in summ.items():
+            mc_rows.setdefault(k, []).append(v)
+        if out is not None:
+            meta = {"scenario": dump_scenario(res.scenario)}
+            files.append(
+                write_table(out / "traces" / f"{case}_{scheme}.parquet", res.trace_table(0), meta)
+            )
+            files.append(write_scenario(res.scenario, out / "scenarios" / f"{case}_{scheme}.toml"))
+    if out is not None:
+        files.append(write_table(out / "metrics.csv", rows))
+        files.append(write_table(out / "metrics.parquet", rows))
+        files.append(write_table(out / "montecarlo.csv", mc_rows))
+        files.append(write_table(out / "montecarlo.parquet", mc_rows))
+        files.append(
+            write_json(out / "run.json", {"seed": seed, "n_mc": n_mc, "overrides": list(overrides)})
+        )
+        if figures:
+            from v2xsafety.plots.figures import case1_figures, case2_figures
+
+            fig_dir = out / "figures"
+            files += case1_figures({s: results[("case1", s)] for s in SCHEMES}, fig_dir)
+            files += case2_figures({s: results[("case2", s)] for s in SCHEMES}, fig_dir)
+    return ReproduceResult(rows=rows, mc_rows=mc_rows, results=results, files=files)

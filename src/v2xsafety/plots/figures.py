@@ -1,0 +1,139 @@
+"""The paper's figures (Sec. 5, Figs. 2-5) from simulated traces.
+
+Matplotlib is used with the non-interactive Agg backend; every figure is
+written as PNG and PDF, atomically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from v2xsafety.experiments.platoon import PlatoonResult  # noqa: E402
+from v2xsafety.io import atomic_path  # noqa: E402
+
+__all__ = ["SCHEME_COLORS", "save_figure", "case1_figures", "case2_figures"]
+
+SCHEME_COLORS = {"NC": "tab:red", "V2I": "tab:orange", "SV2I": "tab:green"}
+LEAD_COLOR = "tab:blue"
+T_MAX = 8.0  # [s] shown time window
+
+
+def save_figure(fig: plt.Figure, stem: Path) -> list[Path]:
+    """Write ``stem.png`` and ``stem.pdf`` atomically; close the figure."""
+    out = []
+    for ext in ("png", "pdf"):
+        path = stem.with_suffix(f".{ext}")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=ext, dpi=150, bbox_inches="tight")
+        out.append(path)
+    plt.close(fig)
+    return out
+
+
+def _window(res: PlatoonResult):
+    t = res.time_s
+    return t, t <= T_MAX
+
+
+def _vline_danger(ax) -> None:
+    ax.axvline(0.0, color="0.6", lw=0.8, ls=":")
+
+
+def case1_figures(
+    results: Mapping[str, PlatoonResult], out_dir: Path, tag: str = "case1"
+) -> list[Path]:
+    """Fig. 2 (speed and measured acceleration of lead j and follower i per scheme) and
+    Fig. 3 (front and rear slip of the follower), for Case 1."""
+    paths: list[Path] = []
+    schemes = list(results)
+    fig, axes = plt.subplots(
+        2, len(schemes), figsize=(4.2 * len(schemes), 6.0), sharex=True, sharey="row"
+    )
+    for col, s in enumerate(schemes):
+        res = results[s]
+        t, w = _window(res)
+        lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
+        ax = axes[0, col]
+        ax.plot(t[w], lead["speed_mps"][w] * 3.6, color=LEAD_COLOR, label="lead j")
+        ax.plot(t[w], fol["speed_mps"][w] * 3.6, color=SCHEME_COLORS[s], label="follower i")
+        ax.set_title(s)
+        ax.grid(alpha=0.3)
+        if col == 0:
+            ax.set_ylabel("speed [km/h]")
+        ax.legend(loc="upper right", fontsize=8)
+        ax = axes[1, col]
+        ax.plot(t[w], lead["accel_mps2"][w], color=LEAD_COLOR, label="lead j")
+        ax.plot(t[w], fol["accel_mps2"][w], color=SCHEME_COLORS[s], label="follower i")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("time since the danger [s]")
+        if col == 0:
+            ax.set_ylabel("measured acceleration [m/s$^2$]")
+    fig.suptitle(f"{tag}: speed and measured acceleration of lead j and follower i")
+    paths += save_figure(fig, out_dir / f"{tag}_speed_accel")
+    paths += _slip_figure(results, out_dir, tag)
+    return paths
+
+
+def _slip_figure(results: Mapping[str, PlatoonResult], out_dir: Path, tag: str) -> list[Path]:
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True, sharey=True)
+    for s, res in results.items():
+        t, w = _window(res)
+        fol = res.vehicle_trace(1)
+        axes[0].plot(t[w], 100 * fol["slip_front"][w], color=SCHEME_COLORS[s], lw=1.0, label=s)
+        axes[1].plot(t[w], 100 * fol["slip_rear"][w], color=SCHEME_COLORS[s], lw=1.0, label=s)
+    for ax, axle in zip(axes, ("front", "rear"), strict=True):
+        ax.set_ylabel(f"{axle} slip ratio [%]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[1].set_xlabel("time since the danger [s]")
+    fig.suptitle(f"{tag}: front and rear slip ratio of follower i")
+    return save_figure(fig, out_dir / f"{tag}_slip")
+
+
+def case2_figures(
+    results: Mapping[str, PlatoonResult], out_dir: Path, tag: str = "case2"
+) -> list[Path]:
+    """Fig. 4 (positions of both vehicles; requested against measured deceleration of the
+    follower) and Fig. 5 (front and rear slip of the follower), for Case 2."""
+    paths: list[Path] = []
+    schemes = list(results)
+    fig, axes = plt.subplots(
+        2, len(schemes), figsize=(4.2 * len(schemes), 6.0), sharex=True, sharey="row"
+    )
+    for col, s in enumerate(schemes):
+        res = results[s]
+        t, w = _window(res)
+        lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
+        ax = axes[0, col]
+        ax.plot(t[w], lead["position_m"][w], color=LEAD_COLOR, label="lead j")
+        ax.plot(t[w], fol["position_m"][w], color=SCHEME_COLORS[s], label="follower i")
+        tc = res.metrics["collision_time_s"][0, 1]
+        if res.metrics["collision"][0, 1] > 0:
+            ax.axvline(tc, color="k", lw=0.8, ls="--")
+            ax.annotate(f"collision {tc:.2f} s", (tc, ax.get_ylim()[0]), fontsize=8, xytext=(3, 5),
+                        textcoords="offset points")  # fmt: skip
+        ax.set_title(s)
+        ax.grid(alpha=0.3)
+        if col == 0:
+            ax.set_ylabel("position [m]")
+        ax.legend(loc="lower right", fontsize=8)
+        ax = axes[1, col]
+        ax.plot(
+            t[w], -fol["requested_accel_mps2"][w], color="k", lw=1.0, ls="--", label="requested"
+        )
+        ax.plot(t[w], -fol["accel_mps2"][w], color=SCHEME_COLORS[s], lw=1.0, label="measured")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("time since the danger [s]")
+        if col == 0:
+            ax.set_ylabel("deceleration of follower i [m/s$^2$]")
+        ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"{tag}: positions, and requested vs measured deceleration of follower i")
+    paths += save_figure(fig, out_dir / f"{tag}_position_decel")
+    paths += _slip_figure(results, out_dir, tag)
+    return paths
