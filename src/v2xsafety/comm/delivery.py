@@ -1,0 +1,211 @@
+"""Sampling the warning delay of every follower (paper Sec. 3), the engine's entry point.
+
+Vehicle 0 is the lead: it detects the danger at time 0 and brakes at once.
+Followers are vehicles 1..n.  Per scenario and scheme:
+
+NC (Sec. 3.1)
+    No infrastructure.  Follower m reacts to the brake status of follower
+    m - 1 after its own reaction time RT_m, so the delays add up along the
+    string: ``t_m = t_{m-1} + RT_m`` with ``t_0 = 0`` (eq. (2.1) of docs/model.md).
+V2I (Sec. 3.2)
+    ``tau_ul + tau_q + tau_dl`` with tau_q the FIFO sojourn of
+    :mod:`v2xsafety.comm.queueing`.  The lead sends one unicast uplink, the
+    warning passes the queue once and the base station broadcasts it once:
+    every follower in range shares the same uplink, queue and downlink delay,
+    so it receives the warning at the same instant (tau_ul and tau_dl are
+    constants, as in Sec. 4 of the paper).
+SV2I (Sec. 3.3)
+    ``tau_ul + tau_f + tau_dl``, tau_f ~ U[min, max], one draw per warning,
+    shared by every follower in range.  Regular traffic does not enter.
+
+Assumptions of Sec. 3 as settings.  With ``base_station_in_range = false`` no
+follower is served and all fall back to NC.  With ``perfect_handover = false``
+each follower independently misses the broadcast with probability
+``handover_miss_prob`` (no retransmission is modelled) and falls back to NC:
+it reacts to its predecessor's brake status, ``t_m = t_{m-1} + RT_m``, where
+t_{m-1} is the time its predecessor started braking (warned or not).
+
+Randomness: RT_m uses key(seed, scenario, m, STREAM_REACTION); the queue uses
+key(seed, scenario, 0, STREAM_QUEUE); the slice key(seed, scenario, 0,
+STREAM_SLICE); the handover key(seed, scenario, m, STREAM_HANDOVER).  Every
+value is a pure function of (seed, scenario index, vehicle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from v2xsafety.comm.params import CommParams
+from v2xsafety.comm.queueing import (
+    SENDER,
+    _mm1_tagged,
+    _scenarios,
+    _seed,
+    _slotted_tagged,
+)
+from v2xsafety.errors import InputError
+from v2xsafety.rng import STREAM_QUEUE, STREAM_REACTION, STREAM_SLICE, key, normal, uniform
+
+__all__ = [
+    "STREAM_HANDOVER",
+    "WarningDelivery",
+    "sample_delivery",
+    "sample_warning_delays",
+    "sample_first_delays",
+]
+
+# Not registered in v2xsafety.rng (owned elsewhere); above its STREAM_USER = 16 block.
+STREAM_HANDOVER = 24  # follower misses the broadcast during a handover
+
+_NC, _V2I, _SV2I = 0, 1, 2
+_SCHEME_CODE = {"NC": _NC, "V2I": _V2I, "SV2I": _SV2I}
+_RT_FIXED, _RT_LOGNORMAL = 0, 1
+_Q_STATIONARY, _Q_SLOTTED = 0, 1
+
+
+@njit(cache=True)
+def _reaction_time(seed, scen, vehicle, model, rt, log_sigma):
+    """RT of ``vehicle`` [s]: fixed, or lognormal with median rt and log-sd log_sigma."""
+    if model == _RT_FIXED:
+        return rt
+    z = normal(key(seed, scen, vehicle, STREAM_REACTION), 0)
+    return rt * np.exp(log_sigma * z)
+
+
+@njit(cache=True)
+def _infra_delay(seed, scen, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, f_hi):
+    """Detection-to-reception delay through the base station [s] (V2I or SV2I)."""
+    if scheme == _V2I:
+        k = key(seed, scen, SENDER, STREAM_QUEUE)
+        if qmodel == _Q_STATIONARY:
+            _, _, tq = _mm1_tagged(k, lam, mu)
+        else:
+            _, _, d = _slotted_tagged(k, lam * slot, mu * slot, warmup)
+            tq = d * slot
+        return legs + tq
+    u = uniform(key(seed, scen, SENDER, STREAM_SLICE), 0)
+    return legs + f_lo + (f_hi - f_lo) * u
+
+
+@njit(cache=True)
+def _deliver(
+    seed, scen, n_f, scheme, rt_model, rt, log_sigma, legs, qmodel, lam, mu, slot, warmup,
+    f_lo, f_hi, in_range, perfect_ho, p_miss, warned, start,
+):  # fmt: skip
+    for i in range(scen.shape[0]):
+        sc = scen[i]
+        served_any = scheme != _NC and in_range
+        t_w = np.inf
+        if served_any:
+            t_w = _infra_delay(seed, sc, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, f_hi)
+        prev = 0.0
+        for m in range(1, n_f + 1):
+            served = served_any
+            if served and not perfect_ho:
+                served = uniform(key(seed, sc, m, STREAM_HANDOVER), 0) >= p_miss
+            if served:
+                warned[i, m - 1] = t_w
+                prev = t_w
+            else:
+                warned[i, m - 1] = np.inf
+                prev = prev + _reaction_time(seed, sc, m, rt_model, rt, log_sigma)
+            start[i, m - 1] = prev
+
+
+@dataclass(frozen=True)
+class WarningDelivery:
+    """Per-follower timing of one batch of scenarios (rows) and followers (columns).
+
+    Attributes
+    ----------
+    informed_s : numpy.ndarray, shape (n_scenarios, n_followers)
+        Time from the lead's detection to the moment follower m is informed
+        [s]: the warning's reception when it is delivered, otherwise (NC, no
+        base station, missed handover) the moment the follower starts to react
+        to its predecessor's brake status.
+    warned_s : numpy.ndarray, shape (n_scenarios, n_followers)
+        Reception time of the infrastructure warning [s]; ``inf`` when the
+        follower does not receive it.  Only a received warning triggers the
+        add-on (theta = 1).
+    scheme : str
+        The scheme that produced the batch.
+    """
+
+    informed_s: np.ndarray
+    warned_s: np.ndarray
+    scheme: str
+
+    @property
+    def warned(self) -> np.ndarray:
+        """Boolean mask of the followers that received the warning."""
+        return np.isfinite(self.warned_s)
+
+
+def sample_delivery(
+    comm: CommParams, seed: int, scenario_indices, n_followers: int
+) -> WarningDelivery:
+    """Sample the warning's delivery to every follower of every scenario.
+
+    Parameters
+    ----------
+    comm : CommParams
+        The validated ``[comm]`` section.
+    seed : int
+        Seed of every draw, in [0, 2^63).
+    scenario_indices : array_like of int, shape (n_scenarios,)
+        Monte Carlo scenario indices; row i depends only on (seed, index i),
+        never on the batch size or on the order of the indices.
+    n_followers : int
+        Followers behind the lead (vehicles 1..n_followers), >= 1.
+
+    Returns
+    -------
+    WarningDelivery
+        ``informed_s`` and ``warned_s`` [s], shape (n_scenarios, n_followers).
+    """
+    if not isinstance(comm, CommParams):
+        raise InputError("comm must be a CommParams section")
+    if isinstance(n_followers, bool) or not isinstance(n_followers, int | np.integer):
+        raise InputError(f"n_followers = {n_followers!r} has the wrong type: expected an integer")
+    if n_followers < 1:
+        raise InputError(f"n_followers = {n_followers!r} is out of range: allowed [1, inf)")
+    sc = _scenarios(scenario_indices)
+    s = _seed(seed)
+    n = sc.shape[0]
+    warned = np.empty((n, int(n_followers)))
+    start = np.empty((n, int(n_followers)))
+    _deliver(
+        s, sc, np.int64(n_followers), _SCHEME_CODE[comm.scheme],
+        _RT_LOGNORMAL if comm.reaction_time_model == "lognormal" else _RT_FIXED,
+        comm.reaction_time_s, comm.reaction_time_log_sigma, comm.tau_ul_s + comm.tau_dl_s,
+        _Q_SLOTTED if comm.queue_model == "slotted" else _Q_STATIONARY,
+        comm.arrival_rate_hz, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
+        comm.slice_latency_min_s, comm.slice_latency_max_s, comm.base_station_in_range,
+        comm.perfect_handover, comm.handover_miss_prob, warned, start,
+    )  # fmt: skip
+    return WarningDelivery(start, warned, comm.scheme)
+
+
+def sample_warning_delays(
+    comm: CommParams, seed: int, scenario_indices, n_followers: int
+) -> np.ndarray:
+    """Delay from the lead's detection until each follower is informed [s].
+
+    Shorthand for ``sample_delivery(...).informed_s``; see :func:`sample_delivery`.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (len(scenario_indices), n_followers)
+        NC: cumulative reaction times, follower m at RT_1 + ... + RT_m.
+        V2I / SV2I: the shared broadcast delay for every served follower; an
+        unserved follower falls back to its predecessor's time plus its RT.
+    """
+    return sample_delivery(comm, seed, scenario_indices, n_followers).informed_s
+
+
+def sample_first_delays(comm: CommParams, seed: int, n_samples: int) -> np.ndarray:
+    """``n_samples`` independent delays to the first follower (scenarios 0..n-1) [s]."""
+    return sample_warning_delays(comm, seed, np.arange(int(n_samples)), 1)[:, 0]
