@@ -47,7 +47,7 @@ def reception_steps(delay_s, sample_time_s: float) -> np.ndarray:
         raise InputError("delay_s is out of range: allowed finite delays in [0, inf) s")
     q = d / ts
     k = np.rint(q)
-    snap = np.abs(q - k) <= REL_TOL * np.maximum(1.0, k)
+    snap = np.abs(q - k) <= REL_TOL * k
     return np.where(snap, k, np.ceil(q)).astype(np.int64)
 
 

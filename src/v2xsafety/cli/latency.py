@@ -1,0 +1,91 @@
+"""``v2xsafety latency``: draw warning delays of one scheme and summarise them."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    emit,
+    load_from_args,
+    nonneg_int,
+    positive_int,
+    scheme_arg,
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "latency",
+        help="sample warning delays of NC, V2I or SV2I and print their statistics",
+        description=(
+            "Draw N independent warning delays in seconds, from the danger's detection at the "
+            "lead to the moment the first follower receives the warning (for NC, the moment it "
+            "starts to react), and print mean, standard deviation, percentiles, min and max. "
+            "With no --set the paper's values apply (RT 0.7 s, tau_ul + tau_dl = 15 ms, mean "
+            "queueing delay 0.05 s, tau_f ~ U[5, 15] ms)."
+        ),
+    )
+    p.add_argument(
+        "--scheme",
+        required=True,
+        type=scheme_arg,
+        metavar="NC|V2I|SV2I",
+        help="delivery scheme, any letter case",
+    )
+    p.add_argument(
+        "--samples", type=positive_int, default=100_000, metavar="N", help="delays to draw"
+    )
+    p.add_argument(
+        "--seed",
+        type=nonneg_int,
+        default=None,
+        metavar="S",
+        help="seed of every draw (default: sim.seed of the scenario, 0)",
+    )
+    p.add_argument("--scenario", default=None, metavar="SCENARIO.toml", help="scenario file")
+    add_scenario_args(p, positional=False)
+    add_json_arg(p)
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="write the samples (column delay_s) as .parquet or .csv, and the resolved "
+        "scenario to FILE.scenario.toml",
+    )
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from v2xsafety.comm import sample_first_delays
+    from v2xsafety.io import table_format, write_table
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    if args.out is not None:
+        table_format(args.out)  # reject a bad extension before any work
+    sc = load_from_args(args, [f"comm.scheme={args.scheme}"])
+    seed = sc.sim.seed if args.seed is None else args.seed
+    if args.seed is not None:
+        sc = sc.replace(sim=sc.sim.replace(seed=seed))
+    d = sample_first_delays(sc.comm, seed, args.samples)
+    p50, p95, p99 = np.percentile(d, [50.0, 95.0, 99.0])
+    result = {
+        "scheme": sc.comm.scheme,
+        "samples": int(d.size),
+        "mean_s": float(d.mean()),
+        "std_s": float(d.std(ddof=1)) if d.size > 1 else 0.0,
+        "p50_s": float(p50),
+        "p95_s": float(p95),
+        "p99_s": float(p99),
+        "min_s": float(d.min()),
+        "max_s": float(d.max()),
+    }
+    if args.out is not None:
+        out = Path(args.out)
+        write_table(out, {"delay_s": d}, metadata={"v2xsafety.scenario": dump_scenario(sc)})
+        write_scenario(sc, Path(str(out) + ".scenario.toml"))
+    emit(args, result)
+    return 0
