@@ -29,7 +29,8 @@ def progress(
             width = 30
             fill = int(width * k / max(n, 1))
             sys.stderr.write(
-                f"\r{label} [{'#' * fill}{'.' * (width - fill)}] {k}/{n}  {time.monotonic() - t0:5.1f} s"
+                f"\r{label} [{'#' * fill}{'.' * (width - fill)}] {k}/{n}"
+                f"  {time.monotonic() - t0:5.1f} s"
             )
             sys.stderr.flush()
     if show:

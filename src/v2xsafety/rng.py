@@ -22,6 +22,7 @@ __all__ = [
     "STREAM_SLICE",
     "STREAM_NOISE",
     "STREAM_DANGER",
+    "STREAM_HANDOVER",
     "key",
     "uniform",
     "exponential",
@@ -34,6 +35,7 @@ STREAM_QUEUE = 2  # LTE queue: background traffic and service
 STREAM_SLICE = 3  # 5G slice latency tau_f
 STREAM_NOISE = 4  # acceleration noise rho^i
 STREAM_DANGER = 5  # Bernoulli danger occurrences
+STREAM_HANDOVER = 6  # a follower misses the broadcast during a handover
 STREAM_USER = 16  # first stream free for extensions
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

@@ -77,8 +77,9 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
                 f"delay {row['warning_delay_s']:.3f} s, {coll}, "
-                f"min gap {row['min_gap_m']:.2f} m, slip front/rear {100 * row['max_slip_front']:.1f}/"
-                f"{100 * row['max_slip_rear']:.1f} %, decel {row['max_decel_mps2']:.2f} m/s^2 "
+                f"min gap {row['min_gap_m']:.2f} m, slip front/rear "
+                f"{100 * row['max_slip_front']:.1f}/{100 * row['max_slip_rear']:.1f} %, "
+                f"decel {row['max_decel_mps2']:.2f} m/s^2 "
                 f"(requested {row['max_requested_decel_mps2']:.2f})"
             )
         if len(rows) > 20:
