@@ -1,0 +1,37 @@
+"""Longitudinal vehicle braking dynamics: an open stand-in for CarSim.
+
+Chassis with quasi-static load transfer, drag and rolling resistance; front
+and rear axle rotational dynamics; Magic Formula tyres; brake hydraulics with
+a pressure build-up lag; a slip-based ABS per axle; and a low-level
+controller from requested acceleration to brake and drive torque.  The time
+loop lives in :mod:`v2xsafety.vehicle.kernels` (numba); this package builds
+the parameter arrays and post-processes.  Equations: docs/model.md, section 1.
+"""
+
+from v2xsafety.vehicle.braking import (
+    BrakingResult,
+    pack_vehicle_params,
+    peak_slip,
+    simulate_braking,
+)
+from v2xsafety.vehicle.params import (
+    MAGIC_FORMULA,
+    SURFACES,
+    AbsParams,
+    BrakeParams,
+    TyreParams,
+    VehicleParams,
+)
+
+__all__ = [
+    "MAGIC_FORMULA",
+    "SURFACES",
+    "AbsParams",
+    "BrakeParams",
+    "BrakingResult",
+    "TyreParams",
+    "VehicleParams",
+    "pack_vehicle_params",
+    "peak_slip",
+    "simulate_braking",
+]

@@ -1,7 +1,9 @@
 """Parameter sections of the vehicle model: chassis, tyre, brakes and ABS.
 
 Defaults are the paper's vehicle (Sec. 5: M = 1580 kg, R_e = 0.30 m,
-wheelbase 2.34 m); every other value is documented in docs/assumptions.md.
+wheelbase 2.34 m); every other value is documented with its source or
+reasoning in docs/assumptions.md (section "Vehicle").  Equation numbers refer
+to docs/model.md, section 1.
 """
 
 from __future__ import annotations
@@ -14,6 +16,17 @@ from v2xsafety.params import Params, param
 
 SURFACES = ("dry", "wet", "snow", "ice")
 
+#: Magic Formula coefficients (B, C, D, E) of the simple longitudinal form
+#: mu = D sin(C atan(B k - E (B k - atan(B k)))), eq. (1.6).  Source: the table on
+#: MathWorks' "Tire-Road Interaction (Magic Formula)" documentation page
+#: (Simscape Driveline), typical values for dry tarmac, wet tarmac, snow and ice.
+MAGIC_FORMULA: dict[str, tuple[float, float, float, float]] = {
+    "dry": (10.0, 1.9, 1.0, 0.97),
+    "wet": (12.0, 2.3, 0.82, 1.0),
+    "snow": (5.0, 2.0, 0.3, 1.0),
+    "ice": (4.0, 2.0, 0.1, 1.0),
+}
+
 
 @dataclass(frozen=True)
 class VehicleParams(Params):
@@ -24,28 +37,30 @@ class VehicleParams(Params):
     mass_kg: float = param(1580.0, "kg", "vehicle mass M (paper Sec. 5)", gt=0.0, le=60000.0)
     wheelbase_m: float = param(2.34, "m", "wheelbase W_b (paper Sec. 5)", gt=0.0, le=20.0)
     cg_to_front_axle_m: float = param(
-        0.936, "m", "distance from the centre of gravity to the front axle", gt=0.0
+        0.936, "m", "distance l_f from the centre of gravity to the front axle", gt=0.0
     )
-    cg_height_m: float = param(0.55, "m", "height of the centre of gravity", gt=0.0, le=3.0)
+    cg_height_m: float = param(0.55, "m", "height h of the centre of gravity", gt=0.0, le=3.0)
     wheel_radius_m: float = param(
         0.30, "m", "effective tyre radius R_e (paper Sec. 5)", gt=0.0, le=2.0
     )
     wheel_inertia_front_kgm2: float = param(
-        1.8, "kg m^2", "rotational inertia of the front axle (both wheels)", gt=0.0, le=100.0
+        1.8, "kg m^2", "rotational inertia J_f of the front axle (both wheels)", gt=0.0, le=100.0
     )
     wheel_inertia_rear_kgm2: float = param(
-        1.6, "kg m^2", "rotational inertia of the rear axle (both wheels)", gt=0.0, le=100.0
+        1.6, "kg m^2", "rotational inertia J_r of the rear axle (both wheels)", gt=0.0, le=100.0
     )
     length_m: float = param(4.7, "m", "body length (for bumper-to-bumper gaps)", gt=0.0, le=30.0)
     drag_coefficient: float = param(0.30, "", "aerodynamic drag coefficient c_d", ge=0.0, le=2.0)
-    frontal_area_m2: float = param(2.2, "m^2", "frontal area", ge=0.0, le=20.0)
-    air_density_kgpm3: float = param(1.2, "kg/m^3", "air density", ge=0.0, le=2.0)
-    rolling_resistance: float = param(0.010, "", "rolling resistance coefficient", ge=0.0, le=0.1)
+    frontal_area_m2: float = param(2.2, "m^2", "frontal area A_f", ge=0.0, le=20.0)
+    air_density_kgpm3: float = param(1.2, "kg/m^3", "air density rho", ge=0.0, le=2.0)
+    rolling_resistance: float = param(
+        0.010, "", "rolling resistance coefficient f_r", ge=0.0, le=0.1
+    )
     max_drive_accel_mps2: float = param(
         3.0, "m/s^2", "largest acceleration the powertrain can deliver", ge=0.0, le=15.0
     )
     powertrain_tau_s: float = param(
-        0.3, "s", "first-order time constant of the drive torque", gt=0.0, le=5.0
+        0.3, "s", "first-order time constant tau_d of the drive torque", gt=0.0, le=5.0
     )
 
     def _check(self) -> None:
@@ -58,22 +73,27 @@ class VehicleParams(Params):
 
 @dataclass(frozen=True)
 class TyreParams(Params):
-    """Tyre-road contact: a Magic Formula surface preset."""
+    """Tyre-road contact: a Magic Formula surface preset (eq. 1.6)."""
 
     section: ClassVar[str] = "tyre"
 
-    surface: str = param("dry", "", "road surface preset", choices=SURFACES)
+    surface: str = param(
+        "dry", "", "road surface preset (Magic Formula B, C, D, E)", choices=SURFACES
+    )
     friction_scale: float = param(
         1.0, "", "multiplier on the preset's peak friction D (mu_peak = scale * D)", gt=0.0, le=1.5
     )
-    relaxation_length_m: float = param(
-        0.0, "m", "longitudinal relaxation length (0: steady-state slip)", ge=0.0, le=2.0
-    )
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float]:
+        """(B, C, D, E) of the preset, with D multiplied by ``friction_scale``."""
+        b, c, d, e = MAGIC_FORMULA[self.surface]
+        return b, c, d * self.friction_scale, e
 
 
 @dataclass(frozen=True)
 class BrakeParams(Params):
-    """Hydraulic brake actuator."""
+    """Hydraulic brake actuator (eq. 1.9) and the front/rear brake distribution."""
 
     section: ClassVar[str] = "brakes"
 
@@ -87,7 +107,7 @@ class BrakeParams(Params):
         3000.0, "N m", "largest brake torque on the rear axle", gt=0.0, le=1e5
     )
     max_torque_rate_nmps: float = param(
-        1.0e5, "N m/s", "largest rate of change of brake torque per axle", gt=0.0
+        1.0e5, "N m/s", "largest rate of change of brake torque per axle", gt=0.0, le=1e7
     )
     front_share: float = param(
         0.70, "", "share of the requested brake force on the front axle", gt=0.0, lt=1.0
@@ -96,24 +116,32 @@ class BrakeParams(Params):
 
 @dataclass(frozen=True)
 class AbsParams(Params):
-    """Slip-based anti-lock braking controller, one per axle."""
+    """Slip-based anti-lock braking controller, one per axle (eq. 1.10).
+
+    The slip thresholds are fractions of the surface's peak-force slip kappa*
+    (eq. 1.7): the controller is given the road's peak slip, an idealised
+    road-friction estimate.
+    """
 
     section: ClassVar[str] = "abs"
 
     enabled: bool = param(True, "", "ABS on (true) or off (false)")
-    slip_release: float = param(
-        0.20, "", "|slip| above which brake pressure is released", gt=0.0, lt=1.0
+    release_slip_factor: float = param(
+        1.2, "", "release pressure when |slip| > factor * peak slip", gt=0.0, le=5.0
     )
-    slip_reapply: float = param(
-        0.10, "", "|slip| below which brake pressure is built up again", gt=0.0, lt=1.0
+    reapply_slip_factor: float = param(
+        0.7, "", "build pressure up again when |slip| < factor * peak slip", gt=0.0, le=5.0
+    )
+    reapply_rate_nmps: float = param(
+        1.0e4, "N m/s", "rate of brake torque rise in the ABS reapply phase", gt=0.0, le=1e7
     )
     cutoff_speed_mps: float = param(
-        1.5, "m/s", "speed below which ABS stops modulating", ge=0.0, le=10.0
+        1.0, "m/s", "speed below which ABS stops modulating", ge=0.0, le=10.0
     )
 
     def _check(self) -> None:
-        if not self.slip_reapply < self.slip_release:
+        if not self.reapply_slip_factor < self.release_slip_factor:
             raise InputError(
-                f"slip_reapply = {self.slip_reapply!r} is out of range: "
-                f"allowed (0, slip_release = {self.slip_release!r})"
+                f"reapply_slip_factor = {self.reapply_slip_factor!r} is out of range: "
+                f"allowed (0, release_slip_factor = {self.release_slip_factor!r})"
             )

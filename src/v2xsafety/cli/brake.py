@@ -1,0 +1,112 @@
+"""``v2xsafety brake``: a straight-line braking test of one vehicle to standstill."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from v2xsafety.cli.common import add_json_arg, add_scenario_args, emit, load_from_args
+from v2xsafety.errors import InputError
+
+SURFACE_CHOICES = ("dry", "wet", "snow", "ice")
+
+
+def _surface(text: str) -> str:
+    low = text.lower()
+    if low not in SURFACE_CHOICES:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a surface: choose one of {', '.join(SURFACE_CHOICES)}"
+        )
+    return low
+
+
+def _float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "brake",
+        help="straight-line braking test of one vehicle to standstill",
+        description=(
+            "Brake one vehicle in a straight line from --speed-kph to standstill (full braking "
+            "unless --decel-request gives a requested deceleration) and print stopping distance, "
+            "time, decelerations, slips, ABS activity and wheel-lock time. The vehicle, tyre, "
+            "brakes and ABS come from the scenario (defaults: the paper's vehicle); --surface, "
+            "--no-abs and --dt override it."
+        ),
+    )
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file (TOML)")
+    add_scenario_args(p, positional=False)
+    p.add_argument(
+        "--speed-kph", type=_float, default=100.0, help="initial speed in (0, 300] km/h (100)"
+    )
+    p.add_argument(
+        "--surface", type=_surface, default=None, help="road surface: dry, wet, snow or ice"
+    )
+    p.add_argument("--no-abs", action="store_true", help="switch the ABS off")
+    p.add_argument(
+        "--decel-request",
+        type=_float,
+        default=None,
+        metavar="A",
+        help="requested deceleration in (0, 50] m/s^2 (default: full braking)",
+    )
+    p.add_argument(
+        "--dt", type=_float, default=None, metavar="S", help="integration step in s (sim.dt_s)"
+    )
+    p.add_argument(
+        "--trace",
+        metavar="FILE",
+        help="write the time series (.parquet or .csv) and FILE.scenario.toml",
+    )
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.io import table_format, write_table
+    from v2xsafety.scenario import dump_scenario, write_scenario
+    from v2xsafety.vehicle import simulate_braking
+
+    if not 0.0 < args.speed_kph <= 300.0:
+        raise InputError(f"--speed-kph = {args.speed_kph!r} is out of range: allowed (0, 300] km/h")
+    if args.decel_request is not None and not 0.0 < args.decel_request <= 50.0:
+        raise InputError(
+            f"--decel-request = {args.decel_request!r} is out of range: allowed (0, 50] m/s^2"
+        )
+    extra = []
+    if args.surface is not None:
+        extra.append(f"tyre.surface={args.surface}")
+    if args.no_abs:
+        extra.append("abs.enabled=false")
+    if args.dt is not None:
+        if not 0.0 < args.dt <= 0.1:
+            raise InputError(f"--dt = {args.dt!r} is out of range: allowed (0, 0.1] s")
+        extra.append(f"sim.dt_s={args.dt!r}")
+    if args.trace:
+        table_format(args.trace)  # fail on a bad extension before computing
+    try:
+        sc = load_from_args(args, extra)
+    except InputError as exc:
+        msg = str(exc)
+        if args.dt is not None and msg.startswith(("sim.dt_s", "controller.sample_time_s")):
+            raise InputError(f"--dt: {msg}") from None
+        raise
+    res = simulate_braking(
+        sc, [args.speed_kph], decel_request=args.decel_request, trace=bool(args.trace)
+    )
+    if not res.stopped[0]:
+        raise InputError("the vehicle did not stop within the step budget")
+    out = res.summary(0)
+    if args.trace:
+        path = write_table(args.trace, res.to_table(), metadata={"scenario": dump_scenario(sc)})
+        write_scenario(sc, f"{path}.scenario.toml")
+    emit(args, out)
+    return 0

@@ -1,0 +1,302 @@
+"""Python shell of the braking kernels: parameter packing, batch runs, results."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+from v2xsafety.errors import InputError
+from v2xsafety.vehicle import kernels as k
+from v2xsafety.vehicle.params import AbsParams, BrakeParams, TyreParams, VehicleParams
+
+__all__ = ["BrakingResult", "pack_vehicle_params", "peak_slip", "simulate_braking"]
+
+METRIC_NAMES = (
+    "stopping_distance_m",
+    "stopping_time_s",
+    "max_decel_mps2",
+    "mean_decel_mps2",
+    "max_slip_front",
+    "max_slip_rear",
+    "abs_active_s",
+    "wheel_locked_s",
+)
+_METRIC_COLS = (
+    k.M_DIST, k.M_TIME, k.M_MAX_DECEL, k.M_MFDD, k.M_SLIP_F, k.M_SLIP_R, k.M_ABS_S, k.M_LOCK_S,
+)  # fmt: skip
+
+
+def peak_slip(b: float, c: float, d: float, e: float) -> float:
+    """Slip kappa* > 0 of the Magic Formula force peak, eq. (1.7).
+
+    The peak is where C phi = pi/2, i.e. the root of
+    ``B k - E (B k - atan(B k)) = tan(pi / (2 C))`` (left side increasing in k
+    for E <= 1).  When C <= 1 the curve has no interior peak and 1 is returned.
+
+    Parameters
+    ----------
+    b, c, d, e : float
+        Magic Formula coefficients (``d`` does not move the peak).
+
+    Returns
+    -------
+    float
+        Peak slip [-], in (0, 1].
+    """
+    if c <= 1.0:
+        return 1.0
+    target = math.tan(math.pi / (2.0 * c))
+
+    def f(kappa: float) -> float:
+        bk = b * kappa
+        return bk - e * (bk - math.atan(bk)) - target
+
+    if f(1.0) <= 0.0:
+        return 1.0
+    return float(brentq(f, 0.0, 1.0, xtol=1e-14, rtol=1e-14))
+
+
+def _sections(source: Any, vehicle, tyre, brakes, abs_):
+    if source is not None:
+        vehicle = vehicle or source.vehicle
+        tyre = tyre or source.tyre
+        brakes = brakes or source.brakes
+        abs_ = abs_ or source.abs
+    return (
+        vehicle or VehicleParams(),
+        tyre or TyreParams(),
+        brakes or BrakeParams(),
+        abs_ or AbsParams(),
+    )
+
+
+def pack_vehicle_params(
+    source: Any = None,
+    *,
+    vehicle: VehicleParams | None = None,
+    tyre: TyreParams | None = None,
+    brakes: BrakeParams | None = None,
+    abs: AbsParams | None = None,  # noqa: A002 - the scenario section's name
+) -> np.ndarray:
+    """One parameter row ``vp[NP]`` for :mod:`v2xsafety.vehicle.kernels`.
+
+    Parameters
+    ----------
+    source : Scenario, optional
+        Any object with ``vehicle``, ``tyre``, ``brakes`` and ``abs`` sections.
+    vehicle, tyre, brakes, abs : section dataclasses, optional
+        Override (or, without ``source``, give) single sections; missing ones
+        take their defaults.
+
+    Returns
+    -------
+    ndarray, shape (NP,)
+        Stack rows with :func:`numpy.vstack` for a batch.
+    """
+    veh, tyr, brk, ab = _sections(source, vehicle, tyre, brakes, abs)
+    b, c, d, e = tyr.coefficients
+    kp = peak_slip(b, c, d, e)
+    r = veh.wheel_radius_m
+    row = np.zeros(k.NP)
+    row[k.P_MASS] = veh.mass_kg
+    j_sum = veh.wheel_inertia_front_kgm2 + veh.wheel_inertia_rear_kgm2
+    row[k.P_MEFF] = veh.mass_kg + j_sum / r**2
+    row[k.P_WHEELBASE] = veh.wheelbase_m
+    row[k.P_LF] = veh.cg_to_front_axle_m
+    row[k.P_H] = veh.cg_height_m
+    row[k.P_RE] = r
+    row[k.P_JF] = veh.wheel_inertia_front_kgm2
+    row[k.P_JR] = veh.wheel_inertia_rear_kgm2
+    row[k.P_DRAG] = 0.5 * veh.air_density_kgpm3 * veh.drag_coefficient * veh.frontal_area_m2
+    row[k.P_ROLL] = veh.rolling_resistance
+    row[k.P_TD_MAX] = veh.mass_kg * veh.max_drive_accel_mps2 * r
+    row[k.P_TAU_D] = veh.powertrain_tau_s
+    row[k.P_MF_B], row[k.P_MF_C], row[k.P_MF_D], row[k.P_MF_E] = b, c, d, e
+    row[k.P_KAPPA_PEAK] = kp
+    row[k.P_TAU_P] = brk.tau_p_s
+    row[k.P_TB_MAX_F] = brk.max_torque_front_nm
+    row[k.P_TB_MAX_R] = brk.max_torque_rear_nm
+    row[k.P_TB_RATE] = brk.max_torque_rate_nmps
+    row[k.P_SHARE_F] = brk.front_share
+    row[k.P_ABS_ON] = 1.0 if ab.enabled else 0.0
+    row[k.P_SLIP_REL] = ab.release_slip_factor * kp
+    row[k.P_SLIP_REAPPLY] = ab.reapply_slip_factor * kp
+    row[k.P_REAPPLY_RATE] = ab.reapply_rate_nmps
+    row[k.P_ABS_CUTOFF] = ab.cutoff_speed_mps
+    row[k.P_INV_M] = 1.0 / veh.mass_kg
+    row[k.P_INV_JF] = 1.0 / veh.wheel_inertia_front_kgm2
+    row[k.P_INV_JR] = 1.0 / veh.wheel_inertia_rear_kgm2
+    lw, lf = veh.wheelbase_m, veh.cg_to_front_axle_m
+    row[k.P_FZ0_F] = veh.mass_kg * k.G * (lw - lf) / lw
+    row[k.P_MH_L] = veh.mass_kg * veh.cg_height_m / lw
+    row[k.P_INV_TAU_P] = 1.0 / brk.tau_p_s
+    row[k.P_INV_TAU_D] = 1.0 / veh.powertrain_tau_s
+    nodes = np.linspace(0.0, 1.0, k.N_TAB + 1)
+    mu, dmu = magic_formula_np(nodes, b, c, d, e)
+    row[k.P_TAB : k.P_TAB + 2 * (k.N_TAB + 1) : 2] = mu
+    row[k.P_TAB + 1 : k.P_TAB + 2 * (k.N_TAB + 1) : 2] = dmu
+    return row
+
+
+def magic_formula_np(
+    kappa: np.ndarray, b: float, c: float, d: float, e: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised eq. (1.6): mu(kappa) and d mu / d kappa (same formulas as the kernel)."""
+    kappa = np.asarray(kappa, dtype=float)
+    bk = b * kappa
+    at = np.arctan(bk)
+    inner = bk - e * (bk - at)
+    phi = np.arctan(inner)
+    mu = d * np.sin(c * phi)
+    dinner = b - e * (b - b / (1.0 + bk * bk))
+    dmu = d * c * np.cos(c * phi) * dinner / (1.0 + inner * inner)
+    return mu, dmu
+
+
+@dataclass
+class BrakingResult:
+    """Metrics of straight-line stops (one entry per run) and an optional trace.
+
+    Attributes
+    ----------
+    speeds_kph : ndarray
+        Initial speeds [km/h].
+    metrics : dict of str to ndarray
+        ``stopping_distance_m``, ``stopping_time_s``, ``max_decel_mps2``,
+        ``mean_decel_mps2`` (UN R13-H mean fully developed deceleration),
+        ``max_slip_front``, ``max_slip_rear`` (largest |slip| while v > 1 m/s),
+        ``abs_active_s``, ``wheel_locked_s`` (some axle locked, v > 1 m/s).
+    stopped : ndarray of bool
+        Whether each run reached standstill within the step budget.
+    steps : ndarray of int
+        Integration steps per run.
+    trace : dict of str to ndarray, optional
+        Time series of the first run (``time_s`` and every state column).
+    """
+
+    speeds_kph: np.ndarray
+    metrics: dict[str, np.ndarray]
+    stopped: np.ndarray
+    steps: np.ndarray
+    trace: dict[str, np.ndarray] | None = field(default=None)
+
+    def summary(self, index: int = 0) -> dict[str, float]:
+        """The metrics of run ``index`` as plain floats."""
+        return {name: float(v[index]) for name, v in self.metrics.items()}
+
+    def to_table(self) -> dict[str, np.ndarray]:
+        """The trace as columns (name -> 1-D array), for :func:`v2xsafety.io.write_table`."""
+        if self.trace is None:
+            raise InputError("no trace was recorded: call simulate_braking(..., trace=True)")
+        return dict(self.trace)
+
+
+def _step_budget(vp: np.ndarray, v0: np.ndarray, a_req: np.ndarray, dt: float) -> int:
+    # a generous bound: the slowest of the locked-wheel and requested decelerations, x 3, + 5 s
+    mu_lo = np.minimum(vp[:, k.P_MF_D] * 0.3, 1.0)
+    a_lo = np.where(np.isfinite(a_req) & (a_req > k.FULL_BRAKE_MPS2), -a_req, np.inf)
+    dec = np.minimum(mu_lo * k.G, a_lo)
+    t = 5.0 + 3.0 * np.max(v0 / np.maximum(dec, 1e-3), initial=0.0)
+    return int(math.ceil(t / dt))
+
+
+def run_braking_batch(
+    vp: np.ndarray, v0_mps: np.ndarray, a_req: np.ndarray, dt: float, max_steps: int | None = None
+) -> np.ndarray:
+    """Run :func:`kernels.brake_batch` on validated arrays; returns ``out[n, NM]``."""
+    vp = np.ascontiguousarray(np.atleast_2d(vp), dtype=np.float64)
+    n = vp.shape[0]
+    v0 = np.ascontiguousarray(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
+    ar = np.ascontiguousarray(np.broadcast_to(np.asarray(a_req, float), (n,)))
+    if max_steps is None:
+        max_steps = _step_budget(vp, v0, ar, dt)
+    out = np.zeros((n, k.NM))
+    k.brake_batch(vp, v0, ar, float(dt), int(max_steps), out)
+    return out
+
+
+def simulate_braking(
+    scenario: Any = None,
+    speeds_kph: float | Sequence[float] | np.ndarray = 100.0,
+    decel_request: float | None = None,
+    dt: float | None = None,
+    trace: bool = False,
+    trace_every: int | None = None,
+) -> BrakingResult:
+    """Straight-line stops from ``speeds_kph`` to standstill.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Vehicle, tyre, brakes, ABS and sim sections (defaults when None).
+    speeds_kph : float or sequence of float
+        Initial speeds [km/h], one run each, in [0, 300].
+    decel_request : float, optional
+        Requested deceleration [m/s^2], > 0; None is full braking.
+    dt : float, optional
+        Time step [s]; default ``scenario.sim.dt_s``.
+    trace : bool
+        Record the time series of the first run.
+    trace_every : int, optional
+        Keep every n-th step in the trace (default ``scenario.sim.trace_every``).
+
+    Returns
+    -------
+    BrakingResult
+    """
+    from v2xsafety.scenario import Scenario
+
+    sc = scenario if scenario is not None else Scenario()
+    speeds = np.atleast_1d(np.asarray(speeds_kph, dtype=float))
+    if speeds.ndim != 1 or speeds.size == 0:
+        raise InputError("speeds_kph must be a number or a non-empty list of numbers")
+    if not np.all(np.isfinite(speeds)) or np.any(speeds < 0.0) or np.any(speeds > 300.0):
+        raise InputError(f"speeds_kph = {speeds.tolist()!r} is out of range: allowed [0, 300] km/h")
+    if decel_request is None:
+        a_req = -math.inf
+    else:
+        if not (math.isfinite(decel_request) and 0.0 < decel_request <= 50.0):
+            raise InputError(
+                f"decel_request = {decel_request!r} is out of range: allowed (0, 50] m/s^2"
+            )
+        a_req = -float(decel_request)
+    dt = float(sc.sim.dt_s if dt is None else dt)
+    fastest = min(sc.brakes.tau_p_s, sc.vehicle.powertrain_tau_s)
+    if not (math.isfinite(dt) and 0.0 < dt <= fastest):
+        raise InputError(
+            f"dt = {dt!r} is out of range: allowed (0, {fastest!r}] s "
+            "(no larger than brakes.tau_p_s and vehicle.powertrain_tau_s)"
+        )
+    row = pack_vehicle_params(sc)
+    vp = np.tile(row, (speeds.size, 1))
+    v0 = speeds / 3.6
+    ar = np.full(speeds.size, a_req)
+    max_steps = _step_budget(vp, v0, ar, dt)
+    out = run_braking_batch(vp, v0, ar, dt, max_steps)
+    pairs = zip(METRIC_NAMES, _METRIC_COLS, strict=True)
+    metrics = {name: out[:, col].copy() for name, col in pairs}
+    tr = None
+    if trace:
+        every = int(sc.sim.trace_every if trace_every is None else trace_every)
+        n_keep = max_steps // every + 2
+        buf = np.zeros((n_keep, k.NS + 1))
+        out1 = np.zeros((1, k.NM))
+        vp1 = vp[:1].copy()
+        n = k.brake_trace(vp1, float(v0[0]), float(a_req), dt, max_steps, every, out1, buf)
+        tr = {"time_s": buf[:n, 0].copy()}
+        for c, name in enumerate(k.STATE_NAMES):
+            tr[name] = buf[:n, c + 1].copy()
+        tr["abs_front"] = tr["abs_front"].astype(np.int8)
+        tr["abs_rear"] = tr["abs_rear"].astype(np.int8)
+    return BrakingResult(
+        speeds_kph=speeds,
+        metrics=metrics,
+        stopped=out[:, k.M_STOPPED] > 0.5,
+        steps=out[:, k.M_STEPS].astype(np.int64),
+        trace=tr,
+    )

@@ -1,0 +1,586 @@
+"""Numba kernels of the longitudinal braking model (docs/model.md, section 1).
+
+Everything here works on plain float64 arrays so that other kernels (the
+platoon engine, Monte Carlo batches) can call it from nopython code:
+
+``state[n_rows, NS]``
+    one row per vehicle; columns ``S_*`` below.
+``vp[n_rows, NP]``
+    one row of parameters per vehicle, built by
+    :func:`v2xsafety.vehicle.pack_vehicle_params`; columns ``P_*`` below.
+
+:func:`vehicle_step` advances one row by one step ``dt`` for a requested
+longitudinal acceleration ``a_req`` [m/s^2].  ``a_req <= FULL_BRAKE_MPS2``
+(e.g. ``-numpy.inf``) means *full braking*: maximal brake torque on both axles
+(still modulated by the ABS).  Every kernel is allocation-free except the
+batch drivers, which allocate their state array once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+# --------------------------------------------------------------------------- state
+S_X = 0  #: position [m]
+S_V = 1  #: longitudinal speed v [m/s], >= 0
+S_A = 2  #: measured longitudinal acceleration of the last step, (v_new - v) / dt [m/s^2]
+S_OMEGA_F = 3  #: front axle angular speed omega_f [rad/s], >= 0
+S_OMEGA_R = 4  #: rear axle angular speed omega_r [rad/s], >= 0
+S_KAPPA_F = 5  #: front slip ratio (R_e omega_f - v) / max(R_e omega_f, v) [-], eq. (1.5)
+S_KAPPA_R = 6  #: rear slip ratio [-]
+S_TB_F = 7  #: applied front brake torque [N m], >= 0
+S_TB_R = 8  #: applied rear brake torque [N m], >= 0
+S_ABS_F = 9  #: front ABS phase code (ABS_OFF, ABS_APPLY, ABS_HOLD, ABS_RELEASE)
+S_ABS_R = 10  #: rear ABS phase code
+S_TD = 11  #: drive torque on the front axle [N m], >= 0
+S_FX_F = 12  #: front longitudinal tyre force of the last step [N]
+S_FX_R = 13  #: rear longitudinal tyre force of the last step [N]
+S_FZ_F = 14  #: front normal load of the last step [N]
+S_FZ_R = 15  #: rear normal load of the last step [N]
+NS = 16  #: number of state columns
+
+STATE_NAMES = (
+    "x_m", "v_mps", "a_mps2", "omega_front_radps", "omega_rear_radps", "slip_front",
+    "slip_rear", "brake_torque_front_nm", "brake_torque_rear_nm", "abs_front", "abs_rear",
+    "drive_torque_nm", "fx_front_n", "fx_rear_n", "fz_front_n", "fz_rear_n",
+)  # fmt: skip
+
+# ABS phase codes (eq. 1.10)
+ABS_OFF = 0  #: not modulating: the brake follows the request through the hydraulic lag
+ABS_APPLY = 1  #: reapply: torque rises at the reapply rate
+ABS_HOLD = 2  #: hold: torque kept
+ABS_RELEASE = 3  #: release: torque dumped at the largest rate
+
+# ---------------------------------------------------------------------- parameters
+P_MASS = 0  #: M [kg]
+P_MEFF = 1  #: M + (J_f + J_r) / R_e^2 [kg], the inertia the feed-forward accelerates
+P_WHEELBASE = 2  #: L [m]
+P_LF = 3  #: CG to front axle l_f [m]
+P_H = 4  #: CG height h [m]
+P_RE = 5  #: R_e [m]
+P_JF = 6  #: J_f [kg m^2]
+P_JR = 7  #: J_r [kg m^2]
+P_DRAG = 8  #: 0.5 rho c_d A_f [kg/m]
+P_ROLL = 9  #: f_r [-]
+P_TD_MAX = 10  #: largest drive torque [N m]
+P_TAU_D = 11  #: powertrain time constant [s]
+P_MF_B = 12  #: Magic Formula B
+P_MF_C = 13  #: Magic Formula C
+P_MF_D = 14  #: Magic Formula D (peak friction, friction_scale applied)
+P_MF_E = 15  #: Magic Formula E
+P_KAPPA_PEAK = 16  #: slip of the force peak kappa* [-], eq. (1.7)
+P_TAU_P = 17  #: brake pressure build-up time constant tau_p [s]
+P_TB_MAX_F = 18  #: largest front brake torque [N m]
+P_TB_MAX_R = 19  #: largest rear brake torque [N m]
+P_TB_RATE = 20  #: largest brake torque rate [N m/s]
+P_SHARE_F = 21  #: front share of the brake force [-]
+P_ABS_ON = 22  #: 1.0 if ABS enabled, else 0.0
+P_SLIP_REL = 23  #: |slip| above which ABS releases [-]
+P_SLIP_REAPPLY = 24  #: |slip| below which ABS reapplies [-]
+P_REAPPLY_RATE = 25  #: ABS reapply torque rate [N m/s]
+P_ABS_CUTOFF = 26  #: ABS cut-off speed [m/s]
+P_INV_M = 27  #: 1 / M [1/kg]
+P_INV_JF = 28  #: 1 / J_f [1/(kg m^2)]
+P_INV_JR = 29  #: 1 / J_r [1/(kg m^2)]
+P_FZ0_F = 30  #: static front load M g (L - l_f) / L [N]
+P_MH_L = 31  #: load transfer per unit deceleration M h / L [kg]
+P_INV_TAU_P = 32  #: 1 / tau_p [1/s]
+P_INV_TAU_D = 33  #: 1 / tau_d [1/s]
+P_TAB = 34  #: first column of the tabulated Magic Formula, eq. (1.6a)
+N_TAB = 256  #: intervals of the table on |kappa| in [0, 1]
+NP = P_TAB + 2 * (N_TAB + 1)  #: number of parameter columns (value, slope per node)
+
+G = 9.81  #: gravitational acceleration [m/s^2]
+FULL_BRAKE_MPS2 = -1.0e3  #: a_req at or below this means full braking [m/s^2]
+_KAPPA_EPS = 1.0e-6  #: R omega, v below this [m/s]: slip defined as 0 (standstill)
+_JAC_EPS = 1.0e-3  #: floor of max(R omega, v) in the Jacobian [m/s]
+
+# outputs of the batch driver
+M_DIST = 0  #: stopping distance [m]
+M_TIME = 1  #: stopping time [s]
+M_MAX_DECEL = 2  #: largest measured deceleration [m/s^2]
+M_MFDD = 3  #: mean fully developed deceleration (UN R13-H, between 0.8 v0 and 0.1 v0) [m/s^2]
+M_SLIP_F = 4  #: largest |front slip| while v > V_MOVING [-]
+M_SLIP_R = 5  #: largest |rear slip| while v > V_MOVING [-]
+M_ABS_S = 6  #: time with some axle's ABS modulating [s]
+M_LOCK_S = 7  #: time with some axle locked while v > V_MOVING [s]
+M_STOPPED = 8  #: 1.0 if the vehicle stopped within the step budget
+M_STEPS = 9  #: integration steps simulated
+NM = 10
+V_MOVING = 1.0  #: speed above which slip and lock are counted [m/s]
+LOCK_SLIP = 0.99  #: |slip| at or above which an axle counts as locked [-]
+
+_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+
+
+@_jit
+def magic_formula(kappa, b, c, d, e):
+    """Friction coefficient mu(kappa) and its derivative d mu / d kappa, eq. (1.6).
+
+    Parameters
+    ----------
+    kappa : float
+        Slip ratio [-].
+    b, c, d, e : float
+        Magic Formula stiffness, shape, peak and curvature factors.
+
+    Returns
+    -------
+    mu, dmu : float
+        Friction coefficient [-] (sign of ``kappa``) and its slope [-].
+    """
+    bk = b * kappa
+    at = math.atan(bk)
+    inner = bk - e * (bk - at)
+    phi = math.atan(inner)
+    mu = d * math.sin(c * phi)
+    dinner = b - e * (b - b / (1.0 + bk * bk))
+    dmu = d * c * math.cos(c * phi) * dinner / (1.0 + inner * inner)
+    return mu, dmu
+
+
+@_jit
+def mf_table(vp, i, kappa):
+    """mu(kappa) and d mu / d kappa from row ``i``'s Magic Formula table, eq. (1.6a).
+
+    Piecewise cubic Hermite interpolation of the exact formula (1.6) on
+    ``N_TAB`` equal intervals of |kappa| in [0, 1] (nodes hold the exact value
+    and slope), using mu(-kappa) = -mu(kappa).  Interpolation error < 1e-8 for
+    every preset (tested); four times faster than evaluating (1.6).
+    """
+    s = kappa if kappa >= 0.0 else -kappa
+    u = s * N_TAB
+    j = int(u)
+    if j >= N_TAB:
+        j = N_TAB - 1
+    t = u - j
+    hh = 1.0 / N_TAB
+    base = P_TAB + 2 * j
+    y0 = vp[i, base]
+    m0 = vp[i, base + 1] * hh
+    y1 = vp[i, base + 2]
+    m1 = vp[i, base + 3] * hh
+    t2 = t * t
+    t3 = t2 * t
+    val = (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0
+    val += (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * m1
+    der = (6.0 * t2 - 6.0 * t) * (y0 - y1) + (3.0 * t2 - 4.0 * t + 1.0) * m0
+    der += (3.0 * t2 - 2.0 * t) * m1
+    der *= N_TAB
+    if kappa < 0.0:
+        val = -val
+    return val, der
+
+
+@_jit
+def slip_ratio(omega, v, r_e):
+    """kappa = (R_e omega - v) / max(R_e omega, v), eq. (1.5); 0 at standstill."""
+    rw = r_e * omega
+    m = rw if rw > v else v
+    if m < _KAPPA_EPS:
+        return 0.0
+    return (rw - v) / m
+
+
+@_jit
+def init_state(state, i, v0, vp):
+    """Row ``i`` rolling freely at speed ``v0`` [m/s] at x = 0, brakes released.
+
+    Loads are static, slip zero, ABS off; the caller may then set ``state[i, S_X]``.
+    """
+    for k in range(NS):
+        state[i, k] = 0.0
+    if v0 < 0.0:
+        v0 = 0.0
+    r_e = vp[i, P_RE]
+    state[i, S_V] = v0
+    state[i, S_OMEGA_F] = v0 / r_e
+    state[i, S_OMEGA_R] = v0 / r_e
+    m = vp[i, P_MASS]
+    lw = vp[i, P_WHEELBASE]
+    lf = vp[i, P_LF]
+    state[i, S_FZ_F] = m * G * (lw - lf) / lw
+    state[i, S_FZ_R] = m * G * lf / lw
+
+
+@_jit
+def _abs_phase(phase, slip, t_req, t_now, active, s_rel, s_re):
+    """Next ABS phase of one axle from its braking slip ``slip`` = -kappa, eq. (1.10)."""
+    if not active or t_req <= 0.0:
+        return ABS_OFF
+    if slip > s_rel:
+        return ABS_RELEASE
+    if phase == ABS_RELEASE:
+        return ABS_HOLD
+    if phase == ABS_HOLD and slip < s_re:
+        return ABS_APPLY
+    if phase == ABS_APPLY and t_now >= t_req:
+        return ABS_OFF
+    return phase
+
+
+@_jit
+def _brake_torque(phase, t_now, t_req, t_max, lag, rate, reapply, dt):
+    """Brake torque after one step of the hydraulics, eq. (1.9), modulated by ABS.
+
+    ``lag`` is dt / tau_p.
+    """
+    if phase == ABS_OFF:
+        dtq = (t_req - t_now) * lag
+        lim = rate * dt
+        if dtq > lim:
+            dtq = lim
+        elif dtq < -lim:
+            dtq = -lim
+        t_new = t_now + dtq
+    elif phase == ABS_APPLY:
+        t_new = t_now + reapply * dt
+        if t_new > t_req:
+            t_new = t_req if t_req > t_now else t_now
+    elif phase == ABS_HOLD:
+        t_new = t_now if t_now < t_req else t_req
+    else:
+        t_new = t_now - rate * dt
+    if t_new < 0.0:
+        t_new = 0.0
+    elif t_new > t_max:
+        t_new = t_max
+    return t_new
+
+
+@_jit
+def vehicle_step(state, i, a_req, vp, dt):
+    """Advance vehicle row ``i`` by one step ``dt`` [s] in place.
+
+    Parameters
+    ----------
+    state : ndarray, shape (n, NS)
+        Vehicle states; row ``i`` is updated.
+    i : int
+        Row.
+    a_req : float
+        Requested longitudinal acceleration [m/s^2]: negative brakes, positive
+        drives; ``a_req <= FULL_BRAKE_MPS2`` (e.g. ``-inf``) is full braking.
+    vp : ndarray, shape (n, NP)
+        Vehicle parameters (:func:`v2xsafety.vehicle.pack_vehicle_params`).
+    dt : float
+        Time step [s]; must not exceed ``P_TAU_P`` or ``P_TAU_D``.
+
+    Notes
+    -----
+    Order: loads from the last measured acceleration (1.3), low-level
+    controller (1.8), ABS phase (1.10), brake hydraulics (1.9), tyre forces
+    (1.6), then one linearly implicit Euler step of wheels and chassis
+    (1.1, 1.2, 1.11) and the standstill hold (1.12).
+    """
+    m = vp[i, P_MASS]
+    mg = m * G
+    r_e = vp[i, P_RE]
+    inv_m = vp[i, P_INV_M]
+    inv_jf = vp[i, P_INV_JF]
+    inv_jr = vp[i, P_INV_JR]
+
+    v = state[i, S_V]
+    wf = state[i, S_OMEGA_F]
+    wr = state[i, S_OMEGA_R]
+
+    # (1.3) quasi-static load transfer from the last measured acceleration
+    fz_f = vp[i, P_FZ0_F] - vp[i, P_MH_L] * state[i, S_A]
+    if fz_f < 0.0:
+        fz_f = 0.0
+    elif fz_f > mg:
+        fz_f = mg
+    fz_r = mg - fz_f
+
+    # (1.4) resistances, opposing motion only
+    f_res = 0.0
+    df_res = 0.0
+    if v > 0.0:
+        f_res = vp[i, P_DRAG] * v * v + vp[i, P_ROLL] * mg
+        df_res = 2.0 * vp[i, P_DRAG] * v
+
+    # (1.8) low-level controller: feed-forward force -> brake / drive torque requests
+    tmax_f = vp[i, P_TB_MAX_F]
+    tmax_r = vp[i, P_TB_MAX_R]
+    td_cmd = 0.0
+    if a_req <= FULL_BRAKE_MPS2:
+        treq_f = tmax_f
+        treq_r = tmax_r
+    else:
+        f_need = vp[i, P_MEFF] * a_req + f_res
+        if f_need < 0.0:
+            share = vp[i, P_SHARE_F]
+            treq_f = -f_need * share * r_e
+            treq_r = -f_need * (1.0 - share) * r_e
+            if treq_f > tmax_f:
+                treq_f = tmax_f
+            if treq_r > tmax_r:
+                treq_r = tmax_r
+        else:
+            treq_f = 0.0
+            treq_r = 0.0
+            td_cmd = f_need * r_e
+            if td_cmd > vp[i, P_TD_MAX]:
+                td_cmd = vp[i, P_TD_MAX]
+
+    # (1.10) ABS phases from the slip of the last step, then (1.9) hydraulics
+    active = vp[i, P_ABS_ON] > 0.5 and v > vp[i, P_ABS_CUTOFF]
+    s_rel = vp[i, P_SLIP_REL]
+    s_re = vp[i, P_SLIP_REAPPLY]
+    tb_f = state[i, S_TB_F]
+    tb_r = state[i, S_TB_R]
+    ph_f = _abs_phase(int(state[i, S_ABS_F]), -state[i, S_KAPPA_F], treq_f, tb_f, active,
+                      s_rel, s_re)  # fmt: skip
+    ph_r = _abs_phase(int(state[i, S_ABS_R]), -state[i, S_KAPPA_R], treq_r, tb_r, active,
+                      s_rel, s_re)  # fmt: skip
+    lag = dt * vp[i, P_INV_TAU_P]
+    rate = vp[i, P_TB_RATE]
+    reapply = vp[i, P_REAPPLY_RATE]
+    tb_f = _brake_torque(ph_f, tb_f, treq_f, tmax_f, lag, rate, reapply, dt)
+    tb_r = _brake_torque(ph_r, tb_r, treq_r, tmax_r, lag, rate, reapply, dt)
+    td = state[i, S_TD] + (td_cmd - state[i, S_TD]) * dt * vp[i, P_INV_TAU_D]
+    if td < 0.0:
+        td = 0.0
+
+    state[i, S_TB_F] = tb_f
+    state[i, S_TB_R] = tb_r
+    state[i, S_TD] = td
+    state[i, S_ABS_F] = ph_f
+    state[i, S_ABS_R] = ph_r
+    state[i, S_FZ_F] = fz_f
+    state[i, S_FZ_R] = fz_r
+
+    # (1.12) standstill hold: stopped with brakes that out-torque the drive
+    if v <= 0.0 and tb_f + tb_r >= td and (tb_f + tb_r) > 0.0:
+        state[i, S_V] = 0.0
+        state[i, S_A] = 0.0
+        state[i, S_OMEGA_F] = 0.0
+        state[i, S_OMEGA_R] = 0.0
+        state[i, S_KAPPA_F] = 0.0
+        state[i, S_KAPPA_R] = 0.0
+        state[i, S_FX_F] = 0.0
+        state[i, S_FX_R] = 0.0
+        return
+
+    # (1.5), (1.6a) slips and tyre forces at the start of the step
+    kf = state[i, S_KAPPA_F]
+    kr = state[i, S_KAPPA_R]
+    mu_f, dmu_f = mf_table(vp, i, kf)
+    mu_r, dmu_r = mf_table(vp, i, kr)
+    fx_f = fz_f * mu_f
+    fx_r = fz_r * mu_r
+
+    # right-hand sides (1.1), (1.2)
+    f_wf = (td - tb_f - r_e * fx_f) * inv_jf
+    f_wr = (-tb_r - r_e * fx_r) * inv_jr
+    f_v = (fx_f + fx_r - f_res) * inv_m
+
+    # (1.11) Jacobian of the stiff tyre coupling (slopes past the peak clipped to 0)
+    g_f = fz_f * dmu_f if dmu_f > 0.0 else 0.0
+    g_r = fz_r * dmu_r if dmu_r > 0.0 else 0.0
+    rwf = r_e * wf
+    rwr = r_e * wr
+    mf = rwf if rwf > v else v
+    mr = rwr if rwr > v else v
+    if mf < _JAC_EPS:
+        mf = _JAC_EPS
+    if mr < _JAC_EPS:
+        mr = _JAC_EPS
+    q_f = g_f / (mf * mf)
+    q_r = g_r / (mr * mr)
+    # g * d kappa / d omega = q R v,  -g * d kappa / d v = q R omega
+    a_f = r_e * r_e * v * q_f * inv_jf
+    b_f = r_e * rwf * q_f * inv_jf
+    c_f = r_e * v * q_f * inv_m
+    a_r = r_e * r_e * v * q_r * inv_jr
+    b_r = r_e * rwr * q_r * inv_jr
+    c_r = r_e * v * q_r * inv_m
+    dd = (rwf * q_f + rwr * q_r + df_res) * inv_m
+    ip_f = 1.0 / (1.0 + dt * a_f)
+    ip_r = 1.0 / (1.0 + dt * a_r)
+    dt2 = dt * dt
+    num = dt * f_v + dt2 * (c_f * f_wf * ip_f + c_r * f_wr * ip_r)
+    den = 1.0 + dt * dd - dt2 * (c_f * b_f * ip_f + c_r * b_r * ip_r)
+    dv = num / den
+    dwf = (dt * f_wf + dt * b_f * dv) * ip_f
+    dwr = (dt * f_wr + dt * b_r * dv) * ip_r
+
+    v_new = v + dv
+    wf_new = wf + dwf
+    wr_new = wr + dwr
+    if wf_new < 0.0:
+        wf_new = 0.0
+    if wr_new < 0.0:
+        wr_new = 0.0
+    if v_new <= 0.0:
+        v_new = 0.0
+        if tb_f + tb_r >= td:
+            wf_new = 0.0
+            wr_new = 0.0
+
+    state[i, S_X] += 0.5 * dt * (v + v_new)
+    state[i, S_A] = (v_new - v) / dt
+    state[i, S_V] = v_new
+    state[i, S_OMEGA_F] = wf_new
+    state[i, S_OMEGA_R] = wr_new
+    state[i, S_KAPPA_F] = slip_ratio(wf_new, v_new, r_e)
+    state[i, S_KAPPA_R] = slip_ratio(wr_new, v_new, r_e)
+    state[i, S_FX_F] = fx_f
+    state[i, S_FX_R] = fx_r
+
+
+A_XB = 0  # aux: position where v crossed 0.8 v0 (-1: not yet) [m]
+A_XE = 1  # aux: position where v crossed 0.1 v0 [m]
+A_V0 = 2  # aux: initial speed [m/s]
+NA = 3
+
+
+@_jit
+def _track_start(state, i, v0, vp, out, aux):
+    """Initialise row ``i`` and its metric accumulators."""
+    init_state(state, i, v0, vp)
+    for c in range(NM):
+        out[i, c] = 0.0
+    aux[i, A_XB] = -1.0
+    aux[i, A_XE] = -1.0
+    aux[i, A_V0] = state[i, S_V]
+    if state[i, S_V] <= 0.0:
+        out[i, M_STOPPED] = 1.0
+
+
+@_jit
+def _track_step(state, i, a_req, vp, dt, out, aux):
+    """One step of row ``i`` plus the metric updates; returns True once stopped."""
+    v_old = state[i, S_V]
+    x_old = state[i, S_X]
+    vehicle_step(state, i, a_req, vp, dt)
+    out[i, M_STEPS] += 1.0
+    v = state[i, S_V]
+    x = state[i, S_X]
+    v0 = aux[i, A_V0]
+    v_b = 0.8 * v0
+    v_e = 0.1 * v0
+    if aux[i, A_XB] < 0.0 and v <= v_b < v_old:
+        aux[i, A_XB] = x_old + (x - x_old) * (v_old - v_b) / (v_old - v)
+    if aux[i, A_XE] < 0.0 and v <= v_e < v_old:
+        aux[i, A_XE] = x_old + (x - x_old) * (v_old - v_e) / (v_old - v)
+    dec = -state[i, S_A]
+    if dec > out[i, M_MAX_DECEL]:
+        out[i, M_MAX_DECEL] = dec
+    if state[i, S_ABS_F] != ABS_OFF or state[i, S_ABS_R] != ABS_OFF:
+        out[i, M_ABS_S] += 1.0
+    if v > V_MOVING:
+        sf = abs(state[i, S_KAPPA_F])
+        sr = abs(state[i, S_KAPPA_R])
+        if sf > out[i, M_SLIP_F]:
+            out[i, M_SLIP_F] = sf
+        if sr > out[i, M_SLIP_R]:
+            out[i, M_SLIP_R] = sr
+        if sf >= LOCK_SLIP or sr >= LOCK_SLIP:
+            out[i, M_LOCK_S] += 1.0
+    if v <= 0.0:
+        out[i, M_STOPPED] = 1.0
+        return True
+    return False
+
+
+@_jit
+def _track_finish(state, i, dt, out, aux):
+    """Turn the accumulators of row ``i`` into the metrics ``M_*``."""
+    out[i, M_DIST] = state[i, S_X]
+    out[i, M_TIME] = out[i, M_STEPS] * dt
+    out[i, M_ABS_S] *= dt
+    out[i, M_LOCK_S] *= dt
+    v0 = aux[i, A_V0]
+    v_b = 0.8 * v0
+    v_e = 0.1 * v0
+    x_b = aux[i, A_XB]
+    x_e = aux[i, A_XE]
+    if x_e > x_b >= 0.0:
+        out[i, M_MFDD] = (v_b * v_b - v_e * v_e) / (2.0 * (x_e - x_b))
+    else:
+        out[i, M_MFDD] = np.nan
+
+
+CHUNK = 1  #: rows advanced in lockstep by one thread (instruction-level parallelism)
+
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def brake_batch(vp, v0, a_req, dt, max_steps, out):
+    """Independent straight-line stops, one per row, in parallel.
+
+    Parameters
+    ----------
+    vp : ndarray, shape (n, NP)
+        Parameter rows.
+    v0 : ndarray, shape (n,)
+        Initial speeds [m/s].
+    a_req : ndarray, shape (n,)
+        Requested accelerations [m/s^2] (``-inf``: full braking).
+    dt : float
+        Time step [s].
+    max_steps : int
+        Step budget per row.
+    out : ndarray, shape (n, NM)
+        Metrics ``M_*`` per row (written).
+
+    Notes
+    -----
+    Threads take chunks of ``CHUNK`` rows and advance them in lockstep so that
+    the independent rows overlap in the CPU pipeline.  Rows never interact
+    (no reductions across rows), and every row runs exactly the same
+    operations whatever its chunk, so results are bit-identical whatever the
+    batch size or thread count.
+    """
+    n = vp.shape[0]
+    state = np.zeros((n, NS))
+    aux = np.zeros((n, NA))
+    n_chunks = (n + CHUNK - 1) // CHUNK
+    for ch in nb.prange(n_chunks):
+        lo = ch * CHUNK
+        hi = min(lo + CHUNK, n)
+        for i in range(lo, hi):
+            _track_start(state, i, v0[i], vp, out, aux)
+        for _ in range(max_steps):
+            running = 0
+            for i in range(lo, hi):
+                if out[i, M_STOPPED] == 0.0:
+                    _track_step(state, i, a_req[i], vp, dt, out, aux)
+                    running += 1
+            if running == 0:
+                break
+        for i in range(lo, hi):
+            _track_finish(state, i, dt, out, aux)
+
+
+@_jit
+def brake_trace(vp, v0, a_req, dt, max_steps, every, out, trace):
+    """One stop of row 0 of ``vp``, recording every ``every``-th step into ``trace``.
+
+    ``trace[:, 0]`` is time [s], ``trace[:, 1:]`` the state columns.  Returns
+    the number of trace rows written (the first is t = 0, the last the stop).
+    """
+    state = np.zeros((1, NS))
+    aux = np.zeros((1, NA))
+    _track_start(state, 0, v0, vp, out, aux)
+    n_tr = 0
+    if trace.shape[0] > 0:
+        trace[0, 0] = 0.0
+        for c in range(NS):
+            trace[0, c + 1] = state[0, c]
+        n_tr = 1
+    steps = 0
+    stopped = out[0, M_STOPPED] > 0.0
+    while not stopped and steps < max_steps:
+        stopped = _track_step(state, 0, a_req, vp, dt, out, aux)
+        steps += 1
+        if n_tr < trace.shape[0] and (steps % every == 0 or stopped):
+            trace[n_tr, 0] = steps * dt
+            for c in range(NS):
+                trace[n_tr, c + 1] = state[0, c]
+            n_tr += 1
+    _track_finish(state, 0, dt, out, aux)
+    return n_tr
