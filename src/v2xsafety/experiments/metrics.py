@@ -1,0 +1,91 @@
+"""Safety metrics of a follower from traces: the same definitions the engine computes online.
+
+:func:`follower_metrics` takes plain arrays, so traces from elsewhere (a CarSim
+export, a test track logger) are measured exactly like simulated ones.  The
+engine computes these metrics inside its kernel at every integration step; the
+tests check both against each other and against hand-made traces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["follower_metrics"]
+
+
+def follower_metrics(
+    time_s: np.ndarray,
+    pred_position_m: np.ndarray,
+    pred_speed_mps: np.ndarray,
+    position_m: np.ndarray,
+    speed_mps: np.ndarray,
+    accel_mps2: np.ndarray,
+    *,
+    length_m: float,
+    requested_accel_mps2: np.ndarray | None = None,
+    slip_front: np.ndarray | None = None,
+    slip_rear: np.ndarray | None = None,
+    abs_active: np.ndarray | None = None,
+    braking_start_s: float = 0.0,
+    stop_speed_mps: float = 1e-3,
+) -> dict[str, float]:
+    """Metrics of a follower behind its predecessor (docs/model.md, section 4).
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (S,)
+        Sample times [s], increasing, uniformly spaced.
+    pred_position_m, pred_speed_mps : ndarray, shape (S,)
+        Predecessor's position [m] and speed [m/s].
+    position_m, speed_mps, accel_mps2 : ndarray, shape (S,)
+        Follower's position [m], speed [m/s] and measured acceleration [m/s^2].
+    length_m : float
+        Vehicle length [m]: the bumper-to-bumper gap is pred_position - position - length.
+    requested_accel_mps2, slip_front, slip_rear : ndarray, optional
+        Requested acceleration [m/s^2] (NaN where none) and slip ratios [-].
+    abs_active : ndarray of bool, optional
+        Whether ABS modulates on some axle at each sample.
+    braking_start_s : float
+        When the follower starts to act on the danger [s]; the stopping distance
+        is measured from there to the first standstill.
+    stop_speed_mps : float
+        Speed below which the follower counts as standing still [m/s].
+
+    Returns
+    -------
+    dict
+        ``collision`` (1.0 or 0.0), ``collision_time_s``, ``impact_speed_mps``,
+        ``min_gap_m``, ``final_gap_m``, ``max_slip_front``, ``max_slip_rear``,
+        ``max_decel_mps2``, ``max_requested_decel_mps2``, ``abs_active_s``,
+        ``stopping_distance_m`` (NaN where undefined).
+    """
+    t = np.asarray(time_s, dtype=float)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    gap = np.asarray(pred_position_m) - np.asarray(position_m) - length_m
+    hit = np.flatnonzero(gap <= 0.0)
+    out: dict[str, float] = {
+        "collision": 1.0 if hit.size else 0.0,
+        "collision_time_s": float(t[hit[0]]) if hit.size else np.nan,
+        "impact_speed_mps": float(speed_mps[hit[0]] - pred_speed_mps[hit[0]])
+        if hit.size
+        else np.nan,
+        "min_gap_m": float(np.min(gap)),
+        "final_gap_m": float(gap[-1]),
+        "max_decel_mps2": float(max(0.0, np.max(-np.asarray(accel_mps2)))),
+    }
+    if requested_accel_mps2 is not None:
+        req = -np.asarray(requested_accel_mps2, dtype=float)
+        req = req[np.isfinite(req)]
+        out["max_requested_decel_mps2"] = float(max(0.0, req.max())) if req.size else 0.0
+    for name, arr in (("max_slip_front", slip_front), ("max_slip_rear", slip_rear)):
+        if arr is not None:
+            out[name] = float(np.max(np.abs(arr)))
+    if abs_active is not None:
+        out["abs_active_s"] = float(np.count_nonzero(abs_active) * dt)
+    after = np.flatnonzero((t > braking_start_s) & (np.asarray(speed_mps) < stop_speed_mps))
+    if after.size:
+        k0 = int(np.searchsorted(t, braking_start_s))
+        out["stopping_distance_m"] = float(position_m[after[0]] - position_m[k0])
+    else:
+        out["stopping_distance_m"] = np.nan
+    return out

@@ -1,0 +1,177 @@
+"""The scenario engine: trigger semantics, metrics, reproducibility, gain units."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from v2xsafety.comm.timing import reception_step
+from v2xsafety.experiments import METRICS, simulate_platoon
+from v2xsafety.experiments.metrics import follower_metrics
+from v2xsafety.experiments.paper import case_scenario
+from v2xsafety.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def case2():
+    return case_scenario("case2")
+
+
+@pytest.mark.parametrize("scheme", ["NC", "V2I", "SV2I"])
+def test_trigger_semantics(case2, scheme):
+    """theta = 0 until the warning step k + r, then 1 (V2I/SV2I) or 0 (NC) until standstill."""
+    sc = case2.replace(sim=case2.sim.replace(trace_every=1))
+    res = simulate_platoon(sc, scheme=scheme)
+    ts = sc.controller.sample_time_s
+    delay = res.metrics["warning_delay_s"][0, 1]
+    r = reception_step(delay, ts)
+    start = res.metrics["braking_start_s"][0, 1]
+    assert start == pytest.approx(r * ts, abs=1e-9), "acts at the first controller step k + r"
+    tr = res.vehicle_trace(1)
+    t = res.time_s
+    before = t < start - 1e-9
+    assert np.all(tr["requested_accel_mps2"][before] == 0.0), "holds its speed until informed"
+    assert np.all(tr["theta"][before] == 0.0)
+    active = (t > start + 1e-9) & (t < res.metrics["stop_time_s"][0, 1] - 1e-9)
+    assert active.sum() > 100
+    expected = 0.0 if scheme == "NC" else 1.0
+    assert np.all(tr["theta"][active] == expected)
+    stopped = t > res.metrics["stop_time_s"][0, 1] + 1e-9
+    assert np.all(tr["theta"][stopped] == 0.0), "theta returns to 0 at standstill"
+    assert np.all(tr["speed_mps"][stopped] == 0.0), "holds the stop"
+    if scheme == "NC":
+        assert delay == pytest.approx(sc.comm.reaction_time_s)
+
+
+def test_lead_brakes_at_danger_and_follower_tracks_request(case2):
+    res = simulate_platoon(case2, scheme="SV2I")
+    lead = res.vehicle_trace(0)
+    t = res.time_s
+    assert np.all(lead["requested_accel_mps2"][(t > 0.05) & (lead["speed_mps"] > 1)] == -5.0)
+    fol = res.vehicle_trace(1)
+    # below the tyre limit, the measured acceleration follows the request within the brake lag
+    w = (t > 1.0) & (t < 3.0)
+    err = np.abs(fol["accel_mps2"][w] - fol["requested_accel_mps2"][w])
+    assert np.median(err) < 0.5
+
+
+def test_metrics_match_independent_trace_computation(case2):
+    """The kernel's online metrics against follower_metrics on the full-rate trace."""
+    sc = case2.replace(sim=case2.sim.replace(trace_every=1))
+    for scheme in ("NC", "SV2I"):
+        res = simulate_platoon(sc, scheme=scheme)
+        lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
+        ref = follower_metrics(
+            res.time_s[1:],
+            lead["position_m"][1:],
+            lead["speed_mps"][1:],
+            fol["position_m"][1:],
+            fol["speed_mps"][1:],
+            fol["accel_mps2"][1:],
+            length_m=sc.vehicle.length_m,
+            requested_accel_mps2=fol["requested_accel_mps2"][1:],
+            slip_front=fol["slip_front"][1:],
+            slip_rear=fol["slip_rear"][1:],
+            abs_active=(fol["abs_front"][1:] != 0) | (fol["abs_rear"][1:] != 0),
+            braking_start_s=res.metrics["braking_start_s"][0, 1],
+        )
+        for k, v in ref.items():
+            got = res.metrics[k][0, 1]
+            if np.isnan(v):
+                assert np.isnan(got), k
+            else:
+                assert got == pytest.approx(v, rel=1e-9, abs=2e-3), k
+
+
+def test_follower_metrics_on_constructed_traces():
+    """Hand-made traces with closed forms: constant speeds, then a constant-deceleration stop."""
+    t = np.arange(0.0, 10.0, 0.001)
+    # predecessor standing at 50 m; follower at 20 m/s braking at 4 m/s^2 from t = 1 s
+    v = np.where(t < 1.0, 20.0, np.maximum(20.0 - 4.0 * (t - 1.0), 0.0))
+    x = np.where(t < 1.0, 20.0 * t, 20.0 + 20.0 * (t - 1.0) - 2.0 * np.minimum(t - 1.0, 5.0) ** 2
+                 - 0.0 * t)  # fmt: skip
+    x = np.where(t - 1.0 > 5.0, 20.0 + 50.0, x)
+    a = np.where((t >= 1.0) & (t < 6.0), -4.0, 0.0)
+    lead_x = np.full_like(t, 100.0)
+    m = follower_metrics(t, lead_x, np.zeros_like(t), x, v, a, length_m=5.0, braking_start_s=1.0)
+    assert m["collision"] == 0.0
+    assert m["stopping_distance_m"] == pytest.approx(20.0**2 / (2 * 4.0), abs=0.05)  # v^2/2a
+    assert m["min_gap_m"] == pytest.approx(100.0 - 70.0 - 5.0, abs=1e-6)
+    assert m["max_decel_mps2"] == 4.0
+    # the same stop behind a predecessor at 80 m collides when the bumper gap reaches 0 at x = 75 m
+    m2 = follower_metrics(t, np.full_like(t, 72.0), np.zeros_like(t), x, v, a, length_m=5.0)
+    # 20 + 20 s - 2 s^2 = 67  ->  s = 5 - sqrt(25 - 23.5) ... solve exactly:
+    s = (20.0 - np.sqrt(20.0**2 - 4 * 2.0 * 47.0)) / (2 * 2.0)
+    assert m2["collision"] == 1.0
+    assert m2["collision_time_s"] == pytest.approx(1.0 + s, abs=2e-3)
+    assert m2["impact_speed_mps"] == pytest.approx(20.0 - 4.0 * s, abs=0.01)
+
+
+def test_reproducible_across_batch_size_order_and_threads(case2):
+    sc = case2.replace(controller=case2.controller.replace(noise_variance_m2ps4=0.2))
+    full = simulate_platoon(sc, scheme="V2I", n_runs=6, n_trace=0)
+    part = simulate_platoon(sc, scheme="V2I", n_runs=2, first_run=3, n_trace=0)
+    for m in METRICS:
+        np.testing.assert_array_equal(full.metrics[m][3:5], part.metrics[m], err_msg=m)
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = simulate_platoon(sc, scheme="V2I", n_runs=6, n_trace=0)
+    finally:
+        numba.set_num_threads(old)
+    for m in METRICS:
+        np.testing.assert_array_equal(full.metrics[m], one.metrics[m], err_msg=m)
+    # and the noise does change the result, so the check above is not vacuous
+    quiet = simulate_platoon(case2, scheme="V2I", n_runs=6, n_trace=0)
+    assert not np.array_equal(quiet.metrics["max_decel_mps2"], full.metrics["max_decel_mps2"])
+
+
+def test_si_gains_cannot_stop(case2):
+    """docs/assumptions.md: read literally in SI, the paper's gains collide under every scheme."""
+    sc = case2.replace(controller=case2.controller.replace(gain_unit="si"))
+    for scheme in ("NC", "V2I", "SV2I"):
+        assert simulate_platoon(sc, scheme=scheme).metrics["collision"][0, 1] == 1.0, scheme
+
+
+@pytest.mark.parametrize("topology", ["predecessor", "bidirectional", "leader_predecessor"])
+def test_platoon_of_five_delays_add_up_under_nc(topology):
+    """A platoon in equilibrium (common speed, gaps at the 10 m spacing): under NC the
+    reaction times add up along the string; one SV2I broadcast informs everyone at once
+    and every follower keeps a larger gap."""
+    sc = load_scenario(
+        None,
+        [
+            "platoon.initial_speeds_kph=[80, 80, 80, 80, 80]",
+            "platoon.initial_gaps_m=[10, 10, 10, 10]",
+            "comm.scheme=NC",
+            f"controller.topology={topology}",
+        ],
+    )
+    res = simulate_platoon(sc)
+    np.testing.assert_allclose(res.metrics["warning_delay_s"][0, 1:], [0.7, 1.4, 2.1, 2.8])
+    start = res.metrics["braking_start_s"][0, 1:]
+    assert np.all(np.diff(start) > 0)
+    table = res.follower_table()
+    assert list(table["vehicle"]) == [1, 2, 3, 4]
+    sv = simulate_platoon(sc.replace(comm=sc.comm.replace(scheme="SV2I")))
+    d = sv.metrics["warning_delay_s"][0, 1:]
+    assert np.all(d == d[0]) and 0.02 <= d[0] <= 0.03, "one broadcast reaches every follower"
+    assert np.all(sv.metrics["min_gap_m"][0, 1:] > res.metrics["min_gap_m"][0, 1:])
+    assert res.metrics["collision"][0, 1:].any() and not sv.metrics["collision"][0, 1:].any()
+
+
+def test_bernoulli_danger_times_follow_geometric_law():
+    from scipy import stats
+
+    from v2xsafety.experiments import danger_times
+
+    sc = load_scenario(
+        None, ["danger.mode=bernoulli", "danger.rate_per_s=0.5", "sim.horizon_s=36000"]
+    )
+    t = danger_times(sc, np.arange(20000))
+    p = 0.5 * sc.controller.sample_time_s
+    k = np.round(t / sc.controller.sample_time_s).astype(int) + 1
+    # mean of a geometric on {1, 2, ...} is 1/p; KS against the exponential limit
+    assert np.mean(k) == pytest.approx(1 / p, rel=0.03)
+    assert stats.kstest(t, "expon", args=(0, 1 / 0.5)).pvalue > 1e-3
