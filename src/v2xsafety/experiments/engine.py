@@ -275,7 +275,7 @@ def _platoon_kernel(
             inform_t[b],
             addon[b],
             W,
-            gains,
+            gains[b],
             spacing,
             lead_decel[b],
             danger_t[b],
@@ -315,7 +315,9 @@ def run_kernel(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run the batched platoon kernel (arrays in, arrays out); see :func:`simulate_platoon`.
 
-    ``state`` (B*N, NS) and ``vp`` (B*N, NP) hold one row per vehicle, scenario-major.
+    ``state`` (B*N, NS) and ``vp`` (B*N, NP) hold one row per vehicle, scenario-major;
+    ``gains`` (B, 6) holds each run's SI gains (cp, cv, cp0, cv0, delta_cp, delta_cv), so
+    one batch can sweep the gains.
     Returns ``metrics`` (B, N, len(METRICS)) and ``trace`` (n_trace, N, samples, NCH).
     """
     nb, n = inform_t.shape

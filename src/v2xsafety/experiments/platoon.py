@@ -89,6 +89,16 @@ class PlatoonResult:
         return {name: self.traces[run, vehicle, :, c] for c, name in enumerate(TRACE_CHANNELS)}
 
 
+def _gain_rows(gains: Gains, n_runs: int, rows: np.ndarray | None) -> np.ndarray:
+    if rows is None:
+        one = [gains.cp, gains.cv, gains.cp0, gains.cv0, gains.delta_cp, gains.delta_cv]
+        return np.tile(np.array(one, dtype=float), (n_runs, 1))
+    rows = np.ascontiguousarray(rows, dtype=float)
+    if rows.shape != (n_runs, 6) or not np.all(np.isfinite(rows)):
+        raise InputError(f"gain_rows has shape {rows.shape}: expected ({n_runs}, 6) finite gains")
+    return rows
+
+
 def danger_times(scenario: Scenario, run_ids: np.ndarray) -> np.ndarray:
     """Time of the (first) danger of every run [s].
 
@@ -116,6 +126,7 @@ def simulate_platoon(
     n_runs: int = 1,
     first_run: int = 0,
     n_trace: int = 1,
+    gain_rows: np.ndarray | None = None,
 ) -> PlatoonResult:
     """Simulate the platoon of ``scenario`` for ``n_runs`` Monte Carlo runs.
 
@@ -132,6 +143,10 @@ def simulate_platoon(
         Index of the first run.
     n_trace : int
         Keep traces of the first ``n_trace`` runs (every ``sim.trace_every`` steps).
+    gain_rows : ndarray, shape (n_runs, 6), optional
+        Per-run SI gains (cp, cv, cp0, cv0, delta_cp, delta_cv) replacing the scenario's,
+        e.g. to sweep the add-on gains in one batch (their stability is the caller's
+        responsibility).
     """
     if scheme is not None:
         up = str(scheme).upper()
@@ -180,9 +195,7 @@ def simulate_platoon(
         inform_t,
         addon,
         W,
-        np.array(
-            [gains.cp, gains.cv, gains.cp0, gains.cv0, gains.delta_cp, gains.delta_cv], dtype=float
-        ),
+        _gain_rows(gains, n_runs, gain_rows),
         sc.controller.standstill_spacing_m,
         np.full(n_runs, sc.danger.lead_decel_mps2),
         t_danger,
