@@ -237,6 +237,16 @@ def _simulate_one(
                 j = step // trace_every
                 if j < trace.shape[2]:
                     _write_trace(trace, b, j, state, r0, n, u_ctrl, theta)
+        # every vehicle stands still holding its brakes: nothing changes any more
+        all_stopped = True
+        for i in range(n):
+            all_stopped = all_stopped and stopped[i]
+        if all_stopped:
+            if do_trace:
+                j0 = step // trace_every + 1
+                for j in range(j0, trace.shape[2]):
+                    _write_trace(trace, b, j, state, r0, n, u_ctrl, theta)
+            break
     for i in range(1, n):
         out[b, i, M_FINGAP] = state[r0 + i - 1, vk.S_X] - state[r0 + i, vk.S_X] - length
     out[b, 0, M_MINGAP] = np.nan
