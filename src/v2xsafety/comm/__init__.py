@@ -1,40 +1,30 @@
-"""Warning delivery (paper Sec. 3): NC, V2I over an LTE FIFO queue, SV2I over a 5G slice."""
+"""Warning delivery (paper Sec. 3): NC, V2I over an LTE FIFO queue, SV2I over a 5G slice.
 
-from v2xsafety.comm.delivery import (
-    STREAM_HANDOVER,
-    WarningDelivery,
-    sample_delivery,
-    sample_first_delays,
-    sample_warning_delays,
-)
-from v2xsafety.comm.denm import WarningMessage, make_warning
-from v2xsafety.comm.params import SCHEMES, CommParams
-from v2xsafety.comm.queueing import (
-    QueueSample,
-    mm1_sojourn_cdf,
-    sample_mm1,
-    sample_slotted,
-    slotted_constants,
-    slotted_stationary_pmf,
-)
-from v2xsafety.comm.timing import reception_step, reception_steps
+Attributes load lazily: importing the package does not load the numba kernels.
+"""
 
-__all__ = [
-    "SCHEMES",
-    "STREAM_HANDOVER",
-    "CommParams",
-    "QueueSample",
-    "WarningDelivery",
-    "WarningMessage",
-    "make_warning",
-    "mm1_sojourn_cdf",
-    "reception_step",
-    "reception_steps",
-    "sample_delivery",
-    "sample_first_delays",
-    "sample_mm1",
-    "sample_slotted",
-    "sample_warning_delays",
-    "slotted_constants",
-    "slotted_stationary_pmf",
-]
+from v2xsafety._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "delivery": [
+            "STREAM_HANDOVER",
+            "WarningDelivery",
+            "sample_delivery",
+            "sample_first_delays",
+            "sample_warning_delays",
+        ],
+        "denm": ["WarningMessage", "make_warning"],
+        "params": ["SCHEMES", "CommParams"],
+        "queueing": [
+            "QueueSample",
+            "mm1_sojourn_cdf",
+            "sample_mm1",
+            "sample_slotted",
+            "slotted_constants",
+            "slotted_stationary_pmf",
+        ],
+        "timing": ["reception_step", "reception_steps"],
+    },
+)

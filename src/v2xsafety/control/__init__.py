@@ -1,27 +1,24 @@
-"""Consensus control with the event-triggered add-on (paper Sec. 2, eqs. (1)-(5))."""
+"""Consensus control with the event-triggered add-on (paper Sec. 2, eqs. (1)-(5)).
 
-from v2xsafety.control.consensus import (
-    G,
-    Gains,
-    StabilityWarning,
-    adjacency,
-    check_stability,
-    closed_loop_matrices,
-    consensus_input,
-    weighted_laplacian,
-    zoh_discretize,
+Attributes load lazily: importing the package does not load the numba kernels.
+"""
+
+from v2xsafety._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "consensus": [
+            "G",
+            "Gains",
+            "StabilityWarning",
+            "adjacency",
+            "check_stability",
+            "closed_loop_matrices",
+            "consensus_input",
+            "weighted_laplacian",
+            "zoh_discretize",
+        ],
+        "params": ["ControllerParams", "TOPOLOGIES"],
+    },
 )
-from v2xsafety.control.params import ControllerParams
-
-__all__ = [
-    "G",
-    "ControllerParams",
-    "Gains",
-    "StabilityWarning",
-    "adjacency",
-    "check_stability",
-    "closed_loop_matrices",
-    "consensus_input",
-    "weighted_laplacian",
-    "zoh_discretize",
-]

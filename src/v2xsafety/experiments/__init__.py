@@ -1,6 +1,16 @@
-"""Experiments: the batched platoon scenario engine and the paper's reproduction."""
+"""Experiments: the batched platoon scenario engine and the paper's reproduction.
 
-from v2xsafety.experiments.engine import METRICS, TRACE_CHANNELS
-from v2xsafety.experiments.platoon import PlatoonResult, danger_times, simulate_platoon
+Attributes load lazily: importing the package does not load the numba kernels.
+"""
 
-__all__ = ["METRICS", "TRACE_CHANNELS", "PlatoonResult", "danger_times", "simulate_platoon"]
+from v2xsafety._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "engine": ["METRICS", "TRACE_CHANNELS"],
+        "platoon": ["PlatoonResult", "danger_times", "simulate_platoon"],
+        "metrics": ["follower_metrics"],
+        "paper": ["CASES", "case_scenario", "reproduce"],
+    },
+)
