@@ -81,6 +81,9 @@ TRACE_CHANNELS = (
 NCH = len(TRACE_CHANNELS)
 
 _STOP_SPEED = 1e-3  # [m/s] below this an informed vehicle counts as standing still
+# [m/s] slip maxima count only above this speed: near standstill the slip ratio is
+# ill-defined and the ABS lets the wheels lock below its cut-off speed by design
+SLIP_MIN_SPEED = 1.0
 
 
 @njit(cache=True)
@@ -215,12 +218,13 @@ def _simulate_one(
             tt = step * dt
             for i in range(n):
                 r = r0 + i
-                kf = abs(state[r, vk.S_KAPPA_F])
-                kr = abs(state[r, vk.S_KAPPA_R])
-                if kf > out[b, i, M_SLIPF]:
-                    out[b, i, M_SLIPF] = kf
-                if kr > out[b, i, M_SLIPR]:
-                    out[b, i, M_SLIPR] = kr
+                if state[r, vk.S_V] >= SLIP_MIN_SPEED:
+                    kf = abs(state[r, vk.S_KAPPA_F])
+                    kr = abs(state[r, vk.S_KAPPA_R])
+                    if kf > out[b, i, M_SLIPF]:
+                        out[b, i, M_SLIPF] = kf
+                    if kr > out[b, i, M_SLIPR]:
+                        out[b, i, M_SLIPR] = kr
                 if -state[r, vk.S_A] > out[b, i, M_DECEL]:
                     out[b, i, M_DECEL] = -state[r, vk.S_A]
                 if state[r, vk.S_ABS_F] != 0.0 or state[r, vk.S_ABS_R] != 0.0:

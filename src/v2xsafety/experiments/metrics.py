@@ -28,6 +28,7 @@ def follower_metrics(
     abs_active: np.ndarray | None = None,
     braking_start_s: float = 0.0,
     stop_speed_mps: float = 1e-3,
+    slip_min_speed_mps: float = 1.0,
 ) -> dict[str, float]:
     """Metrics of a follower behind its predecessor (docs/model.md, section 4).
 
@@ -50,6 +51,9 @@ def follower_metrics(
         is measured from there to the first standstill.
     stop_speed_mps : float
         Speed below which the follower counts as standing still [m/s].
+    slip_min_speed_mps : float
+        Slip maxima count only at speeds at or above this [m/s]: near standstill the
+        slip ratio is ill-defined and ABS lets the wheels lock below its cut-off.
 
     Returns
     -------
@@ -77,9 +81,11 @@ def follower_metrics(
         req = -np.asarray(requested_accel_mps2, dtype=float)
         req = req[np.isfinite(req)]
         out["max_requested_decel_mps2"] = float(max(0.0, req.max())) if req.size else 0.0
+    moving = np.asarray(speed_mps) >= slip_min_speed_mps
     for name, arr in (("max_slip_front", slip_front), ("max_slip_rear", slip_rear)):
         if arr is not None:
-            out[name] = float(np.max(np.abs(arr)))
+            a = np.abs(np.asarray(arr))[moving]
+            out[name] = float(a.max()) if a.size else 0.0
     if abs_active is not None:
         out["abs_active_s"] = float(np.count_nonzero(abs_active) * dt)
     after = np.flatnonzero((t > braking_start_s) & (np.asarray(speed_mps) < stop_speed_mps))

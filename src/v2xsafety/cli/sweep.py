@@ -1,0 +1,95 @@
+"""``v2xsafety sweep``: safety maps over a grid of scenario values, per scheme."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    emit,
+    load_from_args,
+    positive_int,
+    scheme_arg,
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="collision probability and slip maps over a grid of scenario values",
+        description=(
+            "Sweep one or more scenario keys over a grid (--param section.key=start:stop:num, "
+            "or section.key=v1,v2,...) and run --runs Monte Carlo runs per point and scheme. "
+            "Writes DIR/sweep.csv and DIR/sweep.parquet (one row per point and scheme: "
+            "collision probability, minimum gap, peak slip, ...), the base scenario "
+            "DIR/scenario.toml and maps under DIR/figures/. Example: v2xsafety sweep "
+            "scenarios/case2.toml --param platoon.initial_gaps_m=10:40:7 "
+            "--param danger.lead_decel_mps2=2:8:7 --out results/sweep"
+        ),
+    )
+    add_scenario_args(p)
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=A:B:N",
+        help="swept key and its values (repeatable; the grid is the product)",
+    )
+    p.add_argument(
+        "--scheme",
+        type=scheme_arg,
+        action="append",
+        dest="schemes",
+        help="scheme to run (repeatable; default: NC, V2I and SV2I)",
+    )
+    p.add_argument(
+        "--runs", type=positive_int, default=50, help="Monte Carlo runs per point (default: 50)"
+    )
+    p.add_argument("--out", metavar="DIR", help="write the table, scenario and figures to DIR")
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="spread the points over a Dask scheduler at ADDRESS ('local' starts one)",
+    )
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.experiments.sweep import parse_axis, run_sweep
+    from v2xsafety.io import write_table
+    from v2xsafety.progress import progress
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    base = load_from_args(args)
+    axes = [parse_axis(t) for t in args.param]
+    schemes = tuple(dict.fromkeys(args.schemes or ("NC", "V2I", "SV2I")))
+    res = run_sweep(base, axes, schemes=schemes, n_runs=args.runs, dask_address=args.dask,
+                    progress=lambda it: progress(it, label="sweep"))  # fmt: skip
+    if args.out:
+        out = Path(args.out)
+        write_table(out / "sweep.csv", res.columns)
+        write_table(out / "sweep.parquet", res.columns, {"scenario": dump_scenario(base)})
+        write_scenario(base, out / "scenario.toml")
+        from v2xsafety.plots.sweep import sweep_figures
+
+        sweep_figures(res, out / "figures")
+    if args.json:
+        n = len(res.columns["scheme"])
+        emit(args, {"points": [{k: v[i] for k, v in res.columns.items()} for i in range(n)]})
+    else:
+        keys = [a.key for a in res.axes]
+        print(
+            "  ".join(f"{k:>24}" for k in keys)
+            + f"  {'scheme':<5} {'P(coll)':>8} {'min_gap':>8} {'slip':>6}"
+        )
+        for i in range(len(res.columns["scheme"])):
+            c = res.columns
+            print(
+                "  ".join(f"{c[k][i]:24.4g}" for k in keys)
+                + f"  {c['scheme'][i]:<5} {c['collision_probability'][i]:8.3f} "
+                f"{c['min_gap_m_mean'][i]:8.2f} {c['max_slip_mean'][i]:6.3f}"
+            )
+    return 0

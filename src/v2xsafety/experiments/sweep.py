@@ -1,0 +1,197 @@
+"""Parameter sweeps: safety maps over a grid of scenario values, per scheme.
+
+Each grid point is a scenario (the base scenario with the point's values set
+through the same ``section.key=value`` overrides the CLI takes) run for
+``n_runs`` Monte Carlo runs as one batched kernel call, under every requested
+scheme.  All points share the same seed and run indices (common random numbers),
+so differences between neighbouring points are not noise of different draws.
+Points can be spread over a Dask cluster (``pip install v2xsafety[dask]``); the
+result does not depend on where or in which order the points run.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from v2xsafety.errors import InputError
+from v2xsafety.scenario import Scenario, scenario_from_dict
+
+__all__ = ["Axis", "parse_axis", "SweepResult", "run_sweep", "SWEEP_STATS"]
+
+SWEEP_STATS = (
+    "collision_probability",
+    "min_gap_m_mean",
+    "min_gap_m_p05",
+    "max_slip_mean",
+    "max_slip_p95",
+    "max_decel_mps2_mean",
+    "abs_active_s_mean",
+    "warning_delay_s_mean",
+)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept key (``section.key``) and its values."""
+
+    key: str
+    values: tuple[float, ...]
+
+    def override(self, value: float, n_vehicles: int) -> str:
+        sec, name = self.key.split(".")
+        if name in ("initial_gaps_m",):
+            return f"{self.key}=[{', '.join([repr(float(value))] * (n_vehicles - 1))}]"
+        return f"{self.key}={value!r}"
+
+
+def parse_axis(text: str) -> Axis:
+    """``section.key=start:stop:num`` (inclusive linspace) or ``section.key=v1,v2,...``."""
+    if "=" not in text:
+        raise InputError(f"--param {text!r} is malformed: expected section.key=start:stop:num")
+    key, spec = (t.strip() for t in text.split("=", 1))
+    if key.count(".") != 1:
+        raise InputError(f"--param {text!r} is malformed: expected section.key=start:stop:num")
+    try:
+        if ":" in spec:
+            a, b, n = spec.split(":")
+            num = int(n)
+            if num < 1 or num > 10000:
+                raise InputError(f"--param {key}: num = {num} is out of range: allowed [1, 10000]")
+            values = tuple(float(v) for v in np.linspace(float(a), float(b), num))
+        else:
+            values = tuple(float(v) for v in spec.split(","))
+    except ValueError:
+        raise InputError(
+            f"--param {text!r} is malformed: expected section.key=start:stop:num or v1,v2,..."
+        ) from None
+    return Axis(key, values)
+
+
+@dataclass
+class SweepResult:
+    """Statistics per (grid point, scheme) as columns: the axis keys, ``scheme``, then
+    :data:`SWEEP_STATS`."""
+
+    axes: tuple[Axis, ...]
+    columns: dict[str, list[Any]]
+
+    def grid(self, stat: str, scheme: str) -> np.ndarray:
+        """``stat`` of ``scheme`` as an array shaped like the grid (axis order)."""
+        shape = tuple(len(a.values) for a in self.axes)
+        sel = [k for k, s in enumerate(self.columns["scheme"]) if s == scheme]
+        return np.asarray([self.columns[stat][k] for k in sel], dtype=float).reshape(shape)
+
+
+def _point_stats(
+    base: dict[str, Any], overrides: list[str], scheme: str, n_runs: int
+) -> dict[str, float]:
+    from v2xsafety.experiments.platoon import simulate_platoon
+
+    sc = scenario_from_dict(base, overrides)
+    res = simulate_platoon(sc, scheme=scheme, n_runs=n_runs, n_trace=0)
+    m = res.metrics
+    fol = slice(1, None)
+    min_gap = np.min(m["min_gap_m"][:, fol], axis=1)
+    slip = np.max(np.maximum(m["max_slip_front"][:, fol], m["max_slip_rear"][:, fol]), axis=1)
+    return {
+        "collision_probability": float(np.mean(np.any(m["collision"][:, fol] > 0, axis=1))),
+        "min_gap_m_mean": float(np.mean(min_gap)),
+        "min_gap_m_p05": float(np.percentile(min_gap, 5)),
+        "max_slip_mean": float(np.mean(slip)),
+        "max_slip_p95": float(np.percentile(slip, 95)),
+        "max_decel_mps2_mean": float(np.mean(np.max(m["max_decel_mps2"][:, fol], axis=1))),
+        "abs_active_s_mean": float(np.mean(np.max(m["abs_active_s"][:, fol], axis=1))),
+        "warning_delay_s_mean": float(np.mean(m["warning_delay_s"][:, 1])),
+    }
+
+
+def run_sweep(
+    base: Scenario,
+    axes: Sequence[Axis],
+    *,
+    schemes: Sequence[str] = ("NC", "V2I", "SV2I"),
+    n_runs: int = 100,
+    dask_address: str | None = None,
+    progress: Callable[[Any], Any] | None = None,
+) -> SweepResult:
+    """Run the grid spanned by ``axes`` under every scheme.
+
+    Parameters
+    ----------
+    base : Scenario
+        The scenario every point starts from.
+    axes : sequence of Axis
+        Swept keys; the grid is their Cartesian product (first axis slowest).
+    schemes : sequence of str
+        Schemes to run at every point.
+    n_runs : int
+        Monte Carlo runs per point and scheme.
+    dask_address : str, optional
+        Address of a Dask scheduler (or ``"local"`` for a local cluster) to spread
+        the points over; needs the ``dask`` extra.
+    progress : callable, optional
+        Wraps the iterable of points (e.g. :func:`v2xsafety.progress.progress`).
+    """
+    if not axes:
+        raise InputError("--param is missing: give at least one section.key=start:stop:num")
+    if n_runs < 1:
+        raise InputError(f"--runs = {n_runs} is out of range: allowed [1, inf)")
+    keys = [a.key for a in axes]
+    if len(set(keys)) != len(keys):
+        raise InputError("--param names the same key twice")
+    base_dict = base.to_dict()
+    n_veh = base.platoon.n_vehicles
+    points = list(itertools.product(*(a.values for a in axes)))
+    jobs = []
+    for values in points:
+        ov = [a.override(v, n_veh) for a, v in zip(axes, values, strict=True)]
+        scenario_from_dict(base_dict, ov)  # validate every point before any work
+        for s in schemes:
+            jobs.append((values, ov, s))
+    if dask_address is not None:
+        stats = _run_dask(dask_address, base_dict, jobs, n_runs)
+    else:
+        it = progress(jobs) if progress is not None else jobs
+        stats = [_point_stats(base_dict, ov, s, n_runs) for _, ov, s in it]
+    columns: dict[str, list[Any]] = {k: [] for k in keys}
+    columns["scheme"] = []
+    for st in SWEEP_STATS:
+        columns[st] = []
+    order = sorted(range(len(jobs)), key=lambda j: (list(schemes).index(jobs[j][2]), j))
+    for j in order:
+        values, _, s = jobs[j]
+        for k, v in zip(keys, values, strict=True):
+            columns[k].append(v)
+        columns["scheme"].append(s)
+        for st in SWEEP_STATS:
+            columns[st].append(stats[j][st])
+    return SweepResult(axes=tuple(axes), columns=columns)
+
+
+def _run_dask(
+    address: str, base: dict[str, Any], jobs: list, n_runs: int
+) -> list[dict[str, float]]:
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError(
+            "--dask needs the optional dependency: pip install 'v2xsafety[dask]'"
+        ) from None
+    if address == "local":
+        with (
+            LocalCluster(processes=True, threads_per_worker=1) as cluster,
+            Client(cluster) as client,
+        ):
+            return _submit(client, base, jobs, n_runs)
+    with Client(address) as client:
+        return _submit(client, base, jobs, n_runs)
+
+
+def _submit(client: Any, base: dict[str, Any], jobs: list, n_runs: int) -> list[dict[str, float]]:
+    futures = [client.submit(_point_stats, base, ov, s, n_runs, pure=True) for _, ov, s in jobs]
+    return client.gather(futures)
