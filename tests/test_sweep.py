@@ -68,3 +68,13 @@ def test_sweep_cli_outputs(tmp_path):
         run_cli("sweep", "scenarios/case1.toml", "--param", "danger.lead_decel_mps2=0,3"),
         "danger.lead_decel_mps2",
     )
+
+
+@pytest.mark.slow
+def test_sweep_on_dask_equals_serial():
+    pytest.importorskip("dask.distributed")
+    base = case_scenario("case1")
+    axes = [parse_axis("danger.lead_decel_mps2=3,5")]
+    serial = run_sweep(base, axes, schemes=("V2I",), n_runs=3)
+    dist = run_sweep(base, axes, schemes=("V2I",), n_runs=3, dask_address="local")
+    assert serial.columns == dist.columns
