@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
+from v2xsafety.analysis.params import AnalysisParams
 from v2xsafety.comm.params import CommParams
 from v2xsafety.control.params import ControllerParams
 from v2xsafety.errors import InputError
@@ -104,9 +105,11 @@ class Scenario:
     platoon: PlatoonParams = field(default_factory=PlatoonParams)
     danger: DangerParams = field(default_factory=DangerParams)
     sim: SimParams = field(default_factory=SimParams)
+    analysis: AnalysisParams = field(default_factory=AnalysisParams)
 
     SECTIONS: ClassVar[tuple[str, ...]] = (
         "vehicle", "tyre", "brakes", "abs", "controller", "comm", "platoon", "danger", "sim",
+        "analysis",
     )  # fmt: skip
 
     def __post_init__(self) -> None:

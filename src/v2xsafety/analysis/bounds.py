@@ -1,0 +1,223 @@
+"""Sec. 4 bounds of a scenario, per scheme (first follower behind the lead).
+
+:func:`scheme_bounds` evaluates every formula of :mod:`v2xsafety.analysis.formulas`
+for one scheme; :func:`scenario_bounds` for NC, V2I and SV2I.  See docs/model.md,
+section 5, for the derivation and which value is literal and which corrected.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from v2xsafety.analysis import formulas as F
+from v2xsafety.comm.params import SCHEMES
+from v2xsafety.comm.timing import reception_step
+from v2xsafety.control.consensus import Gains
+from v2xsafety.errors import InputError
+
+if TYPE_CHECKING:
+    from v2xsafety.scenario.schema import Scenario
+
+__all__ = [
+    "KPH",
+    "expected_delay",
+    "reception_steps_for",
+    "stiffness",
+    "slip_limited_decel",
+    "scheme_bounds",
+    "scenario_bounds",
+]
+
+KPH = 1.0 / 3.6
+DECEL_LIMITS = ("linear", "tyre", "axle")
+
+
+def expected_delay(scenario: Scenario, scheme: str) -> float:
+    """Warning delay of the scheme used for r [s] (Sec. 4).
+
+    NC: RT (the median of a lognormal RT); V2I: tau_ul + E[tau_q] + tau_dl with
+    E[tau_q] = 1/(mu - lambda); SV2I: tau_ul + E[tau_f] + tau_dl with
+    E[tau_f] = (min + max)/2.
+    """
+    c = scenario.comm
+    if scheme == "NC":
+        return c.reaction_time_s
+    legs = c.tau_ul_s + c.tau_dl_s
+    if scheme == "V2I":
+        return legs + c.mean_queue_delay_s
+    if scheme == "SV2I":
+        return legs + 0.5 * (c.slice_latency_min_s + c.slice_latency_max_s)
+    raise InputError(f"scheme = {scheme!r} is not allowed: choose one of NC, V2I, SV2I")
+
+
+def reception_steps_for(scenario: Scenario, scheme: str, delay_s: float | None = None) -> int:
+    """r = ceil(delay / T_s) of eq. (Sec. 4) for the scheme's expected (or a given) delay."""
+    d = expected_delay(scenario, scheme) if delay_s is None else float(delay_s)
+    return reception_step(d, scenario.controller.sample_time_s)
+
+
+def stiffness(scenario: Scenario) -> float:
+    """Whole-vehicle longitudinal stiffness C = B C D M g [N] (tyre's linear region)."""
+    b, c, d, _ = scenario.tyre.coefficients
+    return F.longitudinal_stiffness(b, c, d, scenario.vehicle.mass_kg)
+
+
+def slip_limited_decel(scenario: Scenario, kappa_bar: float, model: str = "linear") -> float:
+    """Largest deceleration with slip <= kappa_bar [m/s^2].
+
+    linear
+        eq. (slip_ratio): (C/M) kappa_bar (the paper; ignores tyre saturation).
+    tyre
+        g mu(min(kappa_bar, kappa*)) of the Magic Formula, uniform load.
+    axle
+        both axles' slip <= kappa_bar with the brake split ``brakes.front_share``
+        and static load transfer: axle l needs mu_l = phi_l a / (g l_l'/L +- a h/L).
+    """
+    from v2xsafety.vehicle.braking import magic_formula_np, peak_slip
+
+    if not 0.0 < kappa_bar < 1.0:
+        raise InputError(f"max slip = {kappa_bar!r} is out of range: allowed (0, 1)")
+    if model == "linear":
+        return float(F.slip_to_accel(kappa_bar, stiffness(scenario), scenario.vehicle.mass_kg))
+    b, c, d, e = scenario.tyre.coefficients
+    k = min(kappa_bar, peak_slip(b, c, d, e))
+    mu = float(magic_formula_np(np.array([k]), b, c, d, e)[0][0])
+    if model == "tyre":
+        return F.G * mu
+    if model != "axle":
+        raise InputError(
+            f"decel model = {model!r} is not allowed: choose one of linear, tyre, axle"
+        )
+    v = scenario.vehicle
+    L, lf, h = v.wheelbase_m, v.cg_to_front_axle_m, v.cg_height_m
+    phi = scenario.brakes.front_share
+    # front: phi a <= mu (g (L - lf)/L + a h/L); rear: (1 - phi) a <= mu (g lf/L - a h/L)
+    a_f = mu * F.G * (L - lf) / L / max(phi - mu * h / L, 1e-12)
+    a_r = mu * F.G * lf / L / ((1.0 - phi) + mu * h / L)
+    if phi - mu * h / L <= 0.0:
+        a_f = math.inf
+    return float(min(a_f, a_r, F.G * mu))
+
+
+def _kinematics(scenario: Scenario) -> dict[str, float]:
+    sp = scenario.platoon.initial_speeds_kph
+    return {
+        "v_lead": sp[0] * KPH,
+        "v_follow": sp[1] * KPH,
+        "gap0": scenario.platoon.initial_gaps_m[0],
+        "a_lead": scenario.danger.lead_decel_mps2,
+        "tau_p": scenario.brakes.tau_p_s,
+        "spacing": scenario.controller.standstill_spacing_m,
+        "length": scenario.vehicle.length_m,
+        "ts": scenario.controller.sample_time_s,
+    }
+
+
+def position_gain(scenario: Scenario, scheme: str, dcp_si: float | None = None) -> float:
+    """K = c^p + theta Delta c^p + c_0^p [1/s^2] of the first follower (theta = 0 under NC)."""
+    g = Gains.from_params(scenario.controller)
+    d = g.delta_cp if dcp_si is None else dcp_si
+    return g.cp + g.cp0 + (0.0 if scheme == "NC" else d)
+
+
+def scheme_bounds(
+    scenario: Scenario,
+    scheme: str,
+    *,
+    max_slip: float | None = None,
+    final_gap_m: float | None = None,
+    delay_s: float | None = None,
+    dcp_si: float | None = None,
+) -> dict[str, Any]:
+    """Every Sec. 4 quantity of the first follower under one scheme.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    scheme : {"NC", "V2I", "SV2I"}
+    max_slip : float, optional
+        kappa_bar_max (default ``analysis.max_slip``).
+    final_gap_m : float, optional
+        Desired bumper-to-bumper standstill gap p_f (default ``analysis.final_gap_m``).
+    delay_s : float, optional
+        Warning delay [s] instead of the scheme's expected one.
+    dcp_si : float, optional
+        Delta c^p [1/s^2] instead of the scenario's.
+
+    Returns
+    -------
+    dict
+        ``r_steps``, ``delay_s``, ``max_decel_mps2`` (a*, eq. (max_decel) at k_bar
+        in the corrected model), ``max_slip`` ((M/C) a*), ``final_distance_bound_m``
+        (corrected eq. (final_relative_distance), bumper to bumper),
+        ``final_distance_envelope_m`` (largest bumper gap reachable with the tyre's
+        deceleration at kappa_bar), ``required_decel_mps2`` (corrected eq.
+        (max_accel) for p_f), and the literal ``*_literal`` values.
+    """
+    if scheme not in SCHEMES:
+        raise InputError(f"scheme = {scheme!r} is not allowed: choose one of NC, V2I, SV2I")
+    if scenario.platoon.n_vehicles < 2:
+        raise InputError("platoon.initial_speeds_kph has 1 entry: at least 2 vehicles needed")
+    kb = scenario.analysis.max_slip if max_slip is None else float(max_slip)
+    pf = scenario.analysis.final_gap_m if final_gap_m is None else float(final_gap_m)
+    k = _kinematics(scenario)
+    mass = scenario.vehicle.mass_kg
+    c_stiff = stiffness(scenario)
+    delay = expected_delay(scenario, scheme) if delay_s is None else float(delay_s)
+    r = reception_step(delay, k["ts"])
+    t_start = r * k["ts"] + k["tau_p"]
+    kp = position_gain(scenario, scheme, dcp_si)
+    common = (k["gap0"], k["spacing"], k["v_lead"], k["a_lead"], k["v_follow"], t_start, k["tau_p"])
+    a_star = float(F.consistent_decel(kp, *common))
+    a_lin = slip_limited_decel(scenario, kb, "linear")
+    a_tyre = slip_limited_decel(scenario, kb, "tyre")
+    a_axle = slip_limited_decel(scenario, kb, "axle")
+    bound = float(F.final_distance_bound(kp, a_lin, *common)) - k["length"]
+    envelope = (
+        float(F.final_gap(k["gap0"], k["v_lead"], k["a_lead"], k["v_follow"], a_tyre, t_start,
+                          k["tau_p"])) - k["length"]
+    )  # fmt: skip
+    req = F.required_decel(
+        pf + k["length"], k["gap0"], k["v_lead"], k["a_lead"], k["v_follow"], t_start, k["tau_p"]
+    )
+    # literal forms: horizon n = k_bar - k - r - tau_p in steps, errors at k + r + tau_p
+    a_used = min(a_star, a_lin)
+    n_steps = k["v_follow"] / a_used / k["ts"]
+    tl = max(t_start - k["tau_p"], 0.0)
+    x0 = k["v_lead"] * t_start - 0.5 * k["a_lead"] * tl * tl
+    xi = -k["gap0"] + k["v_follow"] * t_start
+    p_start = xi - x0 + k["spacing"]
+    v_start = k["v_follow"] - (k["v_lead"] - k["a_lead"] * tl)
+    g = Gains.from_params(scenario.controller)
+    dcp = 0.0 if scheme == "NC" else (g.delta_cp if dcp_si is None else dcp_si)
+    lit = float(
+        F.final_relative_distance_literal(c_stiff, mass, kb, g.cp, dcp, g.cp0, n_steps, p_start,
+                                          v_start)
+    )  # fmt: skip
+    # the paper's p_f is a (negative) spacing error: p_f = -(gap - (d - length))
+    pf_err = -(pf + k["length"] - k["spacing"])
+    lit_req = float(F.max_accel_literal(pf_err, g.cp, dcp, g.cp0, n_steps, p_start, v_start))
+    return {
+        "r_steps": int(r),
+        "delay_s": delay,
+        "position_gain_si": kp,
+        "max_decel_mps2": a_star,
+        "max_slip": float(F.accel_to_slip(a_star, c_stiff, mass)),
+        "slip_limited_decel_mps2": a_lin,
+        "tyre_limited_decel_mps2": a_tyre,
+        "axle_limited_decel_mps2": a_axle,
+        "final_distance_bound_m": bound,
+        "final_distance_envelope_m": envelope,
+        "required_decel_mps2": float(req),
+        "final_distance_literal": lit,
+        "required_decel_literal": lit_req,
+        "horizon_steps_literal": float(n_steps),
+    }
+
+
+def scenario_bounds(scenario: Scenario, **kw: Any) -> dict[str, dict[str, Any]]:
+    """:func:`scheme_bounds` for NC, V2I and SV2I."""
+    return {s: scheme_bounds(scenario, s, **kw) for s in SCHEMES}
