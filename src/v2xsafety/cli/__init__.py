@@ -18,7 +18,7 @@ from v2xsafety.cli.common import CliParser
 from v2xsafety.errors import InputError
 
 # Each name is a module v2xsafety.cli.<name> with ``register(subparsers)``.
-COMMANDS = ("scenario", "brake", "latency", "run", "reproduce")
+COMMANDS = ("scenario", "brake", "latency", "run", "reproduce", "bounds", "tune")
 
 __all__ = ["main", "build_parser"]
 

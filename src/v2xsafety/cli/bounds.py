@@ -1,0 +1,77 @@
+"""``v2xsafety bounds``: Sec. 4 bounds per scheme; the bound-vs-simulation figure."""
+
+from __future__ import annotations
+
+import argparse
+
+from v2xsafety.cli.common import add_json_arg, add_scenario_args, emit, load_from_args, nonneg_int
+
+KEYS = ("r_steps", "max_decel_mps2", "max_slip", "final_distance_bound_m", "required_decel_mps2")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "bounds",
+        help="Sec. 4 bounds per scheme (NC, V2I, SV2I); --figure: bound against simulation",
+        description=(
+            "Evaluate the paper's Sec. 4 formulas for the first follower of SCENARIO.toml under "
+            "NC, V2I and SV2I: r_steps, max_decel_mps2 and max_slip (eq. max_decel, kappa_max), "
+            "final_distance_bound_m (corrected eq. final_relative_distance, bumper to bumper, "
+            "under analysis.max_slip) and required_decel_mps2 (corrected eq. max_accel for "
+            "analysis.final_gap_m); the literal forms are reported as *_literal. With --figure "
+            "DIR, also simulate the paper's two cases and --random random scenarios and write "
+            "DIR/bound_vs_simulation.png/.pdf and DIR/bound_vs_simulation.csv."
+        ),
+    )
+    add_scenario_args(p)
+    p.add_argument("--figure", metavar="DIR", help="write the bound-vs-simulation figure to DIR")
+    p.add_argument(
+        "--random",
+        type=nonneg_int,
+        default=60,
+        help="random scenarios in the figure (default: 60)",
+    )
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the random scenarios")
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _text(res) -> str:
+    lines = [f"{'scheme':<6} " + " ".join(f"{k:>24}" for k in KEYS)]
+    for s, b in res["schemes"].items():
+        lines.append(f"{s:<6} " + " ".join(f"{b[k]:>24.4g}" for k in KEYS))
+    lines.append(
+        f"kappa_bar = {res['max_slip_limit']:g}, p_f = {res['final_gap_m']:g} m (bumper to "
+        "bumper); corrected forms (docs/model.md section 5); literal forms with --json"
+    )
+    if "figure" in res:
+        lines.append("figure: " + ", ".join(res["figure"]["files"]))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.analysis.bounds import scenario_bounds
+
+    sc = load_from_args(args)
+    b = scenario_bounds(sc)
+    out = {
+        "scenario": sc.name,
+        "max_slip_limit": sc.analysis.max_slip,
+        "final_gap_m": sc.analysis.final_gap_m,
+        "schemes": b,
+    }
+    out.update(b)  # keys NC, V2I, SV2I at the top level as well
+    if args.figure:
+        from pathlib import Path
+
+        from v2xsafety.analysis.validation import bound_figure, bound_vs_simulation
+        from v2xsafety.experiments.paper import case_scenario
+        from v2xsafety.io import write_table
+
+        cases = {c: case_scenario(c, args.overrides) for c in ("case1", "case2")}
+        res = bound_vs_simulation(cases, n_random=args.random, seed=args.seed)
+        files = bound_figure(res, args.figure)
+        files.append(write_table(Path(args.figure) / "bound_vs_simulation.csv", res["rows"]))
+        out["figure"] = {"files": [str(f) for f in files], "summary": res["summary"]}
+    emit(args, out, _text)
+    return 0

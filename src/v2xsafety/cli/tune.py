@@ -1,0 +1,109 @@
+"""``v2xsafety tune``: add-on gains under a slip limit, analytic and by simulation."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    emit,
+    load_from_args,
+    positive_int,
+    scheme_arg,
+)
+
+
+def _slip(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in (0, 1)") from None
+    if not 0.0 < v < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed (0, 1)")
+    return v
+
+
+def _gap(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1000] m") from None
+    if not 0.0 <= v <= 1000.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed [0, 1000] m")
+    return v
+
+
+def _gain(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in (0, 100]") from None
+    if not 0.0 < v <= 100.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed (0, 100]")
+    return v
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "tune",
+        help="tune Delta c^p, Delta c^v for a slip limit (analytic and simulated)",
+        description=(
+            "Find the add-on gains Delta c^p, Delta c^v (in controller.gain_unit) that maximise "
+            "the first follower's minimum bumper gap subject to simulated peak slip <= "
+            "--max-slip (front and rear axles), no collision and, with --final-gap, a standstill "
+            "gap >= P: a grid over [0, --max-gain]^2 in one batched simulation, each point on "
+            "several warning-delay draws, zoomed once, verified on 16 runs. Also prints the "
+            "analytic answer of the Sec. 4 model and the difference. Exit status 0: feasible; "
+            "1: no gains meet the limits (the best-effort gains are still printed, the reason "
+            "on stderr); 2: bad input."
+        ),
+    )
+    add_scenario_args(p)
+    p.add_argument(
+        "--max-slip", type=_slip, required=True, metavar="K", help="slip limit in (0, 1)"
+    )
+    p.add_argument("--final-gap", type=_gap, metavar="P", help="required standstill gap [m]")
+    p.add_argument("--scheme", type=scheme_arg, default="SV2I", help="NC, V2I or SV2I (default)")
+    p.add_argument("--grid", type=positive_int, default=15, help="grid points per axis (>= 2)")
+    p.add_argument("--max-gain", type=_gain, default=1.5, help="upper end of the gain grid")
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _text(d) -> str:
+    a = d["analytic"]
+    lines = [
+        f"{d['scheme']}: {'feasible' if d['feasible'] else 'INFEASIBLE'} for peak slip <= "
+        f"{d['max_slip_limit']:g}",
+        f"simulated: delta_cp = {d['delta_cp']:.4g}, delta_cv = {d['delta_cv']:.4g} -> "
+        f"max_slip {d['max_slip']:.4f}, collision {d['collision']}, min_gap {d['min_gap_m']:.3f} m"
+        f" (worst of {d['verify_worst']['runs']} runs: slip {d['verify_worst']['max_slip']:.4f}, "
+        f"min_gap {d['verify_worst']['min_gap_m']:.3f} m)",
+        f"analytic:  delta_cp = {a['delta_cp']:.4g}, delta_cv = {a['delta_cv']:.4g} "
+        f"(decel limit {a['decel_limit_mps2']:.3f} m/s^2, predicted gap "
+        f"{a['predicted_final_gap_m']:.3f} m)",
+        f"difference simulated - analytic: delta_cp {d['difference']['delta_cp']:+.4g}, "
+        f"delta_cv {d['difference']['delta_cv']:+.4g}; {d['n_simulated']} runs in "
+        f"{d['elapsed_s']:.1f} s",
+    ]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from v2xsafety.analysis.tuning import simulate_tune
+    from v2xsafety.errors import InputError
+
+    if args.grid < 2:
+        raise InputError(f"--grid = {args.grid} is out of range: allowed an integer >= 2")
+    sc = load_from_args(args)
+    res = simulate_tune(
+        sc, args.scheme, args.max_slip, args.final_gap, n_grid=args.grid, max_gain=args.max_gain
+    )
+    d = res.to_dict()
+    emit(args, d, _text)
+    if not res.feasible:
+        print(res.message, file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,176 @@
+"""Sec. 4 analysis: formulas on hand-computed values, monotonicity, CLI, tuning."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from v2xsafety.analysis import formulas as F
+from v2xsafety.analysis.bounds import scheme_bounds, slip_limited_decel
+from v2xsafety.experiments.paper import case_scenario
+
+CLI = [sys.executable, "-m", "v2xsafety.cli"]
+KIN = dict(gap0_m=20.0, v_lead=20.0, a_lead=5.0, v_follow=25.0, tau_p_s=0.05)
+
+
+def cli(*args):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300)
+
+
+def test_slip_relation_and_stiffness_hand_values():
+    c = F.longitudinal_stiffness(10.0, 1.9, 1.0, 1580.0)  # B C D M g
+    assert c == pytest.approx(10 * 1.9 * 1580 * 9.81, rel=1e-12)
+    assert F.slip_to_accel(0.1, c, 1580.0) == pytest.approx(18.639, abs=1e-3)
+    assert F.accel_to_slip(-18.639, c, 1580.0) == pytest.approx(0.1, abs=1e-5)
+    # MF at kappa = 0.1 on dry: mu = 0.95584 -> 9.377 m/s^2 (uniform load)
+    sc = case_scenario("case2")
+    assert slip_limited_decel(sc, 0.1, "tyre") == pytest.approx(9.81 * 0.955842, rel=1e-5)
+    # axle limit, rear: 0.3 a <= mu (g lf/L - a h/L) -> a = mu g lf/L / (0.3 + mu h/L)
+    mu, lf, L, h = 0.955842, 0.936, 2.34, 0.55
+    a_r = mu * 9.81 * lf / L / (0.3 + mu * h / L)
+    assert slip_limited_decel(sc, 0.1, "axle") == pytest.approx(a_r, rel=1e-5)
+
+
+def test_max_decel_is_the_control_law():
+    # u = -(0.1+0.04)(2-0) - (0.2+0.1)(3-1) - 0.08*2 - 0.05*3 = -0.28-0.6-0.16-0.15 = -1.19
+    assert F.max_decel(2.0, 0.0, 3.0, 1.0, 0.1, 0.2, 0.08, 0.05, 0.04, 0.1) == pytest.approx(1.19)
+    assert F.max_decel(2.0, 0.0, 3.0, 1.0, 0.1, 0.2, 0.08, 0.05, 0.04, 0.1, theta=0.0) == (
+        pytest.approx(0.2 + 0.4 + 0.16 + 0.15)
+    )
+
+
+def test_final_pose_literal_and_corrected():
+    assert F.final_pose_literal(1.0, 2.0, -0.5, 4.0) == pytest.approx(1 + 8 - 4)
+    assert F.final_pose(0.0, 20.0, -5.0, 2.0) == pytest.approx(40.0 - 10.0)
+    assert F.final_pose(0.0, 20.0, -5.0, 10.0) == pytest.approx(40.0)  # clipped at standstill
+
+
+def test_literal_bound_and_required_decel_hand_values():
+    # C kb / (M (cp+dcp)) (1 + n^2/2) - cp0 (p + v n)/(cp+dcp), C/M = 100, kb = 0.1
+    v = F.final_relative_distance_literal(158000.0, 1580.0, 0.1, 0.3, 0.2, 0.1, 2.0, -1.0, 0.5)
+    assert v == pytest.approx(10.0 / 0.5 * 3.0 - 0.1 * 0.0 / 0.5)
+    u = F.max_accel_literal(-4.0, 0.3, 0.2, 0.1, 2.0, 1.0, 0.5)
+    assert u == pytest.approx((-4.0 * 0.5 + 0.1 * 2.0) / 3.0)
+
+
+def test_corrected_kinematics_hand_values():
+    # lead: 20*0.05 + 400/10 = 41 m; follower: 25*0.1 + 625/16 = 41.5625 m
+    g = F.final_gap(20.0, 20.0, 5.0, 25.0, 8.0, 0.1, 0.05)
+    assert g == pytest.approx(20 + 41 - 41.5625)
+    a = F.required_decel(g, 20.0, 20.0, 5.0, 25.0, 0.1, 0.05)
+    assert a == pytest.approx(8.0)
+    assert F.required_decel(1e3, 20.0, 20.0, 5.0, 25.0, 0.1, 0.05) == math.inf
+
+
+def test_consistent_decel_solves_the_standstill_condition():
+    for k in (0.5, 2.0, 10.0):
+        a = F.consistent_decel(k, 20.0, 10.0, 20.0, 5.0, 25.0, 0.1, 0.05)
+        e_f = 10.0 - F.final_gap(20.0, 20.0, 5.0, 25.0, a, 0.1, 0.05)
+        assert a == pytest.approx(k * e_f, rel=1e-10)
+        assert F.tuned_position_gain(a, 20.0, 10.0, 20.0, 5.0, 25.0, 0.1, 0.05) == (
+            pytest.approx(k, rel=1e-8)
+        )
+
+
+@pytest.mark.parametrize("v_follow", [15.0, 25.0, 35.0])
+@pytest.mark.parametrize("a_cap", [4.0, 9.0, 18.0])
+def test_bound_monotone_in_r_and_dcp(v_follow, a_cap):
+    ts, tau = 0.01, 0.05
+
+    def bound(r, k):
+        return F.final_distance_bound(k, a_cap, 20.0, 10.0, 20.0, 5.0, v_follow, r * ts + tau, tau)
+
+    rs = np.arange(0, 120, 5)
+    ks = np.linspace(0.5, 20.0, 25)
+    b_r = np.array([bound(r, 2.0) for r in rs])
+    assert np.all(np.diff(b_r) < 0)  # shorter r -> larger bound (strictly)
+    b_k = np.array([bound(30, k) for k in ks])
+    assert np.all(np.diff(b_k) >= -1e-12)  # larger Delta c^p -> bound not smaller
+    req = [F.required_decel(5.0, 20.0, 20.0, 5.0, v_follow, r * ts + tau, tau) for r in rs]
+    finite = np.isfinite(req)
+    assert np.all(np.diff(np.asarray(req)[finite]) > 0)  # required decel falls as r shrinks
+
+
+def test_scheme_bounds_case2():
+    sc = case_scenario("case2")
+    b = {s: scheme_bounds(sc, s) for s in ("NC", "V2I", "SV2I")}
+    assert [b[s]["r_steps"] for s in ("NC", "V2I", "SV2I")] == [70, 7, 3]
+    assert b["SV2I"]["final_distance_bound_m"] > b["V2I"]["final_distance_bound_m"]
+    assert b["V2I"]["final_distance_bound_m"] > b["NC"]["final_distance_bound_m"]
+    assert b["SV2I"]["required_decel_mps2"] < b["NC"]["required_decel_mps2"]
+    # a larger Delta c^p raises the bound
+    hi = scheme_bounds(sc, "SV2I", dcp_si=5.0)["final_distance_bound_m"]
+    assert hi > b["SV2I"]["final_distance_bound_m"]
+
+
+def test_bounds_cli_json_and_bad_input(tmp_path):
+    r = cli("bounds", "scenarios/case2.toml", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for s in ("NC", "V2I", "SV2I"):
+        for k in ("r_steps", "max_decel_mps2", "max_slip", "final_distance_bound_m",
+                  "required_decel_mps2"):  # fmt: skip
+            assert k in d[s]
+    bad = cli("bounds", "scenarios/case2.toml", "--set", "analysis.max_slip=2")
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("error:") and "max_slip" in bad.stderr and "(0, 1)" in bad.stderr
+    assert "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "args, word",
+    [(["--max-slip", "0"], "--max-slip"), (["--max-slip", "0.1", "--final-gap", "-1"],
+                                            "--final-gap"), (["--max-slip", "x"], "--max-slip")],
+)  # fmt: skip
+def test_tune_bad_input(args, word):
+    r = cli("tune", "scenarios/case2.toml", *args)
+    assert r.returncode == 2
+    assert r.stderr.startswith("error:") and word in r.stderr and "Traceback" not in r.stderr
+
+
+def test_tune_reports_infeasibility_with_status_1():
+    r = cli("tune", "scenarios/case2.toml", "--max-slip", "0.01", "--scheme", "SV2I", "--json")
+    assert r.returncode == 1
+    assert json.loads(r.stdout)["feasible"] is False
+    assert r.stderr.startswith("infeasible:")
+
+
+def test_tune_finds_gains_with_rebalanced_brakes():
+    # the vehicle model's expected fix (front_share 0.8): tune must then succeed
+    r = cli("tune", "scenarios/case2.toml", "--max-slip", "0.10", "--scheme", "SV2I", "--json",
+            "--set", "brakes.front_share=0.8")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["max_slip"] <= 0.10 and not d["collision"] and d["min_gap_m"] > 0.0
+    assert d["verify_worst"]["max_slip"] <= 0.10
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="current brake split over-brakes the rear axle (slip ~0.22 even with zero add-on); "
+    "expected to pass after the vehicle merge (brakes.front_share ~ 0.8)",
+)
+def test_tune_case2_sv2i_requirement():
+    from v2xsafety.analysis.tuning import gain_scale
+    from v2xsafety.control.consensus import Gains
+    from v2xsafety.experiments.platoon import simulate_platoon
+
+    r = cli("tune", "scenarios/case2.toml", "--max-slip", "0.10", "--scheme", "SV2I", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    sc = case_scenario("case2")
+    sc = sc.replace(
+        controller=sc.controller.replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
+    )
+    assert Gains.from_params(sc.controller).delta_cp == pytest.approx(
+        d["delta_cp"] * gain_scale(sc)
+    )
+    res = simulate_platoon(sc, scheme="SV2I")
+    m = res.metrics
+    assert max(m["max_slip_front"][0, 1], m["max_slip_rear"][0, 1]) <= 0.10
+    assert not m["collision"][0, 1]
