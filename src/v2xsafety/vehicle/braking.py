@@ -26,6 +26,7 @@ METRIC_NAMES = (
     "abs_active_s",
     "wheel_locked_s",
 )
+SERIAL_BELOW = 16  # batches smaller than this run on the calling thread (same results)
 _METRIC_COLS = (
     k.M_DIST, k.M_TIME, k.M_MAX_DECEL, k.M_MFDD, k.M_SLIP_F, k.M_SLIP_R, k.M_ABS_S, k.M_LOCK_S,
 )  # fmt: skip
@@ -216,7 +217,8 @@ def run_braking_batch(
     if max_steps is None:
         max_steps = _step_budget(vp, v0, ar, dt)
     out = np.zeros((n, k.NM))
-    k.brake_batch(vp, v0, ar, float(dt), int(max_steps), out)
+    kernel = k.brake_batch if n >= SERIAL_BELOW else k.brake_batch_serial
+    kernel(vp, v0, ar, float(dt), int(max_steps), out)
     return out
 
 

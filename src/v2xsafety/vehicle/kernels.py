@@ -114,6 +114,10 @@ V_MOVING = 1.0  #: speed above which slip and lock are counted [m/s]
 LOCK_SLIP = 0.99  #: |slip| at or above which an axle counts as locked [-]
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
+# Helpers are inlined at the numba-IR level into their callers: a call between
+# njit functions that takes arrays costs reference-count calls, several times
+# the arithmetic of a step.
+_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
 
 
 @_jit
@@ -142,7 +146,7 @@ def magic_formula(kappa, b, c, d, e):
     return mu, dmu
 
 
-@_jit
+@_inline
 def mf_table(vp, i, kappa):
     """mu(kappa) and d mu / d kappa from row ``i``'s Magic Formula table, eq. (1.6a).
 
@@ -175,7 +179,7 @@ def mf_table(vp, i, kappa):
     return val, der
 
 
-@_jit
+@_inline
 def slip_ratio(omega, v, r_e):
     """kappa = (R_e omega - v) / max(R_e omega, v), eq. (1.5); 0 at standstill."""
     rw = r_e * omega
@@ -206,7 +210,7 @@ def init_state(state, i, v0, vp):
     state[i, S_FZ_R] = m * G * lf / lw
 
 
-@_jit
+@_inline
 def _abs_phase(phase, slip, t_req, t_now, active, s_rel, s_re):
     """Next ABS phase of one axle from its braking slip ``slip`` = -kappa, eq. (1.10)."""
     if not active or t_req <= 0.0:
@@ -222,7 +226,7 @@ def _abs_phase(phase, slip, t_req, t_now, active, s_rel, s_re):
     return phase
 
 
-@_jit
+@_inline
 def _brake_torque(phase, t_now, t_req, t_max, lag, rate, reapply, dt):
     """Brake torque after one step of the hydraulics, eq. (1.9), modulated by ABS.
 
@@ -251,7 +255,7 @@ def _brake_torque(phase, t_now, t_req, t_max, lag, rate, reapply, dt):
     return t_new
 
 
-@_jit
+@_inline
 def vehicle_step(state, i, a_req, vp, dt):
     """Advance vehicle row ``i`` by one step ``dt`` [s] in place.
 
@@ -389,8 +393,11 @@ def vehicle_step(state, i, a_req, vp, dt):
         mf = _JAC_EPS
     if mr < _JAC_EPS:
         mr = _JAC_EPS
-    q_f = g_f / (mf * mf)
-    q_r = g_r / (mr * mr)
+    mf2 = mf * mf
+    mr2 = mr * mr
+    inv_m2 = 1.0 / (mf2 * mr2)  # one division for both axles
+    q_f = g_f * mr2 * inv_m2
+    q_r = g_r * mf2 * inv_m2
     # g * d kappa / d omega = q R v,  -g * d kappa / d v = q R omega
     a_f = r_e * r_e * v * q_f * inv_jf
     b_f = r_e * rwf * q_f * inv_jf
@@ -399,8 +406,11 @@ def vehicle_step(state, i, a_req, vp, dt):
     b_r = r_e * rwr * q_r * inv_jr
     c_r = r_e * v * q_r * inv_m
     dd = (rwf * q_f + rwr * q_r + df_res) * inv_m
-    ip_f = 1.0 / (1.0 + dt * a_f)
-    ip_r = 1.0 / (1.0 + dt * a_r)
+    p_f = 1.0 + dt * a_f
+    p_r = 1.0 + dt * a_r
+    inv_p = 1.0 / (p_f * p_r)
+    ip_f = p_r * inv_p
+    ip_r = p_f * inv_p
     dt2 = dt * dt
     num = dt * f_v + dt2 * (c_f * f_wf * ip_f + c_r * f_wr * ip_r)
     den = 1.0 + dt * dd - dt2 * (c_f * b_f * ip_f + c_r * b_r * ip_r)
@@ -432,85 +442,85 @@ def vehicle_step(state, i, a_req, vp, dt):
     state[i, S_FX_R] = fx_r
 
 
-A_XB = 0  # aux: position where v crossed 0.8 v0 (-1: not yet) [m]
-A_XE = 1  # aux: position where v crossed 0.1 v0 [m]
-A_V0 = 2  # aux: initial speed [m/s]
-NA = 3
-
-
 @_jit
-def _track_start(state, i, v0, vp, out, aux):
-    """Initialise row ``i`` and its metric accumulators."""
+def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
+    """One straight-line stop of row ``i``: metrics into ``out[i]``, optional trace rows.
+
+    Accumulators live in local variables (no memory round trips per step).
+    Returns the number of trace rows written (``trace`` may have 0 rows).
+    """
     init_state(state, i, v0, vp)
-    for c in range(NM):
-        out[i, c] = 0.0
-    aux[i, A_XB] = -1.0
-    aux[i, A_XE] = -1.0
-    aux[i, A_V0] = state[i, S_V]
-    if state[i, S_V] <= 0.0:
-        out[i, M_STOPPED] = 1.0
-
-
-@_jit
-def _track_step(state, i, a_req, vp, dt, out, aux):
-    """One step of row ``i`` plus the metric updates; returns True once stopped."""
-    v_old = state[i, S_V]
-    x_old = state[i, S_X]
-    vehicle_step(state, i, a_req, vp, dt)
-    out[i, M_STEPS] += 1.0
-    v = state[i, S_V]
-    x = state[i, S_X]
-    v0 = aux[i, A_V0]
+    v0 = state[i, S_V]
     v_b = 0.8 * v0
     v_e = 0.1 * v0
-    if aux[i, A_XB] < 0.0 and v <= v_b < v_old:
-        aux[i, A_XB] = x_old + (x - x_old) * (v_old - v_b) / (v_old - v)
-    if aux[i, A_XE] < 0.0 and v <= v_e < v_old:
-        aux[i, A_XE] = x_old + (x - x_old) * (v_old - v_e) / (v_old - v)
-    dec = -state[i, S_A]
-    if dec > out[i, M_MAX_DECEL]:
-        out[i, M_MAX_DECEL] = dec
-    if state[i, S_ABS_F] != ABS_OFF or state[i, S_ABS_R] != ABS_OFF:
-        out[i, M_ABS_S] += 1.0
-    if v > V_MOVING:
-        sf = abs(state[i, S_KAPPA_F])
-        sr = abs(state[i, S_KAPPA_R])
-        if sf > out[i, M_SLIP_F]:
-            out[i, M_SLIP_F] = sf
-        if sr > out[i, M_SLIP_R]:
-            out[i, M_SLIP_R] = sr
-        if sf >= LOCK_SLIP or sr >= LOCK_SLIP:
-            out[i, M_LOCK_S] += 1.0
-    if v <= 0.0:
-        out[i, M_STOPPED] = 1.0
-        return True
-    return False
-
-
-@_jit
-def _track_finish(state, i, dt, out, aux):
-    """Turn the accumulators of row ``i`` into the metrics ``M_*``."""
+    x_b = -1.0
+    x_e = -1.0
+    max_decel = 0.0
+    slip_f = 0.0
+    slip_r = 0.0
+    abs_steps = 0
+    lock_steps = 0
+    steps = 0
+    stopped = v0 <= 0.0
+    n_tr = 0
+    n_keep = trace.shape[0]
+    if n_keep > 0:
+        trace[0, 0] = 0.0
+        for c in range(NS):
+            trace[0, c + 1] = state[i, c]
+        n_tr = 1
+    while not stopped and steps < max_steps:
+        v_old = state[i, S_V]
+        x_old = state[i, S_X]
+        vehicle_step(state, i, a_req, vp, dt)
+        steps += 1
+        v = state[i, S_V]
+        if v <= v_b and x_b < 0.0:
+            x = state[i, S_X]
+            x_b = x_old + (x - x_old) * (v_old - v_b) / (v_old - v)
+        if v <= v_e and x_e < 0.0:
+            x = state[i, S_X]
+            x_e = x_old + (x - x_old) * (v_old - v_e) / (v_old - v)
+        dec = -state[i, S_A]
+        if dec > max_decel:
+            max_decel = dec
+        if state[i, S_ABS_F] != ABS_OFF or state[i, S_ABS_R] != ABS_OFF:
+            abs_steps += 1
+        if v > V_MOVING:
+            sf = abs(state[i, S_KAPPA_F])
+            sr = abs(state[i, S_KAPPA_R])
+            if sf > slip_f:
+                slip_f = sf
+            if sr > slip_r:
+                slip_r = sr
+            if sf >= LOCK_SLIP or sr >= LOCK_SLIP:
+                lock_steps += 1
+        elif v <= 0.0:
+            stopped = True
+        if n_tr < n_keep and (steps % every == 0 or stopped):
+            trace[n_tr, 0] = steps * dt
+            for c in range(NS):
+                trace[n_tr, c + 1] = state[i, c]
+            n_tr += 1
     out[i, M_DIST] = state[i, S_X]
-    out[i, M_TIME] = out[i, M_STEPS] * dt
-    out[i, M_ABS_S] *= dt
-    out[i, M_LOCK_S] *= dt
-    v0 = aux[i, A_V0]
-    v_b = 0.8 * v0
-    v_e = 0.1 * v0
-    x_b = aux[i, A_XB]
-    x_e = aux[i, A_XE]
+    out[i, M_TIME] = steps * dt
+    out[i, M_MAX_DECEL] = max_decel
     if x_e > x_b >= 0.0:
         out[i, M_MFDD] = (v_b * v_b - v_e * v_e) / (2.0 * (x_e - x_b))
     else:
         out[i, M_MFDD] = np.nan
-
-
-CHUNK = 1  #: rows advanced in lockstep by one thread (instruction-level parallelism)
+    out[i, M_SLIP_F] = slip_f
+    out[i, M_SLIP_R] = slip_r
+    out[i, M_ABS_S] = abs_steps * dt
+    out[i, M_LOCK_S] = lock_steps * dt
+    out[i, M_STOPPED] = 1.0 if stopped else 0.0
+    out[i, M_STEPS] = steps
+    return n_tr
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
 def brake_batch(vp, v0, a_req, dt, max_steps, out):
-    """Independent straight-line stops, one per row, in parallel.
+    """Independent straight-line stops, one per row, in parallel over rows.
 
     Parameters
     ----------
@@ -529,58 +539,34 @@ def brake_batch(vp, v0, a_req, dt, max_steps, out):
 
     Notes
     -----
-    Threads take chunks of ``CHUNK`` rows and advance them in lockstep so that
-    the independent rows overlap in the CPU pipeline.  Rows never interact
-    (no reductions across rows), and every row runs exactly the same
-    operations whatever its chunk, so results are bit-identical whatever the
-    batch size or thread count.
+    Rows never interact (no reductions across rows) and each row runs the
+    same operations whichever thread takes it, so every row's result is
+    bit-identical whatever the batch size or thread count.
     """
     n = vp.shape[0]
     state = np.zeros((n, NS))
-    aux = np.zeros((n, NA))
-    n_chunks = (n + CHUNK - 1) // CHUNK
-    for ch in nb.prange(n_chunks):
-        lo = ch * CHUNK
-        hi = min(lo + CHUNK, n)
-        for i in range(lo, hi):
-            _track_start(state, i, v0[i], vp, out, aux)
-        for _ in range(max_steps):
-            running = 0
-            for i in range(lo, hi):
-                if out[i, M_STOPPED] == 0.0:
-                    _track_step(state, i, a_req[i], vp, dt, out, aux)
-                    running += 1
-            if running == 0:
-                break
-        for i in range(lo, hi):
-            _track_finish(state, i, dt, out, aux)
+    no_trace = np.zeros((0, NS + 1))
+    for i in nb.prange(n):
+        _run_row(state, i, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
+
+
+@_jit
+def brake_batch_serial(vp, v0, a_req, dt, max_steps, out):
+    """:func:`brake_batch` on the calling thread (small batches: no pool wake-up)."""
+    n = vp.shape[0]
+    state = np.zeros((n, NS))
+    no_trace = np.zeros((0, NS + 1))
+    for i in range(n):
+        _run_row(state, i, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
 
 
 @_jit
 def brake_trace(vp, v0, a_req, dt, max_steps, every, out, trace):
     """One stop of row 0 of ``vp``, recording every ``every``-th step into ``trace``.
 
-    ``trace[:, 0]`` is time [s], ``trace[:, 1:]`` the state columns.  Returns
-    the number of trace rows written (the first is t = 0, the last the stop).
+    ``trace[:, 0]`` is time [s], ``trace[:, 1:]`` the state columns; ``out`` has
+    shape (1, NM).  Returns the number of trace rows written (the first is
+    t = 0, the last the stop).
     """
     state = np.zeros((1, NS))
-    aux = np.zeros((1, NA))
-    _track_start(state, 0, v0, vp, out, aux)
-    n_tr = 0
-    if trace.shape[0] > 0:
-        trace[0, 0] = 0.0
-        for c in range(NS):
-            trace[0, c + 1] = state[0, c]
-        n_tr = 1
-    steps = 0
-    stopped = out[0, M_STOPPED] > 0.0
-    while not stopped and steps < max_steps:
-        stopped = _track_step(state, 0, a_req, vp, dt, out, aux)
-        steps += 1
-        if n_tr < trace.shape[0] and (steps % every == 0 or stopped):
-            trace[n_tr, 0] = steps * dt
-            for c in range(NS):
-                trace[n_tr, c + 1] = state[0, c]
-            n_tr += 1
-    _track_finish(state, 0, dt, out, aux)
-    return n_tr
+    return _run_row(state, 0, v0, a_req, vp, dt, max_steps, out, trace, every)
