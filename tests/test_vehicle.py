@@ -235,6 +235,20 @@ def test_halving_the_step_changes_stopping_distance_below_1_percent(overrides, d
     assert abs(s2 - s1) / s1 < 0.01, (s1, s2)
 
 
+@pytest.mark.parametrize("a", [1.0, 3.0])
+def test_low_speed_is_not_stiff(a):
+    """Below 3 m/s the wheel mode's eigenvalue (~ -8500/v 1/s) is far beyond explicit
+    Euler's 2/dt; the linearly implicit step (1.11) keeps the measured deceleration at the
+    request (1e-2 m/s^2) with no slip oscillation (no sign changes) down to the stop."""
+    res = simulate_braking(scen(), [20.0], decel_request=a, trace=True, trace_every=1)
+    tr = res.trace
+    m = (tr["v_mps"] > 0.0) & (tr["v_mps"] < 3.0) & (tr["time_s"] > 0.5)
+    assert m.sum() > 100
+    assert np.max(np.abs(tr["a_mps2"][m] + a)) < 1e-2
+    assert np.all(np.diff(np.sign(tr["slip_front"][m])) == 0)
+    assert np.all(np.diff(np.sign(tr["slip_rear"][m])) == 0)
+
+
 def _mixed_batch(n: int):
     rows, v0, ar = [], [], []
     for j in range(n):

@@ -113,11 +113,11 @@ NM = 10
 V_MOVING = 1.0  #: speed above which slip and lock are counted [m/s]
 LOCK_SLIP = 0.99  #: |slip| at or above which an axle counts as locked [-]
 
-_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+_jit = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 # Helpers are inlined at the numba-IR level into their callers: a call between
 # njit functions that takes arrays costs reference-count calls, several times
 # the arithmetic of a step.
-_inline = nb.njit(cache=True, fastmath=False, nogil=True, inline="always")
+_inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")
 
 
 @_jit
@@ -432,12 +432,22 @@ def vehicle_step(state, i, a_req, vp, dt):
             wr_new = 0.0
 
     state[i, S_X] += 0.5 * dt * (v + v_new)
-    state[i, S_A] = (v_new - v) / dt
+    state[i, S_A] = (v_new - v) * (1.0 / dt)
     state[i, S_V] = v_new
     state[i, S_OMEGA_F] = wf_new
     state[i, S_OMEGA_R] = wr_new
-    state[i, S_KAPPA_F] = slip_ratio(wf_new, v_new, r_e)
-    state[i, S_KAPPA_R] = slip_ratio(wr_new, v_new, r_e)
+    # (1.5) with one division for both axles
+    rwf = r_e * wf_new
+    rwr = r_e * wr_new
+    mf = rwf if rwf > v_new else v_new
+    mr = rwr if rwr > v_new else v_new
+    if mf >= _KAPPA_EPS and mr >= _KAPPA_EPS:
+        inv = 1.0 / (mf * mr)
+        state[i, S_KAPPA_F] = (rwf - v_new) * mr * inv
+        state[i, S_KAPPA_R] = (rwr - v_new) * mf * inv
+    else:
+        state[i, S_KAPPA_F] = slip_ratio(wf_new, v_new, r_e)
+        state[i, S_KAPPA_R] = slip_ratio(wr_new, v_new, r_e)
     state[i, S_FX_F] = fx_f
     state[i, S_FX_R] = fx_r
 
@@ -518,7 +528,7 @@ def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
     return n_tr
 
 
-@nb.njit(cache=True, parallel=True, nogil=True)
+@nb.njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def brake_batch(vp, v0, a_req, dt, max_steps, out):
     """Independent straight-line stops, one per row, in parallel over rows.
 
