@@ -328,7 +328,7 @@ def test_full_brake_convention():
 
 # ------------------------------------------------------------ physical properties (hypothesis)
 
-_settings = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+_settings = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @_settings
