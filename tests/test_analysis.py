@@ -30,10 +30,13 @@ def test_slip_relation_and_stiffness_hand_values():
     # MF at kappa = 0.1 on dry: mu = 0.95584 -> 9.377 m/s^2 (uniform load)
     sc = case_scenario("case2")
     assert slip_limited_decel(sc, 0.1, "tyre") == pytest.approx(9.81 * 0.955842, rel=1e-5)
-    # axle limit, rear: 0.3 a <= mu (g lf/L - a h/L) -> a = mu g lf/L / (0.3 + mu h/L)
+    # axle limits with front share s: rear (1 - s) a <= mu (g lf/L - a h/L),
+    # front s a <= mu (g (L - lf)/L + a h/L); the smaller one binds
     mu, lf, L, h = 0.955842, 0.936, 2.34, 0.55
-    a_r = mu * 9.81 * lf / L / (0.3 + mu * h / L)
-    assert slip_limited_decel(sc, 0.1, "axle") == pytest.approx(a_r, rel=1e-5)
+    share = sc.brakes.front_share
+    a_r = mu * 9.81 * lf / L / ((1 - share) + mu * h / L)
+    a_f = mu * 9.81 * (L - lf) / L / (share - mu * h / L) if share > mu * h / L else np.inf
+    assert slip_limited_decel(sc, 0.1, "axle") == pytest.approx(min(a_r, a_f), rel=1e-5)
 
 
 def test_max_decel_is_the_control_law():
@@ -140,22 +143,9 @@ def test_tune_reports_infeasibility_with_status_1():
     assert r.stderr.startswith("infeasible:")
 
 
-def test_tune_finds_gains_with_rebalanced_brakes():
-    # the vehicle model's expected fix (front_share 0.8): tune must then succeed
-    r = cli("tune", "scenarios/case2.toml", "--max-slip", "0.10", "--scheme", "SV2I", "--json",
-            "--set", "brakes.front_share=0.8")  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    d = json.loads(r.stdout)
-    assert d["max_slip"] <= 0.10 and not d["collision"] and d["min_gap_m"] > 0.0
-    assert d["verify_worst"]["max_slip"] <= 0.10
-
-
-@pytest.mark.xfail(
-    strict=False,
-    reason="current brake split over-brakes the rear axle (slip ~0.22 even with zero add-on); "
-    "expected to pass after the vehicle merge (brakes.front_share ~ 0.8)",
-)
 def test_tune_case2_sv2i_requirement():
+    """Issue 6: tune case2 --max-slip 0.10 --scheme SV2I returns gains whose simulated peak
+    slip is at most 0.10 and that avoid the collision (checked again by a fresh simulation)."""
     from v2xsafety.analysis.tuning import gain_scale
     from v2xsafety.control.consensus import Gains
     from v2xsafety.experiments.platoon import simulate_platoon

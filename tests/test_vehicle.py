@@ -199,14 +199,19 @@ def test_abs_holds_slip_near_the_peak(surface):
     assert res.metrics["max_slip_rear"][0] < 0.5
 
 
+A_HARSH = 9.0  # [m/s^2] a harsh stop just below the dry road's capacity
+
+
 def test_load_transfer_raises_rear_slip():
-    """Paper Sec. 5: load transfer reduces the rear tyres' capacity, so rear slip exceeds
-    front slip. At a 6 m/s^2 request with the 70/30 brake split: rear > front with the
-    default CG height; with h -> 0.05 m (almost no transfer) the order reverses."""
-    hi = simulate_braking(scen(), [100.0], decel_request=6.0, trace=True, trace_every=1)
+    """Paper Sec. 5: in a harsh stop load transfer reduces the rear tyres' capacity, so rear
+    slip exceeds front slip. At a 9 m/s^2 request with the 80/20 brake split (the ideal
+    split is (b + h a/g)/L = 0.82 there): rear > front with the default CG height; with
+    h -> 0.05 m (almost no transfer, ideal split 0.62) the order reverses."""
+    hi = simulate_braking(scen(), [100.0], decel_request=A_HARSH, trace=True, trace_every=1)
     lo = simulate_braking(
-        scen("vehicle.cg_height_m=0.05"), [100.0], decel_request=6.0, trace=True, trace_every=1
-    )
+        scen("vehicle.cg_height_m=0.05"), [100.0], decel_request=A_HARSH, trace=True,
+        trace_every=1,
+    )  # fmt: skip
     m = hi.trace["v_mps"] > 10.0
     assert np.mean(-hi.trace["slip_rear"][m]) > 1.1 * np.mean(-hi.trace["slip_front"][m])
     m = lo.trace["v_mps"] > 10.0
@@ -216,7 +221,7 @@ def test_load_transfer_raises_rear_slip():
     m = hi.trace["v_mps"] > 10.0
     fz_f = np.median(hi.trace["fz_front_n"][m])
     static = veh.mass_kg * k.G * (veh.wheelbase_m - veh.cg_to_front_axle_m) / veh.wheelbase_m
-    expected = static + veh.mass_kg * 6.0 * veh.cg_height_m / veh.wheelbase_m
+    expected = static + veh.mass_kg * A_HARSH * veh.cg_height_m / veh.wheelbase_m
     assert fz_f == pytest.approx(expected, rel=0.01)
 
 

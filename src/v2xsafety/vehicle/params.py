@@ -110,7 +110,11 @@ class BrakeParams(Params):
         1.0e5, "N m/s", "largest rate of change of brake torque per axle", gt=0.0, le=1e7
     )
     front_share: float = param(
-        0.70, "", "share of the requested brake force on the front axle", gt=0.0, lt=1.0
+        0.80,
+        "",
+        "share of the requested brake force on the front axle (fixed split)",
+        gt=0.0,
+        lt=1.0,
     )
 
 

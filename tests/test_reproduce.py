@@ -1,0 +1,156 @@
+"""The paper's findings (Sec. 5), reproduced end to end by ``v2xsafety reproduce``.
+
+Statements about one scheme against another are checked on the Monte Carlo
+means (they are statements about the scheme, not one draw of its delay); the
+rest on the representative run 0 of the default seed, which the figures show.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tests.helpers import assert_input_error, run_cli
+from v2xsafety.experiments.paper import reproduce
+from v2xsafety.experiments.platoon import simulate_platoon
+from v2xsafety.scenario import load_scenario
+from v2xsafety.vehicle.kernels import ABS_RELEASE
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def repro(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    return reproduce(out, seed=0, n_mc=100), out
+
+
+def test_case1_no_collision_under_any_scheme(repro):
+    res, _ = repro
+    for s in ("NC", "V2I", "SV2I"):
+        assert not res.row("case1", s)["collision"], s
+        assert res.mc("case1", s)["collision_probability"] == 0.0, s
+
+
+def test_case1_nc_reaches_dry_road_capacity_with_abs_cycling(repro):
+    """Paper: NC drives the follower to about 10 m/s^2, ABS active, slip oscillating near
+    saturation (about 22 % on dry road)."""
+    res, _ = repro
+    nc = res.row("case1", "NC")
+    assert nc["max_decel_mps2"] >= 9.0
+    assert nc["abs_active_s"] >= 0.3
+    assert 0.15 <= max(nc["max_slip_front"], nc["max_slip_rear"]) <= 0.30
+    # oscillation: the ABS goes through several release phases (full-rate trace of run 0)
+    sc = res.results[("case1", "NC")].scenario
+    full = simulate_platoon(sc.replace(sim=sc.sim.replace(trace_every=1)), n_runs=1)
+    tr = full.vehicle_trace(1)
+    releases = sum(
+        int(np.sum(np.diff((tr[f"abs_{a}"] == ABS_RELEASE).astype(int)) == 1))
+        for a in ("front", "rear")
+    )
+    assert releases >= 3
+
+
+def _peak(d, suffix=""):
+    return max(d[f"max_slip_front{suffix}"], d[f"max_slip_rear{suffix}"])
+
+
+def test_case1_peak_slip_ordering(repro):
+    """Paper: peak slip NC > V2I > SV2I (Case 1).
+
+    NC > V2I and NC > SV2I hold on run 0 and on the Monte Carlo means. V2I and SV2I differ
+    by about 40 ms of mean delay; in Case 1 the request right after an early warning is
+    dominated by the position error and barely depends on that difference, so the two peak
+    slips agree within 2 % (relative) instead of being ordered (docs/assumptions.md).
+    """
+    res, _ = repro
+    nc, v2i, sv2i = (res.row("case1", s) for s in ("NC", "V2I", "SV2I"))
+    assert _peak(nc) > 1.5 * _peak(v2i) and _peak(nc) > 1.5 * _peak(sv2i)
+    m = {s: res.mc("case1", s) for s in ("NC", "V2I", "SV2I")}
+    assert _peak(m["NC"], "_mean") > 1.5 * max(_peak(m["V2I"], "_mean"), _peak(m["SV2I"], "_mean"))
+    assert _peak(m["V2I"], "_mean") == pytest.approx(_peak(m["SV2I"], "_mean"), rel=0.02)
+
+
+def test_case2_nc_collides_v2i_sv2i_do_not(repro):
+    res, _ = repro
+    nc = res.row("case2", "NC")
+    assert nc["collision"]
+    assert 1.0 <= nc["collision_time_s"] <= 4.0
+    for s in ("V2I", "SV2I"):
+        assert not res.row("case2", s)["collision"], s
+    assert res.mc("case2", "SV2I")["collision_probability"] == 0.0
+    assert res.mc("case2", "V2I")["collision_probability"] <= 0.05
+
+
+def test_case2_requested_exceeds_measured_under_nc(repro):
+    """Paper Fig. 5: under NC the request is not achievable; the measured deceleration is
+    capped by the tyres."""
+    res, _ = repro
+    nc = res.row("case2", "NC")
+    assert nc["max_requested_decel_mps2"] > 1.5 * nc["max_decel_mps2"]
+    assert nc["max_requested_decel_mps2"] > res.row("case2", "V2I")["max_requested_decel_mps2"]
+
+
+def test_case2_sv2i_slip_near_7_percent_and_v2i_below_nc(repro):
+    """Paper: SV2I keeps the slip around 7 %; V2I stays below NC. On the Monte Carlo means
+    V2I (queueing delay, mean 65 ms) also has a higher peak slip than SV2I (25 ms)."""
+    res, _ = repro
+    assert 0.05 <= _peak(res.row("case2", "SV2I")) <= 0.09
+    assert _peak(res.row("case2", "V2I")) < _peak(res.row("case2", "NC"))
+    m = {s: _peak(res.mc("case2", s), "_mean") for s in ("NC", "V2I", "SV2I")}
+    assert m["NC"] > m["V2I"] > m["SV2I"]
+    assert 0.05 <= m["SV2I"] <= 0.09
+
+
+def test_outputs_load_in_pandas(repro):
+    _, out = repro
+    df = pd.read_csv(out / "metrics.csv")
+    assert list(df["case"]) == ["case1"] * 3 + ["case2"] * 3
+    assert list(df["scheme"]) == ["NC", "V2I", "SV2I"] * 2
+    for col in ("warning_delay_s", "collision", "collision_time_s", "impact_speed_mps", "min_gap_m",
+                "final_gap_m", "max_slip_front", "max_slip_rear", "max_decel_mps2",
+                "max_requested_decel_mps2", "abs_active_s", "stopping_distance_m"):  # fmt: skip
+        assert col in df.columns, col
+    pq = pd.read_parquet(out / "metrics.parquet")
+    pd.testing.assert_frame_equal(df, pq, check_dtype=False)
+    mc = pd.read_parquet(out / "montecarlo.parquet")
+    assert (mc["runs"] == 100).all()
+    for stem in ("case1_speed_accel", "case1_slip", "case2_position_decel", "case2_slip"):
+        for ext in ("png", "pdf"):
+            assert (out / "figures" / f"{stem}.{ext}").stat().st_size > 10_000
+    tr = pd.read_parquet(out / "traces" / "case2_NC.parquet")
+    assert {"time_s", "vehicle", "speed_mps", "slip_front", "slip_rear"} <= set(tr.columns)
+    sc = load_scenario(out / "scenarios" / "case2_SV2I.toml")
+    assert sc.comm.scheme == "SV2I" and sc.platoon.initial_speeds_kph == (85.0, 110.0)
+    assert not list(out.rglob(".*.tmp")), "no temporary files left behind"
+
+
+def test_rerun_from_resolved_scenario_reproduces_row(repro, tmp_path):
+    """Any result can be re-run from the resolved scenario written next to it."""
+    res, out = repro
+    proc = run_cli(
+        "run", str(out / "scenarios" / "case2_NC.toml"), "--json", "--out", str(tmp_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads(proc.stdout)["followers"][0]
+    ref = res.row("case2", "NC")
+    for k in ("collision_time_s", "min_gap_m", "max_slip_front", "max_decel_mps2"):
+        assert row[k] == pytest.approx(ref[k], rel=1e-12), k
+    assert (tmp_path / "scenario.toml").exists() and (tmp_path / "trace.parquet").exists()
+
+
+def test_reproduce_cli_json_and_errors(tmp_path):
+    proc = run_cli(
+        "reproduce", "--out", str(tmp_path / "r"), "--runs", "3", "--no-figures", "--json"
+    )
+    assert proc.returncode == 0, proc.stderr
+    obj = json.loads(proc.stdout)
+    assert len(obj["metrics"]) == 6 and obj["runs"] == 3
+    assert_input_error(run_cli("reproduce", "--runs", "0"), "--runs", ">= 1")
+    assert_input_error(run_cli("reproduce", "--seed", "-1"), "--seed")
+    assert_input_error(run_cli("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
+    assert_input_error(run_cli("run", "nope.toml"), "does not exist")
+    assert_input_error(run_cli("run", "scenarios/case1.toml", "--scheme", "4G"), "--scheme")
