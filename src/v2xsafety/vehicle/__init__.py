@@ -8,30 +8,19 @@ loop lives in :mod:`v2xsafety.vehicle.kernels` (numba); this package builds
 the parameter arrays and post-processes.  Equations: docs/model.md, section 1.
 """
 
-from v2xsafety.vehicle.braking import (
-    BrakingResult,
-    pack_vehicle_params,
-    peak_slip,
-    simulate_braking,
-)
-from v2xsafety.vehicle.params import (
-    MAGIC_FORMULA,
-    SURFACES,
-    AbsParams,
-    BrakeParams,
-    TyreParams,
-    VehicleParams,
-)
+from v2xsafety._lazy import attach
 
-__all__ = [
-    "MAGIC_FORMULA",
-    "SURFACES",
-    "AbsParams",
-    "BrakeParams",
-    "BrakingResult",
-    "TyreParams",
-    "VehicleParams",
-    "pack_vehicle_params",
-    "peak_slip",
-    "simulate_braking",
-]
+__getattr__, __dir__, __all__ = attach(
+    __name__,
+    {
+        "braking": ["BrakingResult", "pack_vehicle_params", "peak_slip", "simulate_braking"],
+        "params": [
+            "MAGIC_FORMULA",
+            "SURFACES",
+            "AbsParams",
+            "BrakeParams",
+            "TyreParams",
+            "VehicleParams",
+        ],
+    },
+)
