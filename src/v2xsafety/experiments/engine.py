@@ -88,9 +88,12 @@ SLIP_MIN_SPEED = 1.0
 
 @njit(cache=True)
 def init_rows(state, v0, x0, vp):
-    """Every row r rolling freely at speed ``v0[r]`` [m/s] from position ``x0[r]`` [m]."""
+    """Every row r rolling freely at speed ``v0[r]`` [m/s] from position ``x0[r]`` [m].
+
+    ``vp`` holds one parameter row shared by every vehicle (identical vehicles).
+    """
     for r in range(state.shape[0]):
-        vk.init_state(state, r, v0[r], vp)
+        vk.init_state_row(state, r, v0[r], vp, 0)
         state[r, vk.S_X] = x0[r]
 
 
@@ -213,7 +216,7 @@ def _simulate_one(
         # --- vehicle dynamics, every dt ---
         for _s in range(substeps):
             for i in range(n):
-                vk.vehicle_step(state, r0 + i, a_req[i], vp, dt)
+                vk.vehicle_step_row(state, r0 + i, a_req[i], vp, 0, dt)
             step += 1
             tt = step * dt
             for i in range(n):
@@ -329,7 +332,8 @@ def run_kernel(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run the batched platoon kernel (arrays in, arrays out); see :func:`simulate_platoon`.
 
-    ``state`` (B*N, NS) and ``vp`` (B*N, NP) hold one row per vehicle, scenario-major;
+    ``state`` (B*N, NS) holds one row per vehicle, scenario-major; ``vp`` (1, NP) the
+    parameter row every (identical) vehicle shares;
     ``gains`` (B, 6) holds each run's SI gains (cp, cv, cp0, cv0, delta_cp, delta_cv), so
     one batch can sweep the gains.
     Returns ``metrics`` (B, N, len(METRICS)) and ``trace`` (n_trace, N, samples, NCH).

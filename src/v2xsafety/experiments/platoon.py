@@ -179,7 +179,7 @@ def simulate_platoon(
 
     # arrays: one row per vehicle, scenario-major
     row = pack_vehicle_params(sc)
-    vp = np.ascontiguousarray(np.tile(row, (n_runs * n, 1)))
+    vp = np.ascontiguousarray(row[None, :])  # one row shared by the identical vehicles
     state = np.zeros((n_runs * n, vk.NS))
     speeds = np.asarray(sc.platoon.initial_speeds_kph) * KPH
     gaps = np.asarray(sc.platoon.initial_gaps_m)

@@ -195,17 +195,23 @@ def init_state(state, i, v0, vp):
 
     Loads are static, slip zero, ABS off; the caller may then set ``state[i, S_X]``.
     """
-    for k in range(NS):
-        state[i, k] = 0.0
+    init_state_row(state, i, v0, vp, i)
+
+
+@_jit
+def init_state_row(state, i, v0, vp, k):
+    """:func:`init_state` with the parameters in row ``k`` of ``vp``."""
+    for c in range(NS):
+        state[i, c] = 0.0
     if v0 < 0.0:
         v0 = 0.0
-    r_e = vp[i, P_RE]
+    r_e = vp[k, P_RE]
     state[i, S_V] = v0
     state[i, S_OMEGA_F] = v0 / r_e
     state[i, S_OMEGA_R] = v0 / r_e
-    m = vp[i, P_MASS]
-    lw = vp[i, P_WHEELBASE]
-    lf = vp[i, P_LF]
+    m = vp[k, P_MASS]
+    lw = vp[k, P_WHEELBASE]
+    lf = vp[k, P_LF]
     state[i, S_FZ_F] = m * G * (lw - lf) / lw
     state[i, S_FZ_R] = m * G * lf / lw
 
@@ -256,7 +262,7 @@ def _brake_torque(phase, t_now, t_req, t_max, lag, rate, reapply, dt):
 
 
 @_inline
-def vehicle_step(state, i, a_req, vp, dt):
+def vehicle_step_row(state, i, a_req, vp, k, dt):
     """Advance vehicle row ``i`` by one step ``dt`` [s] in place.
 
     Parameters
@@ -264,12 +270,14 @@ def vehicle_step(state, i, a_req, vp, dt):
     state : ndarray, shape (n, NS)
         Vehicle states; row ``i`` is updated.
     i : int
-        Row.
+        State row.
     a_req : float
         Requested longitudinal acceleration [m/s^2]: negative brakes, positive
         drives; ``a_req <= FULL_BRAKE_MPS2`` (e.g. ``-inf``) is full braking.
-    vp : ndarray, shape (n, NP)
+    vp : ndarray, shape (m, NP)
         Vehicle parameters (:func:`v2xsafety.vehicle.pack_vehicle_params`).
+    k : int
+        Parameter row of the vehicle (identical vehicles may share one row).
     dt : float
         Time step [s]; must not exceed ``P_TAU_P`` or ``P_TAU_D``.
 
@@ -280,19 +288,19 @@ def vehicle_step(state, i, a_req, vp, dt):
     (1.6), then one linearly implicit Euler step of wheels and chassis
     (1.1, 1.2, 1.11) and the standstill hold (1.12).
     """
-    m = vp[i, P_MASS]
+    m = vp[k, P_MASS]
     mg = m * G
-    r_e = vp[i, P_RE]
-    inv_m = vp[i, P_INV_M]
-    inv_jf = vp[i, P_INV_JF]
-    inv_jr = vp[i, P_INV_JR]
+    r_e = vp[k, P_RE]
+    inv_m = vp[k, P_INV_M]
+    inv_jf = vp[k, P_INV_JF]
+    inv_jr = vp[k, P_INV_JR]
 
     v = state[i, S_V]
     wf = state[i, S_OMEGA_F]
     wr = state[i, S_OMEGA_R]
 
     # (1.3) quasi-static load transfer from the last measured acceleration
-    fz_f = vp[i, P_FZ0_F] - vp[i, P_MH_L] * state[i, S_A]
+    fz_f = vp[k, P_FZ0_F] - vp[k, P_MH_L] * state[i, S_A]
     if fz_f < 0.0:
         fz_f = 0.0
     elif fz_f > mg:
@@ -303,20 +311,20 @@ def vehicle_step(state, i, a_req, vp, dt):
     f_res = 0.0
     df_res = 0.0
     if v > 0.0:
-        f_res = vp[i, P_DRAG] * v * v + vp[i, P_ROLL] * mg
-        df_res = 2.0 * vp[i, P_DRAG] * v
+        f_res = vp[k, P_DRAG] * v * v + vp[k, P_ROLL] * mg
+        df_res = 2.0 * vp[k, P_DRAG] * v
 
     # (1.8) low-level controller: feed-forward force -> brake / drive torque requests
-    tmax_f = vp[i, P_TB_MAX_F]
-    tmax_r = vp[i, P_TB_MAX_R]
+    tmax_f = vp[k, P_TB_MAX_F]
+    tmax_r = vp[k, P_TB_MAX_R]
     td_cmd = 0.0
     if a_req <= FULL_BRAKE_MPS2:
         treq_f = tmax_f
         treq_r = tmax_r
     else:
-        f_need = vp[i, P_MEFF] * a_req + f_res
+        f_need = vp[k, P_MEFF] * a_req + f_res
         if f_need < 0.0:
-            share = vp[i, P_SHARE_F]
+            share = vp[k, P_SHARE_F]
             treq_f = -f_need * share * r_e
             treq_r = -f_need * (1.0 - share) * r_e
             if treq_f > tmax_f:
@@ -327,25 +335,25 @@ def vehicle_step(state, i, a_req, vp, dt):
             treq_f = 0.0
             treq_r = 0.0
             td_cmd = f_need * r_e
-            if td_cmd > vp[i, P_TD_MAX]:
-                td_cmd = vp[i, P_TD_MAX]
+            if td_cmd > vp[k, P_TD_MAX]:
+                td_cmd = vp[k, P_TD_MAX]
 
     # (1.10) ABS phases from the slip of the last step, then (1.9) hydraulics
-    active = vp[i, P_ABS_ON] > 0.5 and v > vp[i, P_ABS_CUTOFF]
-    s_rel = vp[i, P_SLIP_REL]
-    s_re = vp[i, P_SLIP_REAPPLY]
+    active = vp[k, P_ABS_ON] > 0.5 and v > vp[k, P_ABS_CUTOFF]
+    s_rel = vp[k, P_SLIP_REL]
+    s_re = vp[k, P_SLIP_REAPPLY]
     tb_f = state[i, S_TB_F]
     tb_r = state[i, S_TB_R]
     ph_f = _abs_phase(int(state[i, S_ABS_F]), -state[i, S_KAPPA_F], treq_f, tb_f, active,
                       s_rel, s_re)  # fmt: skip
     ph_r = _abs_phase(int(state[i, S_ABS_R]), -state[i, S_KAPPA_R], treq_r, tb_r, active,
                       s_rel, s_re)  # fmt: skip
-    lag = dt * vp[i, P_INV_TAU_P]
-    rate = vp[i, P_TB_RATE]
-    reapply = vp[i, P_REAPPLY_RATE]
+    lag = dt * vp[k, P_INV_TAU_P]
+    rate = vp[k, P_TB_RATE]
+    reapply = vp[k, P_REAPPLY_RATE]
     tb_f = _brake_torque(ph_f, tb_f, treq_f, tmax_f, lag, rate, reapply, dt)
     tb_r = _brake_torque(ph_r, tb_r, treq_r, tmax_r, lag, rate, reapply, dt)
-    td = state[i, S_TD] + (td_cmd - state[i, S_TD]) * dt * vp[i, P_INV_TAU_D]
+    td = state[i, S_TD] + (td_cmd - state[i, S_TD]) * dt * vp[k, P_INV_TAU_D]
     if td < 0.0:
         td = 0.0
 
@@ -372,8 +380,8 @@ def vehicle_step(state, i, a_req, vp, dt):
     # (1.5), (1.6a) slips and tyre forces at the start of the step
     kf = state[i, S_KAPPA_F]
     kr = state[i, S_KAPPA_R]
-    mu_f, dmu_f = mf_table(vp, i, kf)
-    mu_r, dmu_r = mf_table(vp, i, kr)
+    mu_f, dmu_f = mf_table(vp, k, kf)
+    mu_r, dmu_r = mf_table(vp, k, kr)
     fx_f = fz_f * mu_f
     fx_r = fz_r * mu_r
 
@@ -451,6 +459,12 @@ def vehicle_step(state, i, a_req, vp, dt):
     state[i, S_FX_F] = fx_f
     state[i, S_FX_R] = fx_r
 
+
+
+@_inline
+def vehicle_step(state, i, a_req, vp, dt):
+    """:func:`vehicle_step_row` with the parameters in row ``i`` of ``vp`` (one row per vehicle)."""
+    vehicle_step_row(state, i, a_req, vp, i, dt)
 
 @_jit
 def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
