@@ -18,21 +18,29 @@ def case2():
     return case_scenario("case2")
 
 
+@pytest.mark.parametrize("t_danger", [0.0, 0.005])
 @pytest.mark.parametrize("scheme", ["NC", "V2I", "SV2I"])
-def test_trigger_semantics(case2, scheme):
-    """theta = 0 until the warning step k + r, then 1 (V2I/SV2I) or 0 (NC) until standstill."""
-    sc = case2.replace(sim=case2.sim.replace(trace_every=1))
+def test_trigger_semantics(case2, scheme, t_danger):
+    """theta = 0 until the warning step k_danger + r, then 1 (V2I/SV2I) or 0 (NC) until
+    standstill; k_danger is the first controller step at or after the danger (off the
+    T_s grid too)."""
+    sc = case2.replace(
+        sim=case2.sim.replace(trace_every=1), danger=case2.danger.replace(time_s=t_danger)
+    )
     res = simulate_platoon(sc, scheme=scheme)
     ts = sc.controller.sample_time_s
     delay = res.metrics["warning_delay_s"][0, 1]
+    k_danger = reception_step(t_danger, ts)
     r = reception_step(delay, ts)
     start = res.metrics["braking_start_s"][0, 1]
-    assert start == pytest.approx(r * ts, abs=1e-9), "acts at the first controller step k + r"
+    assert start == pytest.approx((k_danger + r) * ts, abs=1e-9), "acts at step k + r"
+    assert res.metrics["braking_start_s"][0, 0] == pytest.approx(k_danger * ts, abs=1e-9)
     tr = res.vehicle_trace(1)
     t = res.time_s
-    before = t < start - 1e-9
+    before = (t > k_danger * ts + 1e-9) & (t < start - 1e-9)
+    assert before.sum() >= 1
     assert np.all(tr["requested_accel_mps2"][before] == 0.0), "holds its speed until informed"
-    assert np.all(tr["theta"][before] == 0.0)
+    assert np.all(tr["theta"][t < start - 1e-9] == 0.0)
     active = (t > start + 1e-9) & (t < res.metrics["stop_time_s"][0, 1] - 1e-9)
     assert active.sum() > 100
     expected = 0.0 if scheme == "NC" else 1.0
@@ -42,6 +50,24 @@ def test_trigger_semantics(case2, scheme):
     assert np.all(tr["speed_mps"][stopped] == 0.0), "holds the stop"
     if scheme == "NC":
         assert delay == pytest.approx(sc.comm.reaction_time_s)
+
+
+def test_platoon_under_consensus_before_a_late_danger(case2):
+    """Before the danger the follower is under eq. (1) with theta = 0: it closes in on the
+    cruising lead without colliding; a run without any danger has no warning delay."""
+    late = case2.replace(danger=case2.danger.replace(time_s=6.0))
+    res = simulate_platoon(late, scheme="NC")
+    assert res.metrics["collision"][0, 1] == 0.0
+    tr = res.vehicle_trace(1)
+    pre = res.time_s < 6.0
+    assert np.min(tr["requested_accel_mps2"][pre]) < -1.0, "the consensus law acts"
+    never = case2.replace(
+        danger=case2.danger.replace(mode="bernoulli", rate_per_s=1e-6),
+        sim=case2.sim.replace(horizon_s=10.0),
+    )
+    res = simulate_platoon(never, scheme="SV2I", n_runs=3)
+    assert np.all(np.isnan(res.metrics["warning_delay_s"][:, 1]))
+    assert not res.metrics["collision"][:, 1].any()
 
 
 def test_lead_brakes_at_danger_and_follower_tracks_request(case2):

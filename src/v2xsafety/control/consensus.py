@@ -180,7 +180,7 @@ def check_stability(
     return {"max_real_eig_per_s": max_re, "spectral_radius": rho, "stable": stable}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def consensus_input(i, p, v, W, theta_i, cp, cv, cp0, cv0, dcp, dcv):
     """Control input u^i of eq. (4) for vehicle i from error vectors p, v [m, m/s].
 

@@ -15,7 +15,10 @@ Semantics (docs/assumptions.md, "Controller and scenario"):
 * errors against the leader-defined desired trajectory, eq. (1):
   ``p^i = x_i - x_0 + i d`` and ``v^i = v_i - v_0`` (``d`` the standstill spacing,
   centre of gravity to centre of gravity), so ``p^0 = v^0 = 0``;
-* before it is informed, a follower holds its speed (requested acceleration 0);
+* before the danger the followers are under eq. (1) with theta = 0 against the
+  cruising lead; from the danger until it is informed (controller step
+  ``k_danger + r``, r = ceil(delay / T_s)) a follower holds its speed (requested
+  acceleration 0): it does not know of the danger yet;
 * from the warning on, the follower is under eq. (4) with ``theta^i = 1`` if the
   scheme delivers a warning (V2I, SV2I) and ``theta^i = 0`` under NC, where only
   the predecessor's brake status is seen (Sec. 3.1: no add-on);
@@ -121,13 +124,13 @@ def _simulate_one(
     b,
     state,
     vp,
-    inform_t,
+    inform_k,
     addon,
     W,
     gains,
     spacing,
     lead_decel,
-    danger_t,
+    danger_k,
     length,
     dt,
     substeps,
@@ -154,7 +157,7 @@ def _simulate_one(
     keys = np.zeros(n, dtype=np.uint64)
     for i in range(n):
         keys[i] = key(seed, scen_id, i, STREAM_NOISE)
-        out[b, i, M_DELAY] = inform_t[i] - danger_t if i > 0 else 0.0
+        out[b, i, M_DELAY] = np.nan  # filled in by the Python shell
         out[b, i, M_COLL] = 0.0
         out[b, i, M_TCOLL] = np.nan
         out[b, i, M_VIMP] = np.nan
@@ -180,8 +183,7 @@ def _simulate_one(
             p[i] = state[r0 + i, vk.S_X] - x0 + i * spacing
             v[i] = state[r0 + i, vk.S_V] - v0
         for i in range(n):
-            informed = t >= inform_t[i] - 1e-12
-            if informed and not engaged[i]:
+            if k >= inform_k[i] and not engaged[i]:
                 engaged[i] = True
                 theta[i] = addon[i]
                 x_brake[i] = state[r0 + i, vk.S_X]
@@ -190,29 +192,35 @@ def _simulate_one(
                 engaged[i]
                 and not stopped[i]
                 and state[r0 + i, vk.S_V] < _STOP_SPEED
-                and t > inform_t[i]
+                and k > inform_k[i]
             ):
                 stopped[i] = True
                 theta[i] = 0.0
                 out[b, i, M_SDIST] = state[r0 + i, vk.S_X] - x_brake[i]
                 out[b, i, M_TSTOP] = t
-            if not engaged[i]:
-                u_ctrl[i] = 0.0
-                a_req[i] = 0.0
-            elif stopped[i]:
+            if stopped[i]:
                 u_ctrl[i] = vk.FULL_BRAKE_MPS2
                 a_req[i] = vk.FULL_BRAKE_MPS2
-            else:
+                continue
+            if engaged[i]:
                 if i == 0:
                     u = -lead_decel
                 else:
                     u = consensus_input(i, p, v, W, theta[i], cp, cv, cp0, cv0, dcp, dcv)
-                u_ctrl[i] = u
-                if -u > out[b, i, M_REQ]:
-                    out[b, i, M_REQ] = -u
-                a_req[i] = u
-                if noise_std > 0.0:
-                    a_req[i] += noise_std * normal(keys[i], k)
+            elif k < danger_k and i > 0:
+                # before the danger the platoon is under consensus control (theta = 0)
+                u = consensus_input(i, p, v, W, 0.0, cp, cv, cp0, cv0, dcp, dcv)
+            else:
+                # the lead cruising, or a follower not yet informed: hold the speed
+                u_ctrl[i] = 0.0
+                a_req[i] = 0.0
+                continue
+            u_ctrl[i] = u
+            if -u > out[b, i, M_REQ]:
+                out[b, i, M_REQ] = -u
+            a_req[i] = u
+            if noise_std > 0.0:
+                a_req[i] += noise_std * normal(keys[i], k)
         # --- vehicle dynamics, every dt ---
         for _s in range(substeps):
             for i in range(n):
@@ -264,13 +272,13 @@ def _simulate_one(
 def _platoon_kernel(
     state,
     vp,
-    inform_t,
+    inform_k,
     addon,
     W,
     gains,
     spacing,
     lead_decel,
-    danger_t,
+    danger_k,
     length,
     dt,
     substeps,
@@ -283,19 +291,19 @@ def _platoon_kernel(
     n_trace,
     out,
 ):
-    nb = inform_t.shape[0]
+    nb = inform_k.shape[0]
     for b in prange(nb):
         _simulate_one(
             b,
             state,
             vp,
-            inform_t[b],
+            inform_k[b],
             addon[b],
             W,
             gains[b],
             spacing,
             lead_decel[b],
-            danger_t[b],
+            danger_k[b],
             length,
             dt,
             substeps,
@@ -313,13 +321,13 @@ def _platoon_kernel(
 def run_kernel(
     state: np.ndarray,
     vp: np.ndarray,
-    inform_t: np.ndarray,
+    inform_k: np.ndarray,
     addon: np.ndarray,
     W: np.ndarray,
     gains: np.ndarray,
     spacing: float,
     lead_decel: np.ndarray,
-    danger_t: np.ndarray,
+    danger_k: np.ndarray,
     length: float,
     dt: float,
     substeps: int,
@@ -338,20 +346,20 @@ def run_kernel(
     one batch can sweep the gains.
     Returns ``metrics`` (B, N, len(METRICS)) and ``trace`` (n_trace, N, samples, NCH).
     """
-    nb, n = inform_t.shape
+    nb, n = inform_k.shape
     n_samples = (n_ctrl * substeps) // trace_every + 1
     trace = np.full((max(n_trace, 1), n, n_samples if n_trace > 0 else 1, NCH), np.nan)
     out = np.zeros((nb, n, NM))
     _platoon_kernel(
         state,
         vp,
-        inform_t,
+        np.ascontiguousarray(inform_k, dtype=np.int64),
         addon,
         W,
         gains,
         float(spacing),
         lead_decel,
-        danger_t,
+        np.ascontiguousarray(danger_k, dtype=np.int64),
         float(length),
         float(dt),
         int(substeps),

@@ -15,6 +15,7 @@ import numpy as np
 
 from v2xsafety.comm.delivery import sample_delivery
 from v2xsafety.comm.params import SCHEMES
+from v2xsafety.comm.timing import reception_steps
 from v2xsafety.control.consensus import Gains, adjacency, check_stability
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import METRICS, TRACE_CHANNELS, init_rows, run_kernel
@@ -26,6 +27,7 @@ from v2xsafety.vehicle.braking import pack_vehicle_params
 __all__ = ["PlatoonResult", "simulate_platoon", "danger_times"]
 
 KPH = 1.0 / 3.6  # [m/s per km/h]
+NEVER = np.iinfo(np.int64).max // 4  # controller step of an event that never happens
 
 
 @dataclass
@@ -168,11 +170,19 @@ def simulate_platoon(
         check_stability(gains, W, sc.controller.sample_time_s, theta)
 
     # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
+    ts = sc.controller.sample_time_s
     t_danger = danger_times(sc, run_ids)
     delivery = sample_delivery(sc.comm, sc.sim.seed, run_ids, n - 1)
-    inform_t = np.empty((n_runs, n))
-    inform_t[:, 0] = t_danger
-    inform_t[:, 1:] = t_danger[:, None] + delivery.informed_s
+    # integer controller steps (Sec. 4): the danger acts at the first step at or after it,
+    # follower i at k_danger + r_i with r_i = ceil(delay_i / T_s); NEVER if no danger
+    has_danger = np.isfinite(t_danger)
+    k_danger = np.full(n_runs, NEVER, dtype=np.int64)
+    k_danger[has_danger] = reception_steps(t_danger[has_danger], ts)
+    inform_k = np.full((n_runs, n), NEVER, dtype=np.int64)
+    inform_k[has_danger, 0] = k_danger[has_danger]
+    inform_k[has_danger, 1:] = k_danger[has_danger, None] + reception_steps(
+        delivery.informed_s[has_danger], ts
+    )
     addon = np.zeros((n_runs, n))
     if sc.comm.scheme != "NC":
         addon[:, 1:] = delivery.warned.astype(float)
@@ -192,13 +202,13 @@ def simulate_platoon(
     metrics_arr, trace = run_kernel(
         state,
         vp,
-        inform_t,
+        inform_k,
         addon,
         W,
         _gain_rows(gains, n_runs, gain_rows),
         sc.controller.standstill_spacing_m,
         np.full(n_runs, sc.danger.lead_decel_mps2),
-        t_danger,
+        k_danger,
         sc.vehicle.length_m,
         sc.sim.dt_s,
         substeps,
@@ -210,6 +220,9 @@ def simulate_platoon(
         n_trace,
     )
     metrics = {m: metrics_arr[:, :, c] for c, m in enumerate(METRICS)}
+    delay = metrics["warning_delay_s"]
+    delay[:, 0] = np.where(has_danger, 0.0, np.nan)
+    delay[:, 1:] = np.where(has_danger[:, None], delivery.informed_s, np.nan)
     time_s = np.arange(trace.shape[2]) * sc.sim.dt_s * sc.sim.trace_every
     return PlatoonResult(
         scenario=sc,

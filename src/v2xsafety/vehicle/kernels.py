@@ -460,11 +460,11 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
     state[i, S_FX_R] = fx_r
 
 
-
 @_inline
 def vehicle_step(state, i, a_req, vp, dt):
     """:func:`vehicle_step_row` with the parameters in row ``i`` of ``vp`` (one row per vehicle)."""
     vehicle_step_row(state, i, a_req, vp, i, dt)
+
 
 @_jit
 def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
