@@ -60,3 +60,79 @@ def test_malformed_and_unreadable_files(tmp_path):
     unknown.write_text("[tyre]\nsurfce = 'wet'\n")
     assert_input_error(run_cli("scenario", str(unknown)), "tyre.surfce", "did you mean 'surface'")
     assert_input_error(run_cli("scenario", str(tmp_path)), "is a directory")
+
+
+def _strict_json(text: str):
+    def bad(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+
+    return json.loads(text, parse_constant=bad)
+
+
+UNWRITABLE = "/proc/v2xsafety-no/such"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("scenario", "--out", f"{UNWRITABLE}/s.toml"),
+        ("brake", "--trace", f"{UNWRITABLE}/t.csv"),
+        ("latency", "--scheme", "nc", "--out", f"{UNWRITABLE}/d.csv"),
+        ("run", "scenarios/case1.toml", "--out", UNWRITABLE),
+        ("reproduce", "--out", UNWRITABLE, "--runs", "1"),
+        (
+            "sweep",
+            "scenarios/case1.toml",
+            "--param",
+            "danger.lead_decel_mps2=3,4",
+            "--out",
+            UNWRITABLE,
+        ),
+        ("bounds", "scenarios/case1.toml", "--figure", UNWRITABLE),
+    ],  # fmt: skip
+)
+def test_unwritable_outputs_fail_fast_with_one_line(args):
+    assert_input_error(run_cli(*args), "cannot be written")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("run", "scenarios/case1.toml", "--runs", "100000000000"), "--runs"),
+        (("latency", "--scheme", "v2i", "--samples", "10000000000000"), "--samples"),
+        (("tune", "scenarios/case2.toml", "--max-slip", "0.1", "--grid", "3000"), "--grid"),
+        (("bounds", "scenarios/case2.toml", "--random", "1000000"), "--random"),
+        (("brake", "--dt", "1e-9"), "--dt"),
+        (("scenario", "--set", "sim.dt_s=1e-7"), "sim.dt_s"),
+        (("scenario", "--set", "platoon.initial_speeds_kph=[80]"), "at least 2"),
+        (("scenario", "--out", "resolved.txt"), ".toml"),
+    ],
+)
+def test_huge_or_degenerate_requests_are_rejected(args, needle):
+    assert_input_error(run_cli(*args), needle)
+
+
+def test_json_is_strict_even_with_missing_values(tmp_path):
+    proc = run_cli("run", "scenarios/case1.toml", "--scheme", "sv2i", "--json")
+    assert proc.returncode == 0, proc.stderr
+    row = _strict_json(proc.stdout)["followers"][0]
+    assert row["collision"] is False and row["collision_time_s"] is None
+
+
+def test_warnings_are_one_line():
+    proc = run_cli("run", "scenarios/case1.toml", "--set", "controller.cp=0",
+                   "--set", "controller.cp0=0", "--set", "controller.delta_cp=0")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines and all(ln.startswith("warning: ") for ln in lines), proc.stderr
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "s.toml"
+    assert run_cli("scenario", "--out", str(out)).returncode == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask

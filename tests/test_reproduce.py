@@ -149,7 +149,7 @@ def test_reproduce_cli_json_and_errors(tmp_path):
     assert proc.returncode == 0, proc.stderr
     obj = json.loads(proc.stdout)
     assert len(obj["metrics"]) == 6 and obj["runs"] == 3
-    assert_input_error(run_cli("reproduce", "--runs", "0"), "--runs", ">= 1")
+    assert_input_error(run_cli("reproduce", "--runs", "0"), "--runs", "[1, 1000000]")
     assert_input_error(run_cli("reproduce", "--seed", "-1"), "--seed")
     assert_input_error(run_cli("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
     assert_input_error(run_cli("run", "nope.toml"), "does not exist")

@@ -13,15 +13,58 @@ import os
 import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
 from v2xsafety.errors import InputError
 
-__all__ = ["atomic_path", "atomic_write_text", "write_table", "table_format", "write_json"]
+__all__ = [
+    "atomic_path",
+    "atomic_write_text",
+    "check_output_dir",
+    "check_output_file",
+    "table_format",
+    "write_json",
+    "write_table",
+]
 
 TABLE_SUFFIXES = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Create directory ``path`` if needed and check that files can be written there.
+
+    Called before any computation, so an unwritable output fails at once.
+
+    Raises
+    ------
+    InputError
+        The directory cannot be created or written.
+    """
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".v2xsafety-check.", dir=d)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise InputError(f"output directory {str(d)!r} cannot be written: {exc.strerror}") from None
+    return d
+
+
+def check_output_file(path: str | Path, table: bool = False) -> Path:
+    """Check an output file's extension (tables: .parquet or .csv) and that its directory
+    can be written, before any computation."""
+    p = Path(path)
+    if table:
+        table_format(p)
+    if p.is_dir():
+        raise InputError(f"output file {str(p)!r} is a directory")
+    check_output_dir(p.parent if str(p.parent) else ".")
+    return p
 
 
 @contextlib.contextmanager
@@ -31,6 +74,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs get the usual mode
     tmp_path = Path(tmp)
     try:
         yield tmp_path
@@ -104,14 +148,3 @@ def _to_arrow(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return pa.array(v)
     return pa.array(list(v))
-
-
-def open_text_atomic(path: str | Path) -> contextlib.AbstractContextManager[IO[str]]:
-    """Context manager giving a text file that replaces ``path`` when closed without error."""
-
-    @contextlib.contextmanager
-    def _cm() -> Iterator[IO[str]]:
-        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as fh:
-            yield fh
-
-    return _cm()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from v2xsafety import __version__
 from v2xsafety.cli.common import CliParser
@@ -43,14 +44,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
+    warnings.showwarning = _one_line_warning
     try:
         args = parser.parse_args(argv)
         return int(args.handler(args) or 0)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: not enough memory: ask for fewer runs or samples", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f"output {str(exc.filename)!r}" if exc.filename else "an output"
+        print(f"error: {where} cannot be written: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from v2xsafety.cli.common import add_json_arg, add_scenario_args, emit, load_from_args, nonneg_int
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    bounded_int,
+    emit,
+    load_from_args,
+    nonneg_int,
+)
 
 KEYS = ("r_steps", "max_decel_mps2", "max_slip", "final_distance_bound_m", "required_decel_mps2")
 
@@ -17,17 +24,19 @@ def register(sub: argparse._SubParsersAction) -> None:
             "Evaluate the paper's Sec. 4 formulas for the first follower of SCENARIO.toml under "
             "NC, V2I and SV2I: r_steps, max_decel_mps2 and max_slip (eq. max_decel, kappa_max), "
             "final_distance_bound_m (corrected eq. final_relative_distance, bumper to bumper, "
-            "under analysis.max_slip) and required_decel_mps2 (corrected eq. max_accel for "
-            "analysis.final_gap_m); the literal forms are reported as *_literal. With --figure "
-            "DIR, also simulate the paper's two cases and --random random scenarios and write "
-            "DIR/bound_vs_simulation.png/.pdf and DIR/bound_vs_simulation.csv."
+            "under analysis.max_slip; an estimate of the standstill gap, not a guaranteed "
+            "bound: see docs/model.md section 5) and required_decel_mps2 (corrected eq. "
+            "max_accel for analysis.final_gap_m); the literal forms are reported as "
+            "*_literal. With --figure DIR, also simulate the paper's two cases and --random "
+            "random scenarios and write DIR/bound_vs_simulation.png/.pdf and "
+            "DIR/bound_vs_simulation.csv."
         ),
     )
     add_scenario_args(p)
     p.add_argument("--figure", metavar="DIR", help="write the bound-vs-simulation figure to DIR")
     p.add_argument(
         "--random",
-        type=nonneg_int,
+        type=bounded_int(0, 10_000),
         default=60,
         help="random scenarios in the figure (default: 60)",
     )
@@ -42,7 +51,8 @@ def _text(res) -> str:
         lines.append(f"{s:<6} " + " ".join(f"{b[k]:>24.4g}" for k in KEYS))
     lines.append(
         f"kappa_bar = {res['max_slip_limit']:g}, p_f = {res['final_gap_m']:g} m (bumper to "
-        "bumper); corrected forms (docs/model.md section 5); literal forms with --json"
+        "bumper); corrected forms (docs/model.md section 5); the final distance is an "
+        "estimate, not a guaranteed bound; literal forms with --json"
     )
     if "figure" in res:
         lines.append("figure: " + ", ".join(res["figure"]["files"]))
@@ -53,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     from v2xsafety.analysis.bounds import scenario_bounds
 
     sc = load_from_args(args)
+    if args.figure:
+        from v2xsafety.io import check_output_dir
+
+        check_output_dir(args.figure)
     b = scenario_bounds(sc)
     out = {
         "scenario": sc.name,

@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import math
 
-from v2xsafety.cli.common import add_json_arg, add_scenario_args, emit, load_from_args
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    emit,
+    finite_float,
+    load_from_args,
+)
 from v2xsafety.errors import InputError
 
 SURFACE_CHOICES = ("dry", "wet", "snow", "ice")
@@ -20,14 +25,7 @@ def _surface(text: str) -> str:
     return low
 
 
-def _float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return v
+_float = finite_float  # ranges are checked against the scenario below
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,7 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from v2xsafety.io import table_format, write_table
+    from v2xsafety.io import check_output_file, write_table
     from v2xsafety.scenario import dump_scenario, write_scenario
     from v2xsafety.vehicle import simulate_braking
 
@@ -87,11 +85,11 @@ def run(args: argparse.Namespace) -> int:
     if args.no_abs:
         extra.append("abs.enabled=false")
     if args.dt is not None:
-        if not 0.0 < args.dt <= 0.1:
-            raise InputError(f"--dt = {args.dt!r} is out of range: allowed (0, 0.1] s")
+        if not 1e-5 <= args.dt <= 0.1:
+            raise InputError(f"--dt = {args.dt!r} is out of range: allowed [1e-05, 0.1] s")
         extra.append(f"sim.dt_s={args.dt!r}")
     if args.trace:
-        table_format(args.trace)  # fail on a bad extension before computing
+        check_output_file(args.trace, table=True)  # bad extension or unwritable: before computing
     try:
         sc = load_from_args(args, extra)
     except InputError as exc:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+import math
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import Any, NoReturn
 
-from v2xsafety.errors import InputError
+import numpy as np
+
 from v2xsafety.io import _json_default
 
 __all__ = [
@@ -19,10 +19,15 @@ __all__ = [
     "emit",
     "load_from_args",
     "positive_int",
+    "bounded_float",
+    "finite_float",
+    "bounded_int",
     "nonneg_int",
-    "positive_float",
     "scheme_arg",
+    "MAX_RUNS",
 ]
+
+MAX_RUNS = 1_000_000  # Monte Carlo runs per command: about 1 kB of memory each
 
 
 class CliParser(argparse.ArgumentParser):
@@ -65,7 +70,7 @@ def emit(
 ) -> None:
     """Print ``result`` as one JSON object (``--json``) or as readable text."""
     if getattr(args, "json", False):
-        print(json.dumps(result, default=_json_default))
+        print(json.dumps(_strict(result), default=_json_default, allow_nan=False))
     elif text is not None:
         print(text(result))
     else:
@@ -75,12 +80,26 @@ def emit(
             print(f"{k:<{width}}  {vv}")
 
 
+def _strict(obj: Any) -> Any:
+    """NaN and infinities as JSON null (strict JSON parsers reject NaN)."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_strict(v) for v in obj.tolist()]
+    return obj
+
+
 def _typed(kind: type, check: Callable[[Any], bool], allowed: str) -> Callable[[str], Any]:
     def conv(text: str) -> Any:
         try:
             v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {allowed}") from None
+            what = "a number" if kind is float else "an integer"
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}: allowed {allowed}") from None
         if not check(v):
             raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed {allowed}")
         return v
@@ -88,9 +107,29 @@ def _typed(kind: type, check: Callable[[Any], bool], allowed: str) -> Callable[[
     return conv
 
 
-positive_int = _typed(int, lambda v: v >= 1, "an integer >= 1")
+def bounded_float(
+    lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False, unit: str = ""
+) -> Callable[[str], float]:
+    """An argparse type: a finite number in the interval from lo to hi."""
+    text = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    text += f" {unit}" if unit else ""
+
+    def ok(v: float) -> bool:
+        return (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+
+    return _typed(float, ok, text)
+
+
+finite_float = _typed(float, math.isfinite, "a finite number")
+
+
+def bounded_int(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse type: an integer in [lo, hi]."""
+    return _typed(int, lambda v: lo <= v <= hi, f"an integer in [{lo}, {hi}]")
+
+
+positive_int = bounded_int(1, MAX_RUNS)
 nonneg_int = _typed(int, lambda v: 0 <= v <= 2**63 - 1, "an integer in [0, 2^63)")
-positive_float = _typed(float, lambda v: v > 0 and v < float("inf"), "a number > 0")
 
 
 def scheme_arg(text: str) -> str:
@@ -101,15 +140,3 @@ def scheme_arg(text: str) -> str:
     if up not in SCHEMES:
         raise argparse.ArgumentTypeError(f"{text!r} is not a scheme: choose one of NC, V2I, SV2I")
     return up
-
-
-def output_path(text: str | None) -> Path | None:
-    return None if text is None else Path(text)
-
-
-def fail(message: str) -> NoReturn:
-    raise InputError(message)
-
-
-def is_tty() -> bool:
-    return sys.stderr.isatty()

@@ -8,10 +8,10 @@ from pathlib import Path
 from v2xsafety.cli.common import (
     add_json_arg,
     add_scenario_args,
+    bounded_int,
     emit,
     load_from_args,
     nonneg_int,
-    positive_int,
     scheme_arg,
 )
 
@@ -36,7 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="delivery scheme, any letter case",
     )
     p.add_argument(
-        "--samples", type=positive_int, default=100_000, metavar="N", help="delays to draw"
+        "--samples",
+        type=bounded_int(1, 50_000_000),
+        default=100_000,
+        metavar="N",
+        help="delays to draw, 1 to 5e7 (default 100000)",
     )
     p.add_argument(
         "--seed",
@@ -61,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from v2xsafety.comm import sample_first_delays
-    from v2xsafety.io import table_format, write_table
+    from v2xsafety.io import check_output_file, write_table
     from v2xsafety.scenario import dump_scenario, write_scenario
 
     if args.out is not None:
-        table_format(args.out)  # reject a bad extension before any work
+        check_output_file(args.out, table=True)  # bad extension or unwritable: before any work
     sc = load_from_args(args, [f"comm.scheme={args.scheme}"])
     seed = sc.sim.seed if args.seed is None else args.seed
     if args.seed is not None:

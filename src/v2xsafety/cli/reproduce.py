@@ -27,7 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="output directory (default: results/paper)",
     )
     p.add_argument(
-        "--seed", type=nonneg_int, default=0, help="seed of every random draw (default: 0)"
+        "--seed",
+        type=nonneg_int,
+        default=None,
+        help="seed of every random draw (default: sim.seed of the cases, 0)",
     )
     p.add_argument(
         "--runs",
@@ -75,9 +78,11 @@ def _table(res) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from v2xsafety.experiments.paper import reproduce
+    from v2xsafety.io import check_output_dir
     from v2xsafety.scenario import load_scenario
 
     load_scenario(None, args.overrides)  # validate the overrides before any work
+    check_output_dir(args.out)
     res = reproduce(
         args.out,
         seed=args.seed,
@@ -92,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             args,
             {
                 "out": str(args.out),
-                "seed": args.seed,
+                "seed": res.results[("case1", "NC")].scenario.sim.seed,
                 "runs": args.runs,
                 "metrics": rows,
                 "montecarlo": mc,

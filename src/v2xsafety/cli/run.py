@@ -50,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
     if args.scheme is not None:
         extra.append(f"comm.scheme={args.scheme}")
     sc = load_from_args(args, extra)
+    if args.out:
+        from v2xsafety.io import check_output_dir
+
+        check_output_dir(args.out)
     res = simulate_platoon(sc, n_runs=args.runs, n_trace=1)
     table = res.follower_table()
     if args.out:

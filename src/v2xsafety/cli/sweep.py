@@ -64,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     from v2xsafety.scenario import dump_scenario, write_scenario
 
     base = load_from_args(args)
+    if args.out:
+        from v2xsafety.io import check_output_dir
+
+        check_output_dir(args.out)
     axes = [parse_axis(t) for t in args.param]
     schemes = tuple(dict.fromkeys(args.schemes or ("NC", "V2I", "SV2I")))
     res = run_sweep(base, axes, schemes=schemes, n_runs=args.runs, dask_address=args.dask,
@@ -81,14 +85,15 @@ def run(args: argparse.Namespace) -> int:
         emit(args, {"points": [{k: v[i] for k, v in res.columns.items()} for i in range(n)]})
     else:
         keys = [a.key for a in res.axes]
+        widths = [max(12, len(k)) for k in keys]
         print(
-            "  ".join(f"{k:>24}" for k in keys)
+            "  ".join(f"{k:>{w}}" for k, w in zip(keys, widths, strict=True))
             + f"  {'scheme':<5} {'P(coll)':>8} {'min_gap':>8} {'slip':>6}"
         )
         for i in range(len(res.columns["scheme"])):
             c = res.columns
             print(
-                "  ".join(f"{c[k][i]:24.4g}" for k in keys)
+                "  ".join(f"{c[k][i]:{w}.4g}" for k, w in zip(keys, widths, strict=True))
                 + f"  {c['scheme'][i]:<5} {c['collision_probability'][i]:8.3f} "
                 f"{c['min_gap_m_mean'][i]:8.2f} {c['max_slip_mean'][i]:6.3f}"
             )

@@ -8,41 +8,16 @@ import sys
 from v2xsafety.cli.common import (
     add_json_arg,
     add_scenario_args,
+    bounded_float,
+    bounded_int,
     emit,
     load_from_args,
-    positive_int,
     scheme_arg,
 )
 
-
-def _slip(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number in (0, 1)") from None
-    if not 0.0 < v < 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed (0, 1)")
-    return v
-
-
-def _gap(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1000] m") from None
-    if not 0.0 <= v <= 1000.0:
-        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed [0, 1000] m")
-    return v
-
-
-def _gain(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number in (0, 100]") from None
-    if not 0.0 < v <= 100.0:
-        raise argparse.ArgumentTypeError(f"{text!r} is out of range: allowed (0, 100]")
-    return v
+_slip = bounded_float(0.0, 1.0, lo_open=True, hi_open=True)
+_gap = bounded_float(0.0, 1000.0, unit="m")
+_gain = bounded_float(0.0, 100.0, lo_open=True)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,7 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--final-gap", type=_gap, metavar="P", help="required standstill gap [m]")
     p.add_argument("--scheme", type=scheme_arg, default="SV2I", help="NC, V2I or SV2I (default)")
-    p.add_argument("--grid", type=positive_int, default=15, help="grid points per axis (>= 2)")
+    p.add_argument(
+        "--grid", type=bounded_int(2, 101), default=15, help="grid points per axis, 2 to 101"
+    )
     p.add_argument("--max-gain", type=_gain, default=1.5, help="upper end of the gain grid")
     add_json_arg(p)
     p.set_defaults(handler=run)

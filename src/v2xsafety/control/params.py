@@ -16,12 +16,16 @@ class ControllerParams(Params):
 
     section: ClassVar[str] = "controller"
 
-    cp: float = param(0.10, "gain_unit", "relative position gain c^p_ij", ge=0.0, le=100.0)
-    cv: float = param(0.23, "gain_unit", "relative velocity gain c^v_ij", ge=0.0, le=100.0)
-    cp0: float = param(0.08, "gain_unit", "absolute position gain c_0^p", ge=0.0, le=100.0)
-    cv0: float = param(0.05, "gain_unit", "absolute velocity gain c_0^v", ge=0.0, le=100.0)
-    delta_cp: float = param(0.04, "gain_unit", "add-on position gain Delta_c^p", ge=0.0, le=100.0)
-    delta_cv: float = param(0.11, "gain_unit", "add-on velocity gain Delta_c^v", ge=0.0, le=100.0)
+    cp: float = param(0.10, "1/s^2 (si) or g/m", "relative position gain c^p_ij", ge=0.0, le=100.0)
+    cv: float = param(0.23, "1/s (si) or g s/m", "relative velocity gain c^v_ij", ge=0.0, le=100.0)
+    cp0: float = param(0.08, "1/s^2 (si) or g/m", "absolute position gain c_0^p", ge=0.0, le=100.0)
+    cv0: float = param(0.05, "1/s (si) or g s/m", "absolute velocity gain c_0^v", ge=0.0, le=100.0)
+    delta_cp: float = param(
+        0.04, "1/s^2 (si) or g/m", "add-on position gain Delta_c^p", ge=0.0, le=100.0
+    )
+    delta_cv: float = param(
+        0.11, "1/s (si) or g s/m", "add-on velocity gain Delta_c^v", ge=0.0, le=100.0
+    )
     gain_unit: str = param(
         "g",
         "",

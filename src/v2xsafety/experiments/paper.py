@@ -90,7 +90,7 @@ def _summary(res: PlatoonResult) -> dict[str, float]:
 def reproduce(
     out_dir: str | Path | None,
     *,
-    seed: int = 0,
+    seed: int | None = 0,
     n_mc: int = 200,
     overrides: list[str] | tuple[str, ...] = (),
     figures: bool = True,
@@ -101,8 +101,9 @@ def reproduce(
     ----------
     out_dir : path or None
         Output directory (``None``: compute only, write nothing).
-    seed : int
-        Seed of every random draw (``sim.seed``).
+    seed : int or None
+        Seed of every random draw (``sim.seed``); None keeps the cases' own (0, or a
+        ``sim.seed`` override).
     n_mc : int
         Monte Carlo runs per case and scheme (run 0 is the representative run).
     overrides : sequence of str
@@ -111,7 +112,8 @@ def reproduce(
         Draw the paper's figures.
     """
     out = Path(out_dir) if out_dir is not None else None
-    scenarios = {c: case_scenario(c, [*overrides, f"sim.seed={seed}"]) for c in CASES}
+    seed_ov = [] if seed is None else [f"sim.seed={seed}"]
+    scenarios = {c: case_scenario(c, [*overrides, *seed_ov]) for c in CASES}
     rows: dict[str, list[Any]] = {"case": [], "scheme": []}
     for m in METRICS:
         rows[m] = []
@@ -139,12 +141,16 @@ def reproduce(
             )
             files.append(write_scenario(res.scenario, out / "scenarios" / f"{case}_{scheme}.toml"))
     if out is not None:
+        meta = {f"scenario.{c}_{s}": dump_scenario(r.scenario) for (c, s), r in results.items()}
         files.append(write_table(out / "metrics.csv", rows))
-        files.append(write_table(out / "metrics.parquet", rows))
+        files.append(write_table(out / "metrics.parquet", rows, meta))
         files.append(write_table(out / "montecarlo.csv", mc_rows))
-        files.append(write_table(out / "montecarlo.parquet", mc_rows))
+        files.append(write_table(out / "montecarlo.parquet", mc_rows, meta))
+        used_seed = scenarios[CASES[0]].sim.seed
         files.append(
-            write_json(out / "run.json", {"seed": seed, "n_mc": n_mc, "overrides": list(overrides)})
+            write_json(
+                out / "run.json", {"seed": used_seed, "n_mc": n_mc, "overrides": list(overrides)}
+            )
         )
         if figures:
             from v2xsafety.plots.figures import case1_figures, case2_figures

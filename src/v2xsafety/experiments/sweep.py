@@ -42,11 +42,33 @@ class Axis:
     key: str
     values: tuple[float, ...]
 
-    def override(self, value: float, n_vehicles: int) -> str:
-        sec, name = self.key.split(".")
-        if name in ("initial_gaps_m",):
-            return f"{self.key}=[{', '.join([repr(float(value))] * (n_vehicles - 1))}]"
-        return f"{self.key}={value!r}"
+    def override(self, value: float, base: dict[str, Any]) -> str:
+        """The ``section.key=value`` override of this axis at ``value``.
+
+        ``section.key[i]`` sets element i of a list (``platoon.initial_speeds_kph[1]``: the
+        first follower's speed); ``platoon.initial_gaps_m`` without an index sets every gap.
+        """
+        path, idx = self.key, None
+        if path.endswith("]") and "[" in path:
+            path, _, rest = path.partition("[")
+            try:
+                idx = int(rest[:-1])
+            except ValueError:
+                raise InputError(f"--param {self.key!r} has a bad index: expected key[i]") from None
+        sec, name = path.split(".")
+        current = base.get(sec, {}).get(name)
+        if idx is not None:
+            if not isinstance(current, list) or not 0 <= idx < len(current):
+                n = len(current) if isinstance(current, list) else 0
+                raise InputError(
+                    f"--param {self.key!r}: index {idx} is out of range: allowed [0, {n - 1}]"
+                )
+            lst = list(current)
+            lst[idx] = float(value)
+            return f"{path}=[{', '.join(repr(float(v)) for v in lst)}]"
+        if isinstance(current, list):
+            return f"{path}=[{', '.join([repr(float(value))] * len(current))}]"
+        return f"{path}={value!r}"
 
 
 def parse_axis(text: str) -> Axis:
@@ -54,21 +76,27 @@ def parse_axis(text: str) -> Axis:
     if "=" not in text:
         raise InputError(f"--param {text!r} is malformed: expected section.key=start:stop:num")
     key, spec = (t.strip() for t in text.split("=", 1))
-    if key.count(".") != 1:
+    if key.split("[")[0].count(".") != 1:
         raise InputError(f"--param {text!r} is malformed: expected section.key=start:stop:num")
-    try:
-        if ":" in spec:
+    malformed = InputError(
+        f"--param {text!r} is malformed: expected section.key=start:stop:num or v1,v2,..."
+    )
+    if ":" in spec:
+        try:
             a, b, n = spec.split(":")
-            num = int(n)
-            if num < 1 or num > 10000:
-                raise InputError(f"--param {key}: num = {num} is out of range: allowed [1, 10000]")
-            values = tuple(float(v) for v in np.linspace(float(a), float(b), num))
-        else:
+            lo, hi, num = float(a), float(b), int(n)
+        except ValueError:
+            raise malformed from None
+        if not 1 <= num <= 10000:
+            raise InputError(f"--param {key}: num = {num} is out of range: allowed [1, 10000]")
+        values = tuple(float(v) for v in np.linspace(lo, hi, num))
+    else:
+        try:
             values = tuple(float(v) for v in spec.split(","))
-    except ValueError:
-        raise InputError(
-            f"--param {text!r} is malformed: expected section.key=start:stop:num or v1,v2,..."
-        ) from None
+        except ValueError:
+            raise malformed from None
+    if not all(np.isfinite(values)):
+        raise malformed
     return Axis(key, values)
 
 
@@ -145,11 +173,10 @@ def run_sweep(
     if len(set(keys)) != len(keys):
         raise InputError("--param names the same key twice")
     base_dict = base.to_dict()
-    n_veh = base.platoon.n_vehicles
     points = list(itertools.product(*(a.values for a in axes)))
     jobs = []
     for values in points:
-        ov = [a.override(v, n_veh) for a, v in zip(axes, values, strict=True)]
+        ov = [a.override(v, base_dict) for a, v in zip(axes, values, strict=True)]
         scenario_from_dict(base_dict, ov)  # validate every point before any work
         for s in schemes:
             jobs.append((values, ov, s))

@@ -29,7 +29,7 @@ class PlatoonParams(Params):
         "initial speed of each vehicle, lead first",
         ge=0.0,
         le=300.0,
-        min_len=1,
+        min_len=2,
     )
     initial_gaps_m: tuple[float, ...] = param(
         (20.0,),
@@ -80,7 +80,9 @@ class SimParams(Params):
 
     section: ClassVar[str] = "sim"
 
-    dt_s: float = param(0.001, "s", "integration time step of the vehicle dynamics", gt=0.0, le=0.1)
+    dt_s: float = param(
+        0.001, "s", "integration time step of the vehicle dynamics", ge=1e-5, le=0.1
+    )
     horizon_s: float = param(15.0, "s", "simulated duration", gt=0.0, le=36000.0)
     seed: int = param(0, "", "seed of every random draw", ge=0, le=2**63 - 1)
     trace_every: int = param(10, "", "keep every n-th integration step in traces", ge=1, le=100000)

@@ -152,7 +152,7 @@ def mf_table(vp, i, kappa):
 
     Piecewise cubic Hermite interpolation of the exact formula (1.6) on
     ``N_TAB`` equal intervals of |kappa| in [0, 1] (nodes hold the exact value
-    and slope), using mu(-kappa) = -mu(kappa).  Interpolation error < 1e-8 for
+    and slope), using mu(-kappa) = -mu(kappa).  Interpolation error < 2e-6 in mu for
     every preset (tested); much cheaper than evaluating (1.6) with its two atan, sin, cos.
     """
     s = kappa if kappa >= 0.0 else -kappa
