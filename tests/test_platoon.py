@@ -115,9 +115,8 @@ def test_follower_metrics_on_constructed_traces():
     t = np.arange(0.0, 10.0, 0.001)
     # predecessor standing at 50 m; follower at 20 m/s braking at 4 m/s^2 from t = 1 s
     v = np.where(t < 1.0, 20.0, np.maximum(20.0 - 4.0 * (t - 1.0), 0.0))
-    x = np.where(t < 1.0, 20.0 * t, 20.0 + 20.0 * (t - 1.0) - 2.0 * np.minimum(t - 1.0, 5.0) ** 2
-                 - 0.0 * t)  # fmt: skip
-    x = np.where(t - 1.0 > 5.0, 20.0 + 50.0, x)
+    s_ = np.minimum(t - 1.0, 5.0)  # time since braking began, until the stop at 5 s
+    x = np.where(t < 1.0, 20.0 * t, 20.0 + 20.0 * s_ - 2.0 * s_**2)
     a = np.where((t >= 1.0) & (t < 6.0), -4.0, 0.0)
     lead_x = np.full_like(t, 100.0)
     m = follower_metrics(t, lead_x, np.zeros_like(t), x, v, a, length_m=5.0, braking_start_s=1.0)
