@@ -34,10 +34,10 @@ def main() -> None:
     numba.set_num_threads(args.threads)
 
     row = pack_vehicle_params()
-    vp = np.tile(row, (args.runs, 1))
+    vp = row[None, :]  # identical vehicles share one parameter row
     v0 = np.full(args.runs, 100.0 / 3.6)
     a_req = np.full(args.runs, -np.inf)
-    run_braking_batch(vp[:2], v0[:2], a_req[:2], args.dt)  # compile / load cache
+    run_braking_batch(vp, v0[:2], a_req[:2], args.dt)  # compile / load cache
 
     best_wall = best_cpu = 0.0
     for _ in range(args.repeat):

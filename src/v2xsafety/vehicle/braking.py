@@ -211,7 +211,9 @@ def run_braking_batch(
 ) -> np.ndarray:
     """Run :func:`kernels.brake_batch` on validated arrays; returns ``out[n, NM]``."""
     vp = np.ascontiguousarray(np.atleast_2d(vp), dtype=np.float64)
-    n = vp.shape[0]
+    n = max(vp.shape[0], np.size(v0_mps), np.size(a_req))
+    if vp.shape[0] not in (1, n):
+        raise InputError(f"vp has {vp.shape[0]} rows: expected 1 (shared) or {n}")
     v0 = np.ascontiguousarray(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
     ar = np.ascontiguousarray(np.broadcast_to(np.asarray(a_req, float), (n,)))
     if max_steps is None:
@@ -275,7 +277,7 @@ def simulate_braking(
             "(no larger than brakes.tau_p_s and vehicle.powertrain_tau_s)"
         )
     row = pack_vehicle_params(sc)
-    vp = np.tile(row, (speeds.size, 1))
+    vp = row[None, :]  # one parameter row shared by every stop
     v0 = speeds / 3.6
     ar = np.full(speeds.size, a_req)
     max_steps = _step_budget(vp, v0, ar, dt)

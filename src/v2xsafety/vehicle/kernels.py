@@ -467,13 +467,14 @@ def vehicle_step(state, i, a_req, vp, dt):
 
 
 @_jit
-def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
-    """One straight-line stop of row ``i``: metrics into ``out[i]``, optional trace rows.
+def _run_row(state, i, k, v0, a_req, vp, dt, max_steps, out, trace, every):
+    """One straight-line stop of row ``i`` with parameter row ``k``: metrics into ``out[i]``,
+    optional trace rows.
 
     Accumulators live in local variables (no memory round trips per step).
     Returns the number of trace rows written (``trace`` may have 0 rows).
     """
-    init_state(state, i, v0, vp)
+    init_state_row(state, i, v0, vp, k)
     v0 = state[i, S_V]
     v_b = 0.8 * v0
     v_e = 0.1 * v0
@@ -496,7 +497,7 @@ def _run_row(state, i, v0, a_req, vp, dt, max_steps, out, trace, every):
     while not stopped and steps < max_steps:
         v_old = state[i, S_V]
         x_old = state[i, S_X]
-        vehicle_step(state, i, a_req, vp, dt)
+        vehicle_step_row(state, i, a_req, vp, k, dt)
         steps += 1
         v = state[i, S_V]
         if v <= v_b and x_b < 0.0:
@@ -548,8 +549,9 @@ def brake_batch(vp, v0, a_req, dt, max_steps, out):
 
     Parameters
     ----------
-    vp : ndarray, shape (n, NP)
-        Parameter rows.
+    vp : ndarray, shape (n, NP) or (1, NP)
+        Parameter rows, one per stop, or one row shared by all (identical vehicles:
+        far less memory traffic).
     v0 : ndarray, shape (n,)
         Initial speeds [m/s].
     a_req : ndarray, shape (n,)
@@ -567,21 +569,25 @@ def brake_batch(vp, v0, a_req, dt, max_steps, out):
     same operations whichever thread takes it, so every row's result is
     bit-identical whatever the batch size or thread count.
     """
-    n = vp.shape[0]
+    n = v0.shape[0]
+    stride = 0 if vp.shape[0] == 1 else 1  # 0: one parameter row shared by all stops
     state = np.zeros((n, NS))
     no_trace = np.zeros((0, NS + 1))
     for i in nb.prange(n):
-        _run_row(state, i, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
+        k = i * stride
+        _run_row(state, i, k, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
 
 
 @_jit
 def brake_batch_serial(vp, v0, a_req, dt, max_steps, out):
     """:func:`brake_batch` on the calling thread (small batches: no pool wake-up)."""
-    n = vp.shape[0]
+    n = v0.shape[0]
+    stride = 0 if vp.shape[0] == 1 else 1
     state = np.zeros((n, NS))
     no_trace = np.zeros((0, NS + 1))
     for i in range(n):
-        _run_row(state, i, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
+        k = i * stride
+        _run_row(state, i, k, v0[i], a_req[i], vp, dt, max_steps, out, no_trace, 1)
 
 
 @_jit
@@ -593,4 +599,4 @@ def brake_trace(vp, v0, a_req, dt, max_steps, every, out, trace):
     t = 0, the last the stop).
     """
     state = np.zeros((1, NS))
-    return _run_row(state, 0, v0, a_req, vp, dt, max_steps, out, trace, every)
+    return _run_row(state, 0, 0, v0, a_req, vp, dt, max_steps, out, trace, every)
