@@ -20,7 +20,7 @@ demo: $(STAMP)
 
 ## make test: install with test extras, then lint and run the whole test suite
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks tools
 	$(BIN)/python -m pytest -q
 
 clean:
