@@ -41,8 +41,17 @@ def _window(res: PlatoonResult):
     return t, t <= T_MAX
 
 
-def _vline_danger(ax) -> None:
-    ax.axvline(0.0, color="0.6", lw=0.8, ls=":")
+def _scheme_grid(results: Mapping[str, PlatoonResult]):
+    """A 2 x (number of schemes) grid of axes sharing time and row scales."""
+    n = len(results)
+    return plt.subplots(2, n, figsize=(4.2 * n, 6.0), sharex=True, sharey="row")
+
+
+def _lead_and_follower(ax, t, w, lead, fol, scheme: str, scale: float = 1.0) -> None:
+    """Lead j (blue) and follower i (the scheme's colour) on one axis."""
+    ax.plot(t[w], lead[w] * scale, color=LEAD_COLOR, label="lead j")
+    ax.plot(t[w], fol[w] * scale, color=SCHEME_COLORS[scheme], label="follower i")
+    ax.grid(alpha=0.3)
 
 
 def case1_figures(
@@ -51,26 +60,18 @@ def case1_figures(
     """Fig. 2 (speed and measured acceleration of lead j and follower i per scheme) and
     Fig. 3 (front and rear slip of the follower), for Case 1."""
     paths: list[Path] = []
-    schemes = list(results)
-    fig, axes = plt.subplots(
-        2, len(schemes), figsize=(4.2 * len(schemes), 6.0), sharex=True, sharey="row"
-    )
-    for col, s in enumerate(schemes):
-        res = results[s]
+    fig, axes = _scheme_grid(results)
+    for col, (s, res) in enumerate(results.items()):
         t, w = _window(res)
         lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
         ax = axes[0, col]
-        ax.plot(t[w], lead["speed_mps"][w] * 3.6, color=LEAD_COLOR, label="lead j")
-        ax.plot(t[w], fol["speed_mps"][w] * 3.6, color=SCHEME_COLORS[s], label="follower i")
+        _lead_and_follower(ax, t, w, lead["speed_mps"], fol["speed_mps"], s, scale=3.6)
         ax.set_title(s)
-        ax.grid(alpha=0.3)
         if col == 0:
             ax.set_ylabel("speed [km/h]")
         ax.legend(loc="upper right", fontsize=8)
         ax = axes[1, col]
-        ax.plot(t[w], lead["accel_mps2"][w], color=LEAD_COLOR, label="lead j")
-        ax.plot(t[w], fol["accel_mps2"][w], color=SCHEME_COLORS[s], label="follower i")
-        ax.grid(alpha=0.3)
+        _lead_and_follower(ax, t, w, lead["accel_mps2"], fol["accel_mps2"], s)
         ax.set_xlabel("time since the danger [s]")
         if col == 0:
             ax.set_ylabel("measured acceleration [m/s$^2$]")
@@ -102,24 +103,18 @@ def case2_figures(
     """Fig. 4 (positions of both vehicles; requested against measured deceleration of the
     follower) and Fig. 5 (front and rear slip of the follower), for Case 2."""
     paths: list[Path] = []
-    schemes = list(results)
-    fig, axes = plt.subplots(
-        2, len(schemes), figsize=(4.2 * len(schemes), 6.0), sharex=True, sharey="row"
-    )
-    for col, s in enumerate(schemes):
-        res = results[s]
+    fig, axes = _scheme_grid(results)
+    for col, (s, res) in enumerate(results.items()):
         t, w = _window(res)
         lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
         ax = axes[0, col]
-        ax.plot(t[w], lead["position_m"][w], color=LEAD_COLOR, label="lead j")
-        ax.plot(t[w], fol["position_m"][w], color=SCHEME_COLORS[s], label="follower i")
+        _lead_and_follower(ax, t, w, lead["position_m"], fol["position_m"], s)
         tc = res.metrics["collision_time_s"][0, 1]
         if res.metrics["collision"][0, 1] > 0:
             ax.axvline(tc, color="k", lw=0.8, ls="--")
             ax.annotate(f"collision {tc:.2f} s", (tc, ax.get_ylim()[0]), fontsize=8, xytext=(3, 5),
                         textcoords="offset points")  # fmt: skip
         ax.set_title(s)
-        ax.grid(alpha=0.3)
         if col == 0:
             ax.set_ylabel("position [m]")
         ax.legend(loc="lower right", fontsize=8)
