@@ -147,16 +147,12 @@ def pack_vehicle_params(
 def magic_formula_np(
     kappa: np.ndarray, b: float, c: float, d: float, e: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised eq. (1.6): mu(kappa) and d mu / d kappa (same formulas as the kernel)."""
-    kappa = np.asarray(kappa, dtype=float)
-    bk = b * kappa
-    at = np.arctan(bk)
-    inner = bk - e * (bk - at)
-    phi = np.arctan(inner)
-    mu = d * np.sin(c * phi)
-    dinner = b - e * (b - b / (1.0 + bk * bk))
-    dmu = d * c * np.cos(c * phi) * dinner / (1.0 + inner * inner)
-    return mu, dmu
+    """Vectorised eq. (1.6): mu(kappa) and d mu / d kappa, by the kernel's own formula."""
+    mu, dmu = _MF_VEC(np.asarray(kappa, dtype=float), b, c, d, e)
+    return np.asarray(mu, dtype=float), np.asarray(dmu, dtype=float)
+
+
+_MF_VEC = np.vectorize(k.magic_formula, otypes=[float, float])
 
 
 @dataclass
