@@ -200,3 +200,24 @@ def test_bernoulli_danger_times_follow_geometric_law():
     # mean of a geometric on {1, 2, ...} is 1/p; KS against the exponential limit
     assert np.mean(k) == pytest.approx(1 / p, rel=0.03)
     assert stats.kstest(t, "expon", args=(0, 1 / 0.5)).pvalue > 1e-3
+
+
+def test_time_headway_spacing_policy_equilibrium():
+    """With controller.time_headway_s = h the desired gap is d + h v_i: a platoon cruising at
+    a common speed with exactly those gaps is in equilibrium (no request before the danger);
+    the same gaps under constant spacing (h = 0) are not."""
+    v = 80.0 / 3.6
+    gap = 10.0 + 1.0 * v
+    ov = [
+        "platoon.initial_speeds_kph=[80, 80, 80]",
+        f"platoon.initial_gaps_m=[{gap}, {gap}]",
+        "danger.time_s=2.0",
+        "sim.trace_every=1",
+    ]
+    cth = simulate_platoon(load_scenario(None, [*ov, "controller.time_headway_s=1.0"]))
+    const = simulate_platoon(load_scenario(None, ov))
+    t = cth.time_s
+    first = (t > 0.0) & (t < 0.02)
+    for i in (1, 2):
+        assert np.allclose(cth.vehicle_trace(i)["requested_accel_mps2"][first], 0.0, atol=1e-2)
+        assert np.all(const.vehicle_trace(i)["requested_accel_mps2"][first] > 1.0)

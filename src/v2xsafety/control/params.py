@@ -40,3 +40,10 @@ class ControllerParams(Params):
     standstill_spacing_m: float = param(
         10.0, "m", "desired CG-to-CG distance at standstill (paper Sec. 5)", gt=0.0, le=200.0
     )
+    time_headway_s: float = param(
+        0.0,
+        "s",
+        "time headway h of the spacing policy: desired gap d + h v_i (0: constant spacing)",
+        ge=0.0,
+        le=5.0,
+    )

@@ -13,7 +13,8 @@ size or thread count).
 Semantics (docs/assumptions.md, "Controller and scenario"):
 
 * errors against the leader-defined desired trajectory, eq. (1):
-  ``p^i = x_i - x_0 + i d`` and ``v^i = v_i - v_0`` (``d`` the standstill spacing,
+  ``p^i = x_i - x_0 + i d + h (v_1 + ... + v_i)`` and ``v^i = v_i - v_0`` (``d`` the
+  standstill spacing, ``h`` the optional time headway, 0 by default,
   centre of gravity to centre of gravity), so ``p^0 = v^0 = 0``;
 * before the danger the followers are under eq. (1) with theta = 0 against the
   cruising lead; from the danger until it is informed (controller step
@@ -179,8 +180,11 @@ def _simulate_one(
         # --- controller, sampled every T_s (eq. (4)) ---
         x0 = state[r0, vk.S_X]
         v0 = state[r0, vk.S_V]
+        hv = 0.0  # sum of h v_m over the vehicles ahead (time-headway part of the spacing)
         for i in range(n):
-            p[i] = state[r0 + i, vk.S_X] - x0 + i * spacing
+            if i > 0:
+                hv += spacing[1] * state[r0 + i, vk.S_V]
+            p[i] = state[r0 + i, vk.S_X] - x0 + i * spacing[0] + hv
             v[i] = state[r0 + i, vk.S_V] - v0
         for i in range(n):
             if k >= inform_k[i] and not engaged[i]:
@@ -325,7 +329,7 @@ def run_kernel(
     addon: np.ndarray,
     W: np.ndarray,
     gains: np.ndarray,
-    spacing: float,
+    spacing: np.ndarray,
     lead_decel: np.ndarray,
     danger_k: np.ndarray,
     length: float,
@@ -342,8 +346,9 @@ def run_kernel(
 
     ``state`` (B*N, NS) holds one row per vehicle, scenario-major; ``vp`` (1, NP) the
     parameter row every (identical) vehicle shares;
-    ``gains`` (B, 6) holds each run's SI gains (cp, cv, cp0, cv0, delta_cp, delta_cv), so
-    one batch can sweep the gains.
+    ``spacing`` is (d, h): standstill spacing [m] and time headway [s], the desired gap
+    to the predecessor being d + h v_i; ``gains`` (B, 6) holds each run's SI gains
+    (cp, cv, cp0, cv0, delta_cp, delta_cv), so one batch can sweep the gains.
     Returns ``metrics`` (B, N, len(METRICS)) and ``trace`` (n_trace, N, samples, NCH).
     """
     nb, n = inform_k.shape
@@ -357,7 +362,7 @@ def run_kernel(
         addon,
         W,
         gains,
-        float(spacing),
+        np.ascontiguousarray(spacing, dtype=np.float64),
         lead_decel,
         np.ascontiguousarray(danger_k, dtype=np.int64),
         float(length),

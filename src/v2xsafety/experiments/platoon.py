@@ -206,7 +206,7 @@ def simulate_platoon(
         addon,
         W,
         _gain_rows(gains, n_runs, gain_rows),
-        sc.controller.standstill_spacing_m,
+        np.array([sc.controller.standstill_spacing_m, sc.controller.time_headway_s]),
         np.full(n_runs, sc.danger.lead_decel_mps2),
         k_danger,
         sc.vehicle.length_m,
