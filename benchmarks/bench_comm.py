@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 
+from _timing import best_of  # benchmarks/_timing.py
 from v2xsafety.comm import CommParams, sample_mm1, sample_slotted, sample_warning_delays
 
 CASES = {
@@ -27,16 +27,6 @@ CASES = {
 }
 
 
-def _best(fn, repeat: int) -> float:
-    fn()
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--samples", type=int, default=1_000_000)
@@ -49,14 +39,14 @@ def main() -> None:
     for name, c in CASES.items():
         m = n // 100 if c.slot_warmup else n  # the warm-up case is ~4000 draws per sample
         sub = idx[:m]
-        dt = _best(lambda c=c, sub=sub: sample_warning_delays(c, 0, sub, 1), args.repeat)
+        dt = best_of(lambda c=c, sub=sub: sample_warning_delays(c, 0, sub, 1), args.repeat)
         rows[name] = m / dt
-    dt = _best(lambda: sample_mm1(80.0, 100.0, 0, idx), args.repeat)
+    dt = best_of(lambda: sample_mm1(80.0, 100.0, 0, idx), args.repeat)
     rows["queue only: M/M/1 PASTA construction"] = n / dt
-    dt = _best(lambda: sample_slotted(80.0, 100.0, 1e-3, 0, idx), args.repeat)
+    dt = best_of(lambda: sample_slotted(80.0, 100.0, 1e-3, 0, idx), args.repeat)
     rows["queue only: slotted 1 ms"] = n / dt
     c5 = CommParams(scheme="V2I", arrival_rate_hz=80.0)
-    dt = _best(lambda: sample_warning_delays(c5, 0, idx[: n // 10], 5), args.repeat)
+    dt = best_of(lambda: sample_warning_delays(c5, 0, idx[: n // 10], 5), args.repeat)
     rows["V2I stationary, 5 followers (per scenario)"] = (n // 10) / dt
     if args.json:
         print(json.dumps(rows))

@@ -11,22 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numba
 
+from _timing import best_of  # benchmarks/_timing.py
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario
-
-
-def _best(fn, repeat: int) -> float:
-    fn()
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:
@@ -40,11 +30,11 @@ def main() -> None:
     steps = round(sc.sim.horizon_s / sc.sim.dt_s)
     out = {"threads": numba.get_num_threads(), "runs": args.runs, "results": {}}
     for scheme in ("NC", "V2I", "SV2I"):
-        t = _best(
+        t = best_of(
             lambda s=scheme: simulate_platoon(sc, scheme=s, n_runs=args.runs, n_trace=0),
             args.repeat,
         )
-        single = _best(
+        single = best_of(
             lambda s=scheme: simulate_platoon(sc, scheme=s, n_runs=1, n_trace=1), args.repeat
         )
         out["results"][scheme] = {
