@@ -125,6 +125,27 @@ def test_bounds_cli_json_and_bad_input(tmp_path):
     assert "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
 
 
+def test_bound_figure_simulates_the_given_scenario(tmp_path):
+    """``bounds SCENARIO --figure`` simulates SCENARIO itself (here a slower Case 2) and
+    random scenarios around it; the envelope is an upper bound on the simulated
+    standstill gap of every collision-free run (docs/model.md section 5)."""
+    r = cli(
+        "bounds", "scenarios/case2.toml", "--set", "platoon.initial_speeds_kph=[70, 90]",
+        "--figure", str(tmp_path), "--random", "4", "--json",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)["figure"]["summary"]
+    assert summary["scenario"]["runs"] + summary["scenario"]["collisions_excluded"] == 33
+    assert summary["scenario"]["envelope_holds_fraction"] == 1.0
+    import pandas as pd
+
+    rows = pd.read_csv(tmp_path / "bound_vs_simulation.csv")
+    named = rows[~rows["random"]]
+    assert set(named["source"]) == {"case2"} and len(rows) == 33 + 4
+    for ext in ("png", "pdf"):
+        assert (tmp_path / f"bound_vs_simulation.{ext}").stat().st_size > 5_000
+
+
 @pytest.mark.parametrize(
     "args, word",
     [(["--max-slip", "0"], "--max-slip"), (["--max-slip", "0.1", "--final-gap", "-1"],

@@ -84,8 +84,10 @@ def test_lead_brakes_at_danger_and_follower_tracks_request(case2):
 
 def test_metrics_match_independent_trace_computation(case2):
     """The kernel's online metrics against follower_metrics on the full-rate trace."""
-    sc = case2.replace(sim=case2.sim.replace(trace_every=1))
-    for scheme in ("NC", "SV2I"):
+    base = case2.replace(sim=case2.sim.replace(trace_every=1))
+    # a hard-braking lead makes the NC follower's position trajectory cross the lead's
+    hard = base.replace(danger=base.danger.replace(lead_decel_mps2=8.0))
+    for scheme, sc in (("NC", base), ("SV2I", base), ("NC", hard)):
         res = simulate_platoon(sc, scheme=scheme)
         lead, fol = res.vehicle_trace(0), res.vehicle_trace(1)
         ref = follower_metrics(
@@ -108,6 +110,7 @@ def test_metrics_match_independent_trace_computation(case2):
                 assert np.isnan(got), k
             else:
                 assert got == pytest.approx(v, rel=1e-9, abs=2e-3), k
+    assert np.isfinite(res.metrics["crossing_time_s"][0, 1])  # the last one crossed
 
 
 def test_follower_metrics_on_constructed_traces():
@@ -131,6 +134,12 @@ def test_follower_metrics_on_constructed_traces():
     assert m2["collision"] == 1.0
     assert m2["collision_time_s"] == pytest.approx(1.0 + s, abs=2e-3)
     assert m2["impact_speed_mps"] == pytest.approx(20.0 - 4.0 * s, abs=0.01)
+    assert np.isnan(m2["crossing_time_s"])  # the CG stops at 70 m, short of 72 m
+    # behind a predecessor at 65 m the centres of gravity meet at x = 65 m
+    m3 = follower_metrics(t, np.full_like(t, 65.0), np.zeros_like(t), x, v, a, length_m=5.0)
+    s3 = (20.0 - np.sqrt(20.0**2 - 4 * 2.0 * 45.0)) / (2 * 2.0)
+    assert m3["crossing_time_s"] == pytest.approx(1.0 + s3, abs=2e-3)
+    assert m3["crossing_time_s"] > m3["collision_time_s"]
 
 
 def test_reproducible_across_batch_size_order_and_threads(case2):

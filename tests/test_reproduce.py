@@ -112,7 +112,8 @@ def test_outputs_load_in_pandas(repro):
     assert list(df["scheme"]) == ["NC", "V2I", "SV2I"] * 2
     for col in ("warning_delay_s", "collision", "collision_time_s", "impact_speed_mps", "min_gap_m",
                 "final_gap_m", "max_slip_front", "max_slip_rear", "max_decel_mps2",
-                "max_requested_decel_mps2", "abs_active_s", "stopping_distance_m"):  # fmt: skip
+                "max_requested_decel_mps2", "abs_active_s", "stopping_distance_m",
+                "crossing_time_s"):  # fmt: skip
         assert col in df.columns, col
     pq = pd.read_parquet(out / "metrics.parquet")
     pd.testing.assert_frame_equal(df, pq, check_dtype=False)

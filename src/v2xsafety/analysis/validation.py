@@ -1,4 +1,4 @@
-"""The Sec. 4 bound against simulation: paper cases and random valid scenarios.
+"""The Sec. 4 bound against simulation: given scenarios and random valid ones around them.
 
 For every simulated run (first follower) two analytic values are compared with
 the simulated standstill gap ``final_gap_m`` (bumper to bumper):
@@ -97,39 +97,56 @@ def bound_vs_simulation(
 ) -> dict[str, Any]:
     """Rows of (source, scheme, simulated and analytic gaps) and summary statistics.
 
-    ``holds_envelope``: simulated final gap <= envelope + 0.05 m (collision-free
-    runs).  ``tightness``: envelope - simulated final gap [m].
+    Parameters
+    ----------
+    cases : dict of str -> Scenario
+        Named scenarios, each simulated under NC (one run) and V2I, SV2I
+        (``n_runs_case`` delay draws); their rows carry the name as ``source`` and
+        ``random`` False.
+    n_random : int
+        Random scenarios around the first of ``cases`` (:func:`random_scenarios`),
+        source ``"random"`` and ``random`` True.
+    seed : int
+        Seed of the random scenarios.
+
+    Returns
+    -------
+    dict
+        ``rows`` (column -> array) and ``summary`` with the groups ``"scenario"``
+        (every named scenario) and ``"random"``: envelope holds where the simulated
+        final gap <= envelope + 0.05 m (collision-free runs); slack = envelope -
+        simulated final gap [m]; bound error = (5.2) - simulated final gap [m].
     """
     from v2xsafety.progress import progress
 
-    rows: dict[str, list[Any]] = {"source": [], "scheme": []}
-    jobs: list[tuple[str, Scenario, str, int]] = [
-        (name, sc, s, n_runs_case if s != "NC" else 1)
+    rows: dict[str, list[Any]] = {"source": [], "random": [], "scheme": []}
+    jobs: list[tuple[str, bool, Scenario, str, int]] = [
+        (name, False, sc, s, n_runs_case if s != "NC" else 1)
         for name, sc in cases.items()
         for s in SCHEMES
     ]
     base = next(iter(cases.values()))
-    jobs += [("random", sc, s, 1) for sc, s in random_scenarios(base, n_random, seed)]
-    for name, sc, s, nr in progress(jobs, label="bound vs simulation", enabled=show_progress):
+    jobs += [("random", True, sc, s, 1) for sc, s in random_scenarios(base, n_random, seed)]
+    for name, rnd, sc, s, nr in progress(jobs, label="bound vs simulation", enabled=show_progress):
         c = compare_runs(sc, s, nr)
         for k, v in c.items():
             rows.setdefault(k, []).extend(v.tolist())
         rows["source"].extend([name] * nr)
+        rows["random"].extend([rnd] * nr)
         rows["scheme"].extend([s] * nr)
     arr = {k: np.asarray(v) for k, v in rows.items()}
     free = ~arr["collision"].astype(bool)
     slack = arr["envelope_m"] - arr["final_gap_m"]
     err = arr["bound_m"] - arr["final_gap_m"]
     summary = {}
-    for src in ("case", "random"):
-        sel = free & (np.char.startswith(arr["source"].astype(str), src))
+    is_random = arr["random"].astype(bool)
+    for group, member in (("scenario", ~is_random), ("random", is_random)):
+        sel = free & member
         if not sel.any():
             continue
-        summary[src] = {
+        summary[group] = {
             "runs": int(sel.sum()),
-            "collisions_excluded": int(
-                (~free & np.char.startswith(arr["source"].astype(str), src)).sum()
-            ),
+            "collisions_excluded": int((~free & member).sum()),
             "envelope_holds_fraction": float(np.mean(slack[sel] >= -0.05)),
             "envelope_slack_median_m": float(np.median(slack[sel])),
             "envelope_slack_p90_m": float(np.percentile(slack[sel], 90)),
@@ -151,9 +168,10 @@ def bound_figure(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
         (axes[0], "envelope_m", "envelope at the simulated peak slip"),
         (axes[1], "bound_m", "corrected eq. (final_relative_distance)"),
     ):
+        is_random = r["random"].astype(bool)
         for s in SCHEMES:
-            for src, mk in (("case", "o"), ("random", ".")):
-                sel = free & (r["scheme"] == s) & np.char.startswith(r["source"].astype(str), src)
+            for src, member, mk in (("scenario", ~is_random, "o"), ("random", is_random, ".")):
+                sel = free & (r["scheme"] == s) & member
                 if sel.any():
                     ax.scatter(r["final_gap_m"][sel], r[key][sel], s=18 if mk == "o" else 10,
                                marker=mk, color=SCHEME_COLORS[s], label=f"{s} ({src})")  # fmt: skip

@@ -27,9 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "under analysis.max_slip; an estimate of the standstill gap, not a guaranteed "
             "bound: see docs/model.md section 5) and required_decel_mps2 (corrected eq. "
             "max_accel for analysis.final_gap_m); the literal forms are reported as "
-            "*_literal. With --figure DIR, also simulate the paper's two cases and --random "
-            "random scenarios and write DIR/bound_vs_simulation.png/.pdf and "
-            "DIR/bound_vs_simulation.csv."
+            "*_literal. With --figure DIR, also simulate SCENARIO (NC once, V2I and SV2I "
+            "with 16 delay draws) and --random random scenarios around it, and write "
+            "DIR/bound_vs_simulation.png/.pdf and DIR/bound_vs_simulation.csv."
         ),
     )
     add_scenario_args(p)
@@ -79,11 +79,9 @@ def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from v2xsafety.analysis.validation import bound_figure, bound_vs_simulation
-        from v2xsafety.experiments.paper import case_scenario
         from v2xsafety.io import write_table
 
-        cases = {c: case_scenario(c, args.overrides) for c in ("case1", "case2")}
-        res = bound_vs_simulation(cases, n_random=args.random, seed=args.seed)
+        res = bound_vs_simulation({sc.name: sc}, n_random=args.random, seed=args.seed)
         files = bound_figure(res, args.figure)
         files.append(write_table(Path(args.figure) / "bound_vs_simulation.csv", res["rows"]))
         out["figure"] = {"files": [str(f) for f in files], "summary": res["summary"]}

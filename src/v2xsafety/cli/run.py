@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
                 if row["collision"]
                 else "no collision"
             )
+            if np.isfinite(row["crossing_time_s"]):
+                coll += f" (positions cross at {row['crossing_time_s']:.2f} s)"
             print(
                 f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
                 f"delay {row['warning_delay_s']:.3f} s, {coll}, "

@@ -62,9 +62,11 @@ METRICS = (
     "stopping_distance_m",
     "stop_time_s",
     "braking_start_s",
+    "crossing_time_s",
 )
 M_DELAY, M_COLL, M_TCOLL, M_VIMP, M_MINGAP, M_FINGAP = 0, 1, 2, 3, 4, 5
 M_SLIPF, M_SLIPR, M_DECEL, M_REQ, M_ABS, M_SDIST, M_TSTOP, M_TBRAKE = 6, 7, 8, 9, 10, 11, 12, 13
+M_TCROSS = 14
 NM = len(METRICS)
 
 TRACE_CHANNELS = (
@@ -171,6 +173,7 @@ def _simulate_one(
         out[b, i, M_SDIST] = np.nan
         out[b, i, M_TSTOP] = np.nan
         out[b, i, M_TBRAKE] = np.nan
+        out[b, i, M_TCROSS] = np.nan
     cp, cv, cp0, cv0, dcp, dcv = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     step = 0
     if do_trace:
@@ -252,6 +255,9 @@ def _simulate_one(
                         out[b, i, M_COLL] = 1.0
                         out[b, i, M_TCOLL] = tt
                         out[b, i, M_VIMP] = state[r, vk.S_V] - state[r - 1, vk.S_V]
+                    # the position trajectories cross (CG reaches the predecessor's CG)
+                    if gap + length <= 0.0 and np.isnan(out[b, i, M_TCROSS]):
+                        out[b, i, M_TCROSS] = tt
             if do_trace and step % trace_every == 0:
                 j = step // trace_every
                 if j < trace.shape[2]:

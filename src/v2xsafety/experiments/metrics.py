@@ -61,18 +61,22 @@ def follower_metrics(
         ``collision`` (1.0 or 0.0), ``collision_time_s``, ``impact_speed_mps``,
         ``min_gap_m``, ``final_gap_m``, ``max_slip_front``, ``max_slip_rear``,
         ``max_decel_mps2``, ``max_requested_decel_mps2``, ``abs_active_s``,
-        ``stopping_distance_m`` (NaN where undefined).
+        ``stopping_distance_m`` and ``crossing_time_s``, the first time the position
+        trajectories cross (centre-to-centre distance <= 0; with no contact forces the
+        bodies pass through each other, as in the paper's Fig. 5), NaN where undefined.
     """
     t = np.asarray(time_s, dtype=float)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     gap = np.asarray(pred_position_m) - np.asarray(position_m) - length_m
     hit = np.flatnonzero(gap <= 0.0)
+    cross = np.flatnonzero(gap + length_m <= 0.0)
     out: dict[str, float] = {
         "collision": 1.0 if hit.size else 0.0,
         "collision_time_s": float(t[hit[0]]) if hit.size else np.nan,
         "impact_speed_mps": float(speed_mps[hit[0]] - pred_speed_mps[hit[0]])
         if hit.size
         else np.nan,
+        "crossing_time_s": float(t[cross[0]]) if cross.size else np.nan,
         "min_gap_m": float(np.min(gap)),
         "final_gap_m": float(gap[-1]),
         "max_decel_mps2": float(max(0.0, np.max(-np.asarray(accel_mps2)))),
