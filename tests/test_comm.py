@@ -266,6 +266,38 @@ def test_nc_lognormal_reaction_times():
     assert abs(stats.pearsonr(rt[:, 0], rt[:, 1]).statistic) < 4 / math.sqrt(N)
 
 
+def test_nc_truncated_lognormal_reaction_times():
+    """RT truncated to [0.3, 2.5] s by redrawing: exactly a truncated lognormal, and a
+    draw already inside the window is the untruncated draw."""
+    c = CommParams(scheme="NC", reaction_time_model="lognormal")
+    t = c.replace(reaction_time_min_s=0.3, reaction_time_max_s=2.5)
+    free = sample_warning_delays(c, 14, np.arange(N), 1)[:, 0]
+    cut = sample_warning_delays(t, 14, np.arange(N), 1)[:, 0]
+    assert cut.min() >= 0.3 and cut.max() <= 2.5
+    inside = (free >= 0.3) & (free <= 2.5)
+    np.testing.assert_array_equal(cut[inside], free[inside])
+    assert (~inside).sum() > 0  # the window does cut something at N draws
+    lo, hi = (math.log(x / 0.7) / 0.43 for x in (0.3, 2.5))
+    z = np.log(cut / 0.7) / 0.43
+    assert stats.kstest(z, stats.truncnorm(lo, hi).cdf).pvalue > ALPHA
+    assert stats.kstest(z, "norm").pvalue < ALPHA  # power: the untruncated law is rejected
+    assert t.reaction_time_window_prob == pytest.approx(
+        stats.norm.cdf(hi) - stats.norm.cdf(lo), rel=1e-12
+    )
+
+
+@pytest.mark.parametrize(
+    "over, word",
+    [
+        ({"reaction_time_min_s": 1.0, "reaction_time_max_s": 1.0}, "reaction_time_max_s"),
+        ({"reaction_time_min_s": 3.0}, "at least 0.01"),
+    ],
+)
+def test_reaction_time_window_errors(over, word):
+    with pytest.raises(InputError, match=word):
+        CommParams(scheme="NC", reaction_time_model="lognormal", **over)
+
+
 def test_no_base_station_falls_back_to_nc():
     for scheme in ("V2I", "SV2I"):
         c = CommParams(scheme=scheme, base_station_in_range=False, reaction_time_model="lognormal")

@@ -72,13 +72,23 @@ _RT_FIXED, _RT_LOGNORMAL = 0, 1
 _Q_STATIONARY, _Q_SLOTTED = 0, 1
 
 
+_RT_MAX_DRAWS = 100_000  # the window holds >= 1 % (validated): P(no accept) < 1e-400
+
+
 @njit(cache=True)
-def _reaction_time(seed, scen, vehicle, model, rt, log_sigma):
-    """RT of ``vehicle`` [s]: fixed, or lognormal with median rt and log-sd log_sigma."""
+def _reaction_time(seed, scen, vehicle, model, rt, log_sigma, rt_lo, rt_hi):
+    """RT of ``vehicle`` [s]: fixed, or lognormal with median rt and log-sd log_sigma,
+    truncated to [rt_lo, rt_hi] by redrawing (counters 0, 1, ... of the vehicle's
+    reaction stream, so a draw inside the window is the untruncated draw)."""
     if model == _RT_FIXED:
         return rt
-    z = normal(key(seed, scen, vehicle, STREAM_REACTION), 0)
-    return rt * np.exp(log_sigma * z)
+    k = key(seed, scen, vehicle, STREAM_REACTION)
+    t = rt
+    for c in range(_RT_MAX_DRAWS):
+        t = rt * np.exp(log_sigma * normal(k, c))
+        if rt_lo <= t <= rt_hi:
+            return t
+    return min(max(t, rt_lo), rt_hi)
 
 
 @njit(cache=True)
@@ -98,8 +108,8 @@ def _infra_delay(seed, scen, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, 
 
 @njit(cache=True)
 def _deliver(
-    seed, scen, n_f, scheme, rt_model, rt, log_sigma, legs, qmodel, lam, mu, slot, warmup,
-    f_lo, f_hi, in_range, perfect_ho, p_miss, warned, start,
+    seed, scen, n_f, scheme, rt_model, rt, log_sigma, rt_lo, rt_hi, legs, qmodel, lam, mu,
+    slot, warmup, f_lo, f_hi, in_range, perfect_ho, p_miss, warned, start,
 ):  # fmt: skip
     for i in range(scen.shape[0]):
         sc = scen[i]
@@ -117,7 +127,7 @@ def _deliver(
                 prev = t_w
             else:
                 warned[i, m - 1] = np.inf
-                prev = prev + _reaction_time(seed, sc, m, rt_model, rt, log_sigma)
+                prev = prev + _reaction_time(seed, sc, m, rt_model, rt, log_sigma, rt_lo, rt_hi)
             start[i, m - 1] = prev
 
 
@@ -186,7 +196,8 @@ def sample_delivery(
     _deliver(
         s, sc, np.int64(n_followers), _SCHEME_CODE[comm.scheme],
         _RT_LOGNORMAL if comm.reaction_time_model == "lognormal" else _RT_FIXED,
-        comm.reaction_time_s, comm.reaction_time_log_sigma, comm.tau_ul_s + comm.tau_dl_s,
+        comm.reaction_time_s, comm.reaction_time_log_sigma, comm.reaction_time_min_s,
+        comm.reaction_time_max_s, comm.tau_ul_s + comm.tau_dl_s,
         _Q_SLOTTED if comm.queue_model == "slotted" else _Q_STATIONARY,
         comm.arrival_rate_hz, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
         comm.slice_latency_min_s, comm.slice_latency_max_s, comm.base_station_in_range,

@@ -9,6 +9,7 @@ table of docs/assumptions.md for every choice.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -44,6 +45,20 @@ class CommParams(Params):
         "log-standard deviation of a lognormal RT (Johansson & Rumar 1971: Q3/median = 1.2/0.9)",
         gt=0.0,
         le=2.0,
+    )
+    reaction_time_min_s: float = param(
+        0.0,
+        "s",
+        "lognormal RT truncated below at this value (redrawn, not clipped); 0: no floor",
+        ge=0.0,
+        le=5.0,
+    )
+    reaction_time_max_s: float = param(
+        5.0,
+        "s",
+        "lognormal RT truncated above at this value (redrawn, not clipped)",
+        gt=0.0,
+        le=60.0,
     )
     # --- V2I and SV2I: radio legs (paper Sec. 3.2-3.3, Sec. 5) ----------------------
     tau_ul_s: float = param(0.0075, "s", "uplink latency tau_ul (constant)", ge=0.0, le=1.0)
@@ -106,6 +121,19 @@ class CommParams(Params):
     )
 
     def _check(self) -> None:
+        if not self.reaction_time_min_s < self.reaction_time_max_s:
+            raise InputError(
+                f"reaction_time_min_s = {self.reaction_time_min_s!r} is out of range: "
+                f"allowed [0, reaction_time_max_s = {self.reaction_time_max_s!r}) s"
+            )
+        if self.reaction_time_model == "lognormal":
+            p = self.reaction_time_window_prob
+            if p < 0.01:
+                raise InputError(
+                    f"reaction_time_min_s, reaction_time_max_s = [{self.reaction_time_min_s!r}, "
+                    f"{self.reaction_time_max_s!r}] s hold only {p:.2g} of the lognormal RT: "
+                    "allowed a window holding at least 0.01 of it around reaction_time_s"
+                )
         if not self.arrival_rate_hz < self.service_rate_hz:
             raise InputError(
                 f"arrival_rate_hz = {self.arrival_rate_hz!r} makes the queue unstable: "
@@ -123,6 +151,20 @@ class CommParams(Params):
             )
 
     @property
+    def reaction_time_window_prob(self) -> float:
+        """P(min <= RT <= max) of the untruncated lognormal RT (the truncation's mass)."""
+        return _std_normal_cdf(self._rt_z(self.reaction_time_max_s)) - _std_normal_cdf(
+            self._rt_z(self.reaction_time_min_s)
+        )
+
+    def _rt_z(self, t: float) -> float:
+        if t <= 0.0:
+            return -math.inf
+        if self.reaction_time_s <= 0.0:
+            return math.inf
+        return math.log(t / self.reaction_time_s) / self.reaction_time_log_sigma
+
+    @property
     def load(self) -> float:
         """Utilisation rho = lambda / mu of the LTE base station (dimensionless)."""
         return self.arrival_rate_hz / self.service_rate_hz
@@ -131,3 +173,8 @@ class CommParams(Params):
     def mean_queue_delay_s(self) -> float:
         """Mean stationary M/M/1 sojourn time E[tau_q] = 1 / (mu - lambda) [s]."""
         return 1.0 / (self.service_rate_hz - self.arrival_rate_hz)
+
+
+def _std_normal_cdf(z: float) -> float:
+    """Standard normal CDF Phi(z)."""
+    return 0.5 * math.erfc(-z / math.sqrt(2.0))
