@@ -19,7 +19,17 @@ from v2xsafety.cli.common import CliParser
 from v2xsafety.errors import InputError
 
 # Each name is a module v2xsafety.cli.<name> with ``register(subparsers)``.
-COMMANDS = ("scenario", "brake", "latency", "run", "reproduce", "sweep", "bounds", "tune")
+COMMANDS = (
+    "scenario",
+    "brake",
+    "latency",
+    "run",
+    "reproduce",
+    "sweep",
+    "bounds",
+    "tune",
+    "stability",
+)
 
 __all__ = ["main", "build_parser"]
 

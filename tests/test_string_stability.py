@@ -1,0 +1,155 @@
+"""String stability of the consensus law (docs/model.md section 6): closed forms, the
+classic constant-spacing result, and the frequency responses against a time-domain
+simulation of the engine's own control law."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from tests.helpers import run_cli
+from v2xsafety.control.consensus import (
+    Gains,
+    adjacency,
+    closed_loop_matrices,
+    consensus_input,
+)
+from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.string_stability import (
+    closed_loop_modes,
+    predecessor_transfer,
+    spacing_error_response,
+    string_stability,
+)
+
+PAPER = Gains.from_params(ControllerParams())  # the paper's gains, per g
+W_GRID = np.logspace(-2, 2, 400)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1.0])
+def test_predecessor_closed_form(theta):
+    """(S.2): E_1 = A_0 / D(s) and E_i = H(s) E_{i-1} for the predecessor topology."""
+    G = spacing_error_response(PAPER, adjacency(5, "predecessor"), W_GRID, theta)
+    H = predecessor_transfer(PAPER, W_GRID, theta)
+    s = 1j * W_GRID
+    kp = PAPER.cp + theta * PAPER.delta_cp
+    kv = PAPER.cv + theta * PAPER.delta_cv
+    D = s * s + (kv + PAPER.cv0) * s + kp + PAPER.cp0
+    np.testing.assert_allclose(G[:, 0], 1.0 / D, rtol=1e-10)
+    for i in range(1, 4):
+        np.testing.assert_allclose(G[:, i] / G[:, i - 1], H, rtol=1e-9)
+
+
+def test_paper_gains_string_stable_only_with_leader_terms():
+    """With the paper's absolute gains c_0 the predecessor string is string stable
+    (sup |H| < 1); without them it is not (constant spacing, predecessor only:
+    |H(jω)| > 1 for 0 < ω < sqrt(2 c^p), Seiler, Pant & Hedrick, IEEE TAC 49(10), 2004)."""
+    for theta in (0.0, 1.0):
+        ss = string_stability(PAPER, 5, "predecessor", theta)
+        sup_h = np.abs(predecessor_transfer(PAPER, np.logspace(-3, 3, 200_001), theta)).max()
+        assert ss.max_ratio == pytest.approx(sup_h, rel=1e-6)
+        assert ss.string_stable and ss.max_ratio < 1.0
+        assert np.all(np.diff(ss.peak_gain_s2) < 0)  # the peak error shrinks down the string
+    bare = Gains(PAPER.cp, PAPER.cv, 0.0, 0.0, PAPER.delta_cp, PAPER.delta_cv)
+    ss = string_stability(bare, 5, "predecessor", 0.0)
+    assert not ss.string_stable and ss.max_ratio > 1.0
+    w = np.array([0.5, 1.0, 1.3]) * np.sqrt(2 * bare.cp)
+    H = np.abs(predecessor_transfer(bare, w))
+    assert H[0] > 1.0 and H[1] == pytest.approx(1.0, abs=1e-12) and H[2] < 1.0
+
+
+def test_leader_predecessor_moves_followers_as_one_body():
+    """Leader-predecessor graph, constant spacing, errors referred to the lead: from
+    follower 2 on, Xi_i = Xi_{i-1} exactly (substitute Xi_1 = -A_0/D into (S.1)), so their
+    spacing errors vanish at every frequency and nothing is amplified."""
+    G = np.abs(spacing_error_response(PAPER, adjacency(5, "leader_predecessor"), W_GRID, 1.0))
+    assert np.all(G[:, 1:] < 1e-12 * G[:, 0].max())
+    ss = string_stability(PAPER, 5, "leader_predecessor", 1.0)
+    assert ss.string_stable and ss.max_ratio < 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(cp=st.floats(0.01, 20.0), cv=st.floats(0.01, 20.0))
+def test_constant_spacing_without_leader_information_is_never_string_stable(cp, cv):
+    """Any positive PD gains, predecessor only, no absolute terms: string unstable."""
+    g = Gains(cp, cv, 0.0, 0.0, 0.0, 0.0)
+    ss = string_stability(g, 3, "predecessor")
+    assert ss.string_stable is False and ss.max_ratio > 1.0
+
+
+def test_modes_are_the_follower_block_of_eq_2():
+    """h = 0, predecessor: eq. (2) is block triangular (no edge to the lead), so the
+    followers' modes are eigenvalues of eq. (2)'s Abar."""
+    W = adjacency(4, "predecessor")
+    Abar, _ = closed_loop_matrices(PAPER, W, theta=np.array([0.0, 1.0, 1.0, 1.0]))
+    lam_all = np.linalg.eigvals(Abar)
+    m = closed_loop_modes(PAPER, W, 1.0, sample_time_s=0.01)
+    Kp = PAPER.cp0 * np.eye(3) + (PAPER.cp + PAPER.delta_cp) * (np.eye(3) - np.eye(3, k=-1))
+    Kv = PAPER.cv0 * np.eye(3) + (PAPER.cv + PAPER.delta_cv) * (np.eye(3) - np.eye(3, k=-1))
+    lam_f = np.linalg.eigvals(np.block([[np.zeros((3, 3)), np.eye(3)], [-Kp, -Kv]]))
+    for lam in lam_f:  # triple (defective) roots: eigvals is accurate to ~eps^(1/3)
+        assert np.min(np.abs(lam_all - lam)) < 1e-4
+    assert m["max_real_eig_per_s"] == pytest.approx(lam_f.real.max(), rel=1e-4)
+    # spectral radius of the ZOH matrix = e^{T_s max Re(lambda)} (same defective roots)
+    assert m["spectral_radius"] == pytest.approx(np.exp(0.01 * lam_f.real.max()), rel=1e-6)
+
+
+def test_frequency_response_matches_time_simulation_of_the_engine_law():
+    """A lead accelerating sinusoidally, 4 vehicles, bidirectional graph, time headway
+    0.4 s, add-on active: the steady-state amplitude of each follower's spacing error
+    from an ODE simulation with the engine's consensus_input equals |G_i(jω)| (0.5 %)."""
+    n, h, d, theta = 4, 0.4, 10.0, 1.0
+    W = adjacency(n, "bidirectional")
+    om, amp, v_star = 0.8, 1.0, 25.0
+    g = PAPER
+
+    def rhs(t, y):
+        x, v = y[:n], y[n:]
+        p = np.empty(n)
+        hv = 0.0
+        for i in range(n):
+            if i > 0:
+                hv += h * v[i]
+            p[i] = x[i] - x[0] + i * d + hv
+        ve = v - v[0]
+        a = np.empty(n)
+        a[0] = amp * np.sin(om * t)
+        for i in range(1, n):
+            a[i] = consensus_input(
+                i, p, ve, W, theta, g.cp, g.cv, g.cp0, g.cv0, g.delta_cp, g.delta_cv
+            )
+        return np.concatenate([v, a])
+
+    x0 = -np.arange(n) * (d + h * v_star)
+    y0 = np.concatenate([x0, np.full(n, v_star)])
+    period = 2 * np.pi / om
+    t_eval = np.linspace(60.0, 60.0 + 3 * period, 3001)
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0, t_eval=t_eval, rtol=1e-10, atol=1e-10)
+    x, v = sol.y[:n], sol.y[n:]
+    e = x[:-1] - x[1:] - d - h * v[1:]  # spacing error of followers 1..n-1
+    measured = (e.max(axis=1) - e.min(axis=1)) / 2
+    G = np.abs(spacing_error_response(g, W, np.array([om]), theta, h))[0]
+    np.testing.assert_allclose(measured, amp * G, rtol=5e-3)
+
+
+def test_stabilityrun_cli(tmp_path):
+    r = run_cli("stability", "scenarios/case2.toml", "--json", "--figure", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["vehicles"] == 5  # case2 has 2 vehicles: the default string is 5
+    for key in ("base", "addon"):
+        assert d[key]["max_real_eig_per_s"] < 0 and d[key]["spectral_radius"] < 1
+        assert d[key]["string"]["string_stable"] is True
+        assert len(d[key]["string"]["peak_gain_s2"]) == 4
+    for ext in ("png", "pdf", "csv"):
+        assert (tmp_path / f"string_stability.{ext}").stat().st_size > 1000
+    bad = run_cli("stability", "scenarios/case2.toml", "--vehicles", "1")
+    assert bad.returncode == 2 and bad.stderr.startswith("error:") and "--vehicles" in bad.stderr
+    txt = run_cli("stability", "scenarios/platoon5.toml", "--set", "controller.cp0=0",
+               "--set", "controller.cv0=0")  # fmt: skip
+    assert txt.returncode == 0 and "STRING UNSTABLE" in txt.stdout
