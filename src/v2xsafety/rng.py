@@ -23,6 +23,7 @@ __all__ = [
     "STREAM_NOISE",
     "STREAM_DANGER",
     "STREAM_HANDOVER",
+    "STREAM_TRAFFIC",
     "key",
     "uniform",
     "exponential",
@@ -36,6 +37,7 @@ STREAM_SLICE = 3  # 5G slice latency tau_f
 STREAM_NOISE = 4  # acceleration noise rho^i
 STREAM_DANGER = 5  # Bernoulli danger occurrences
 STREAM_HANDOVER = 6  # a follower misses the broadcast during a handover
+STREAM_TRAFFIC = 7  # the instant of the traffic trace a run meets (traffic.source = sumo)
 STREAM_USER = 16  # first stream free for extensions
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

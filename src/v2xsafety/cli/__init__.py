@@ -29,6 +29,7 @@ COMMANDS = (
     "bounds",
     "tune",
     "stability",
+    "traffic",
 )
 
 __all__ = ["main", "build_parser"]

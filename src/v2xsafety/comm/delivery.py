@@ -116,7 +116,7 @@ def _deliver(
         served_any = scheme != _NC and in_range
         t_w = np.inf
         if served_any:
-            t_w = _infra_delay(seed, sc, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, f_hi)
+            t_w = _infra_delay(seed, sc, scheme, legs, qmodel, lam[i], mu, slot, warmup, f_lo, f_hi)
         prev = 0.0
         for m in range(1, n_f + 1):
             served = served_any
@@ -161,7 +161,11 @@ class WarningDelivery:
 
 
 def sample_delivery(
-    comm: CommParams, seed: int, scenario_indices, n_followers: int
+    comm: CommParams,
+    seed: int,
+    scenario_indices,
+    n_followers: int,
+    arrival_rate_hz: np.ndarray | None = None,
 ) -> WarningDelivery:
     """Sample the warning's delivery to every follower of every scenario.
 
@@ -176,6 +180,10 @@ def sample_delivery(
         never on the batch size or on the order of the indices.
     n_followers : int
         Followers behind the lead (vehicles 1..n_followers), >= 1.
+    arrival_rate_hz : ndarray, shape (n_scenarios,), optional
+        Arrival rate lambda of regular traffic met by each scenario's warning [1/s]
+        (e.g. from a SUMO cell load, :func:`v2xsafety.traffic.arrival_rates`);
+        default ``comm.arrival_rate_hz`` for all. Each must lie in [0, mu).
 
     Returns
     -------
@@ -191,6 +199,19 @@ def sample_delivery(
     sc = _scenarios(scenario_indices)
     s = _seed(seed)
     n = sc.shape[0]
+    if arrival_rate_hz is None:
+        lam = np.full(n, comm.arrival_rate_hz)
+    else:
+        lam = np.ascontiguousarray(arrival_rate_hz, dtype=float)
+        if lam.shape != (n,):
+            raise InputError(
+                f"arrival_rate_hz has shape {lam.shape}: one rate per scenario, ({n},), needed"
+            )
+        if not np.all((lam >= 0) & (lam < comm.service_rate_hz)):
+            raise InputError(
+                f"arrival_rate_hz = {lam.max()!r} is out of range: allowed "
+                f"[0, comm.service_rate_hz = {comm.service_rate_hz!r}) 1/s (rate stability)"
+            )
     warned = np.empty((n, int(n_followers)))
     start = np.empty((n, int(n_followers)))
     _deliver(
@@ -199,7 +220,7 @@ def sample_delivery(
         comm.reaction_time_s, comm.reaction_time_log_sigma, comm.reaction_time_min_s,
         comm.reaction_time_max_s, comm.tau_ul_s + comm.tau_dl_s,
         _Q_SLOTTED if comm.queue_model == "slotted" else _Q_STATIONARY,
-        comm.arrival_rate_hz, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
+        lam, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
         comm.slice_latency_min_s, comm.slice_latency_max_s, comm.base_station_in_range,
         comm.perfect_handover, comm.handover_miss_prob, warned, start,
     )  # fmt: skip

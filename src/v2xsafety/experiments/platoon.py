@@ -21,6 +21,7 @@ from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import METRICS, TRACE_CHANNELS, init_rows, run_kernel
 from v2xsafety.rng import STREAM_DANGER, uniforms
 from v2xsafety.scenario.schema import Scenario
+from v2xsafety.traffic.coupling import arrival_rates
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.braking import pack_vehicle_params
 
@@ -69,6 +70,9 @@ class PlatoonResult:
         for m in METRICS:
             col = self.metrics[m][:, 1:].reshape(-1)
             cols[m] = col.astype(bool) if m == "collision" else col
+        lam = self.extras.get("arrival_rate_hz")
+        if lam is not None and self.scenario.traffic.source != "constant":
+            cols["arrival_rate_hz"] = np.repeat(lam, n - 1)  # the load the warning met
         return cols
 
     def trace_table(self, run: int = 0) -> dict[str, np.ndarray]:
@@ -172,7 +176,8 @@ def simulate_platoon(
     # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
     ts = sc.controller.sample_time_s
     t_danger = danger_times(sc, run_ids)
-    delivery = sample_delivery(sc.comm, sc.sim.seed, run_ids, n - 1)
+    lam = arrival_rates(sc, run_ids) if sc.comm.scheme == "V2I" else None
+    delivery = sample_delivery(sc.comm, sc.sim.seed, run_ids, n - 1, arrival_rate_hz=lam)
     # integer controller steps (Sec. 4): the danger acts at the first step at or after it,
     # follower i at k_danger + r_i with r_i = ceil(delay_i / T_s); NEVER if no danger
     has_danger = np.isfinite(t_danger)
@@ -230,5 +235,9 @@ def simulate_platoon(
         metrics=metrics,
         time_s=time_s,
         traces=trace[:n_trace],
-        extras={"danger_time_s": t_danger, "warned": delivery.warned},
+        extras={
+            "danger_time_s": t_danger,
+            "warned": delivery.warned,
+            "arrival_rate_hz": lam,
+        },
     )

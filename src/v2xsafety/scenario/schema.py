@@ -14,6 +14,7 @@ from v2xsafety.comm.params import CommParams
 from v2xsafety.control.params import ControllerParams
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
+from v2xsafety.traffic.params import TrafficParams
 from v2xsafety.vehicle.params import AbsParams, BrakeParams, TyreParams, VehicleParams
 
 
@@ -108,10 +109,11 @@ class Scenario:
     danger: DangerParams = field(default_factory=DangerParams)
     sim: SimParams = field(default_factory=SimParams)
     analysis: AnalysisParams = field(default_factory=AnalysisParams)
+    traffic: TrafficParams = field(default_factory=TrafficParams)
 
     SECTIONS: ClassVar[tuple[str, ...]] = (
         "vehicle", "tyre", "brakes", "abs", "controller", "comm", "platoon", "danger", "sim",
-        "analysis",
+        "analysis", "traffic",
     )  # fmt: skip
 
     def __post_init__(self) -> None:

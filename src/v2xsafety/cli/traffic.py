@@ -1,0 +1,142 @@
+"""``v2xsafety traffic``: the LTE cell load from a SUMO highway and the V2I delay under it."""
+
+from __future__ import annotations
+
+import argparse
+
+from v2xsafety.cli.common import (
+    add_json_arg,
+    add_scenario_args,
+    bounded_int,
+    emit,
+    load_from_args,
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "traffic",
+        help="SUMO highway traffic -> vehicles in the LTE cell -> V2I warning delay",
+        description=(
+            "Run SUMO (libsumo) on the [traffic] section of SCENARIO.toml: a straight "
+            "highway with Poisson departures; count the vehicles within traffic.bs_range_m of "
+            "the base station every step, and turn them into the arrival rate of regular "
+            "traffic at its FIFO queue, lambda(t) = background_rate_hz + packet_rate_hz n(t) "
+            "(docs/model.md section 8). Prints the load (mean count, Little's law check, "
+            "lambda and the utilisation rho = lambda/mu after the warm-up) and the V2I delay "
+            "of a warning sent at a random instant of that traffic, against the constant "
+            "comm.arrival_rate_hz. With --out DIR: DIR/cell_load.parquet and .csv (one row "
+            "per SUMO step), DIR/cell_load.png/.pdf and the resolved scenario. Runs whatever "
+            "traffic.source is; set traffic.source = sumo to use the load in run, reproduce "
+            "and sweep. Needs the extra: pip install 'v2xsafety[traffic]'."
+        ),
+    )
+    add_scenario_args(p)
+    p.add_argument(
+        "--samples",
+        type=bounded_int(1, 10_000_000),
+        default=200_000,
+        metavar="N",
+        help="V2I delays to draw under the load, 1 to 1e7 (default 200000)",
+    )
+    p.add_argument("--out", metavar="DIR", help="write the load table, figure and scenario")
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _text(d) -> str:
+    ld, dl = d["load"], d["v2i_delay_s"]
+    return "\n".join(
+        [
+            f"{d['scenario']}: {d['flow_veh_per_h']:g} veh/h on {d['lanes']} lanes, cell radius "
+            f"{d['bs_range_m']:g} m, {d['steady_steps']} steps after a {d['warmup_s']:g} s "
+            "warm-up",
+            f"vehicles in range: mean {ld['vehicles_mean']:.2f} (Little's law "
+            f"{ld['vehicles_little']:.2f}), sd {ld['vehicles_sd']:.2f}, max "
+            f"{ld['vehicles_max']}; not inserted: {ld['pending']}",
+            f"lambda [1/s]: mean {ld['lambda_mean']:.2f}, p5 {ld['lambda_p5']:.2f}, p95 "
+            f"{ld['lambda_p95']:.2f}, max {ld['lambda_max']:.2f}; rho mean "
+            f"{ld['rho_mean']:.3f}, max {ld['rho_max']:.3f} (mu = {d['service_rate_hz']:g} 1/s)",
+            f"V2I delay [s] under this load: mean {dl['traffic']['mean']:.4f}, p95 "
+            f"{dl['traffic']['p95']:.4f}, p99 {dl['traffic']['p99']:.4f}; at the constant "
+            f"lambda = {d['constant_arrival_rate_hz']:g} 1/s: mean "
+            f"{dl['constant']['mean']:.4f}, p95 {dl['constant']['p95']:.4f}, p99 "
+            f"{dl['constant']['p99']:.4f}",
+        ]
+        + (["outputs: " + ", ".join(d["files"])] if "files" in d else [])
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from v2xsafety.comm import sample_delivery
+    from v2xsafety.io import check_output_dir
+
+    sc = load_from_args(args)
+    if args.out:
+        check_output_dir(args.out)
+    tp, comm = sc.traffic, sc.comm.replace(scheme="V2I")
+    sumo_sc = sc.replace(traffic=tp.replace(source="sumo"), comm=comm)
+    from v2xsafety.traffic.coupling import arrival_rates
+    from v2xsafety.traffic.sumo import LANE_WIDTH_M, cell_load
+
+    load = cell_load(tp, sc.sim.seed)
+    n = load.vehicles_in_range[load.steady]
+    v = load.mean_speed_in_range_mps[load.steady]
+    lam = load.arrival_rate_hz[load.steady]
+    y_mid = tp.bs_offset_m + tp.lanes * LANE_WIDTH_M / 2  # to the middle of the road
+    chord = 2.0 * np.sqrt(max(tp.bs_range_m**2 - y_mid**2, 0.0))
+    v_bar = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+    idx = np.arange(args.samples, dtype=np.int64)
+    rates = arrival_rates(sumo_sc, idx)  # checks lambda < mu over the whole trace
+    d_traffic = sample_delivery(comm, sc.sim.seed, idx, 1, arrival_rate_hz=rates).informed_s[:, 0]
+    d_const = sample_delivery(comm, sc.sim.seed, idx, 1).informed_s[:, 0]
+
+    def stats(x):
+        p95, p99 = np.percentile(x, [95.0, 99.0])
+        return {"mean": float(x.mean()), "p95": float(p95), "p99": float(p99)}
+
+    out = {
+        "scenario": sc.name,
+        "flow_veh_per_h": tp.flow_veh_per_h,
+        "lanes": tp.lanes,
+        "bs_range_m": tp.bs_range_m,
+        "warmup_s": tp.warmup_s,
+        "steady_steps": int(n.size),
+        "service_rate_hz": comm.service_rate_hz,
+        "constant_arrival_rate_hz": comm.arrival_rate_hz,
+        "load": {
+            "vehicles_mean": float(n.mean()),
+            "vehicles_sd": float(n.std()),
+            "vehicles_max": int(n.max()),
+            "vehicles_little": float(tp.flow_veh_per_h / 3600.0 * chord / v_bar),
+            "mean_speed_in_range_mps": v_bar,
+            "pending": int(load.pending),
+            "lambda_mean": float(lam.mean()),
+            "lambda_p5": float(np.percentile(lam, 5.0)),
+            "lambda_p95": float(np.percentile(lam, 95.0)),
+            "lambda_max": float(lam.max()),
+            "rho_mean": float(lam.mean() / comm.service_rate_hz),
+            "rho_max": float(lam.max() / comm.service_rate_hz),
+        },
+        "v2i_delay_s": {"traffic": stats(d_traffic), "constant": stats(d_const)},
+    }
+    if args.out:
+        from pathlib import Path
+
+        from v2xsafety.io import write_table
+        from v2xsafety.plots.traffic import cell_load_figure
+        from v2xsafety.scenario import dump_scenario, write_scenario
+
+        o = Path(args.out)
+        meta = {"scenario": dump_scenario(sumo_sc)}
+        files = [
+            write_table(o / "cell_load.parquet", load.to_table(), meta),
+            write_table(o / "cell_load.csv", load.to_table()),
+            *cell_load_figure(load, comm.service_rate_hz, o),
+            write_scenario(sumo_sc, o / "scenario.toml"),
+        ]
+        out["files"] = [str(f) for f in files]
+    emit(args, out, _text)
+    return 0

@@ -1,0 +1,34 @@
+"""Cell load over time (``v2xsafety traffic --out``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from v2xsafety.plots.figures import plt, save_figure
+
+__all__ = ["cell_load_figure"]
+
+
+def cell_load_figure(load, service_rate_hz: float, out_dir: str | Path) -> list[Path]:
+    """Vehicles in range and the arrival rate against mu, PNG + PDF in ``out_dir``."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.2), sharex=True)
+    t = load.time_s
+    warm = t[load.warmup_steps - 1] if load.warmup_steps > 0 else 0.0
+    a1.step(t, load.vehicles_in_range, where="post", color="tab:blue", lw=1)
+    a1.set_ylabel("vehicles in the cell [-]")
+    a2.step(t, load.arrival_rate_hz, where="post", color="tab:orange", lw=1, label="λ(t)")
+    a2.axhline(service_rate_hz, color="k", ls="--", lw=1, label="service rate μ")
+    lam = load.arrival_rate_hz[load.steady]
+    if lam.size:
+        a2.axhline(float(np.mean(lam)), color="tab:orange", ls=":", lw=1, label="mean λ")
+    a2.set_ylabel("arrival rate [1/s]")
+    a2.set_xlabel("time [s]")
+    for ax in (a1, a2):
+        ax.axvspan(0.0, warm, color="0.9", lw=0)
+        ax.grid(alpha=0.3)
+    a2.legend(fontsize=8, loc="lower right")
+    a1.set_title("SUMO highway: load of the LTE base station (grey: warm-up)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, Path(out_dir) / "cell_load")

@@ -1,0 +1,80 @@
+"""Parameters of the road traffic that loads the LTE base station (``[traffic]``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from v2xsafety.errors import InputError
+from v2xsafety.params import Params, param
+
+__all__ = ["TrafficParams", "TRAFFIC_SOURCES"]
+
+TRAFFIC_SOURCES = ("constant", "sumo")
+
+
+@dataclass(frozen=True)
+class TrafficParams(Params):
+    """Regular traffic at the LTE base station: constant, or from a SUMO highway.
+
+    With ``source = "constant"`` the queue's arrival rate is ``comm.arrival_rate_hz``
+    (the paper's setting). With ``source = "sumo"`` a SUMO simulation of a straight
+    multi-lane highway gives the number n(t) of vehicles within ``bs_range_m`` of the
+    base station, and the arrival rate of regular traffic is
+    ``lambda(t) = background_rate_hz + packet_rate_hz * n(t)``; each Monte Carlo run
+    meets the load of one instant drawn uniformly after the warm-up.
+    """
+
+    section: ClassVar[str] = "traffic"
+
+    source: str = param(
+        "constant",
+        "",
+        "where the LTE queue's arrival rate comes from: constant (comm.arrival_rate_hz) "
+        "or sumo (a simulated highway)",
+        choices=TRAFFIC_SOURCES,
+    )
+    flow_veh_per_h: float = param(
+        3600.0, "1/h", "vehicle demand entering the highway (Poisson departures)", ge=0.0,
+        le=20000.0,
+    )  # fmt: skip
+    lanes: int = param(3, "", "lanes of the highway (one direction)", ge=1, le=6)
+    road_length_m: float = param(2000.0, "m", "length of the highway", ge=100.0, le=50000.0)
+    speed_limit_mps: float = param(33.0, "m/s", "speed limit", gt=0.0, le=70.0)
+    speed_factor_sd: float = param(
+        0.1, "", "spread of the drivers' desired speed around the limit (SUMO speedFactor)",
+        ge=0.0, le=0.5,
+    )  # fmt: skip
+    bs_position_m: float = param(
+        1000.0, "m", "base station position along the road", ge=0.0, le=50000.0
+    )
+    bs_offset_m: float = param(
+        20.0, "m", "lateral distance of the base station from the road's edge", ge=0.0,
+        le=5000.0,
+    )  # fmt: skip
+    bs_range_m: float = param(500.0, "m", "radius of the base station's cell", gt=0.0, le=50000.0)
+    packet_rate_hz: float = param(
+        1.5, "1/s", "regular packets per second each vehicle in the cell sends through it",
+        ge=0.0, le=10000.0,
+    )  # fmt: skip
+    background_rate_hz: float = param(
+        0.0, "1/s", "arrival rate of the cell's other (non-vehicular) traffic", ge=0.0
+    )
+    duration_s: float = param(900.0, "s", "simulated traffic time", gt=0.0, le=86400.0)
+    warmup_s: float = param(
+        180.0, "s", "discarded start while the empty road fills", ge=0.0, le=86400.0
+    )
+    step_s: float = param(1.0, "s", "SUMO step length", ge=0.01, le=10.0)
+
+    def _check(self) -> None:
+        if not self.bs_position_m <= self.road_length_m:
+            raise InputError(
+                f"traffic.bs_position_m = {self.bs_position_m!r} is out of range: "
+                f"allowed [0, road_length_m = {self.road_length_m!r}] m"
+            )
+        if not self.warmup_s + self.step_s <= self.duration_s:
+            raise InputError(
+                f"traffic.warmup_s = {self.warmup_s!r} is out of range: allowed "
+                f"[0, duration_s - step_s = {self.duration_s - self.step_s!r}] s "
+                "(some traffic must remain after the warm-up)"
+            )
