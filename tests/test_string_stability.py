@@ -15,7 +15,9 @@ from scipy.integrate import solve_ivp
 from tests.helpers import run_cli
 from v2xsafety.control.consensus import (
     Gains,
+    StabilityWarning,
     adjacency,
+    check_stability,
     closed_loop_matrices,
     consensus_input,
 )
@@ -26,6 +28,7 @@ from v2xsafety.control.string_stability import (
     spacing_error_response,
     string_stability,
 )
+from v2xsafety.experiments import case_scenario, simulate_platoon
 
 PAPER = Gains.from_params(ControllerParams())  # the paper's gains, per g
 W_GRID = np.logspace(-2, 2, 400)
@@ -95,8 +98,48 @@ def test_modes_are_the_follower_block_of_eq_2():
     for lam in lam_f:  # triple (defective) roots: eigvals is accurate to ~eps^(1/3)
         assert np.min(np.abs(lam_all - lam)) < 1e-4
     assert m["max_real_eig_per_s"] == pytest.approx(lam_f.real.max(), rel=1e-4)
-    # spectral radius of the ZOH matrix = e^{T_s max Re(lambda)} (same defective roots)
-    assert m["spectral_radius"] == pytest.approx(np.exp(0.01 * lam_f.real.max()), rel=1e-6)
+    # eq. (2)'s ZOH e^{Abar T_s}: spectral radius e^{T_s max Re(lambda)}
+    assert m["zoh_spectral_radius"] == pytest.approx(
+        np.exp(0.01 * m["max_real_eig_per_s"]), rel=1e-9
+    )
+
+
+def _sampled_radius_closed_form(kp, kv, ts):
+    """Double integrator with u = -kp p - kv v held over ts: eigenvalues of
+    [[1 - ts^2 kp/2, ts - ts^2 kv/2], [-ts kp, 1 - ts kv]]."""
+    M = np.array([[1 - ts * ts * kp / 2, ts - ts * ts * kv / 2], [-ts * kp, 1 - ts * kv]])
+    return np.abs(np.linalg.eigvals(M)).max()
+
+
+@pytest.mark.parametrize("ts", [0.01, 0.3, 0.7, 1.0])
+def test_sampled_loop_radius_and_long_strings(ts):
+    """The controller held over T_s (the engine): per-vehicle closed form, the same for
+    any string length (predecessor graphs are block triangular: computed blockwise,
+    exact for 200 vehicles where a general eigensolver is off by tens of percent)."""
+    kp = PAPER.cp + PAPER.delta_cp + PAPER.cp0
+    kv = PAPER.cv + PAPER.delta_cv + PAPER.cv0
+    ref = _sampled_radius_closed_form(kp, kv, ts)
+    for n in (2, 5, 200):
+        m = closed_loop_modes(PAPER, adjacency(n, "predecessor"), 1.0, sample_time_s=ts)
+        assert m["sampled_spectral_radius"] == pytest.approx(ref, rel=1e-9), n
+        assert m["max_real_eig_per_s"] == pytest.approx(-0.6877244279, rel=1e-8), n
+    res = check_stability(PAPER, adjacency(5, "predecessor"), ts, 1.0, warn=False,
+                          exogenous_lead=True)  # fmt: skip
+    assert res["sampled_spectral_radius"] == pytest.approx(ref, rel=1e-9)
+    assert res["stable"] == (ref < 1.0)
+    assert (ref < 1.0) == (ts < 0.523)  # this loop loses stability at T_s = 0.5228 s
+
+
+def test_engine_warns_when_the_sampling_time_destabilises():
+    sc = case_scenario("case2", ["controller.sample_time_s=1.0"])
+    with pytest.warns(StabilityWarning, match="sampled loop"):
+        simulate_platoon(sc, scheme="SV2I", n_trace=0)
+
+
+def test_unstable_loop_has_no_string_stability_verdict():
+    zero = Gains(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ss = string_stability(zero, 4)
+    assert ss.string_stable is None and np.isnan(ss.max_ratio)
 
 
 def test_frequency_response_matches_time_simulation_of_the_engine_law():
@@ -137,13 +180,13 @@ def test_frequency_response_matches_time_simulation_of_the_engine_law():
     np.testing.assert_allclose(measured, amp * G, rtol=5e-3)
 
 
-def test_stabilityrun_cli(tmp_path):
+def test_stability_cli(tmp_path):
     r = run_cli("stability", "scenarios/case2.toml", "--json", "--figure", str(tmp_path))
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["vehicles"] == 5  # case2 has 2 vehicles: the default string is 5
     for key in ("base", "addon"):
-        assert d[key]["max_real_eig_per_s"] < 0 and d[key]["spectral_radius"] < 1
+        assert d[key]["max_real_eig_per_s"] < 0 and d[key]["sampled_spectral_radius"] < 1
         assert d[key]["string"]["string_stable"] is True
         assert len(d[key]["string"]["peak_gain_s2"]) == 4
     for ext in ("png", "pdf", "csv"):

@@ -72,8 +72,6 @@ def test_demand_above_insertion_capacity_warns():
 def test_trace_depends_only_on_parameters_and_seed():
     tp = TrafficParams(duration_s=400.0, warmup_s=100.0)
     a = cell_load(tp, 11)
-    b = cell_load(tp.replace(bs_range_m=tp.bs_range_m), 11)  # equal parameters
-    np.testing.assert_array_equal(a.vehicles_in_range, b.vehicles_in_range)
     from v2xsafety.traffic.sumo import _cell_load_cached
 
     _cell_load_cached.cache_clear()  # a fresh SUMO run gives the same trace
@@ -104,6 +102,18 @@ def test_runs_meet_the_trace_and_queue_at_its_load():
     assert np.all(arrival_rates(const, np.arange(5)) == const.comm.arrival_rate_hz)
 
 
+def test_one_sumo_run_per_traffic_section():
+    """The trace is cached whatever traffic.source says (the traffic command and the
+    engine share it)."""
+    from v2xsafety.traffic.sumo import _cell_load_cached
+
+    tp = TrafficParams(duration_s=300.0, warmup_s=60.0)
+    _cell_load_cached.cache_clear()
+    cell_load(tp, 3)
+    cell_load(tp.replace(source="sumo"), 3)
+    assert _cell_load_cached.cache_info().misses == 1
+
+
 def test_overload_is_an_input_error():
     sc = case_scenario("case2", ["traffic.source=sumo", "traffic.packet_rate_hz=4"])
     with pytest.raises(InputError, match="packet_rate_hz.*comm.service_rate_hz"):
@@ -121,7 +131,14 @@ def test_platoon_with_sumo_load_and_parquet_io(tmp_path):
     sc = case_scenario("case2", ["traffic.source=sumo"])
     res = simulate_platoon(sc, scheme="V2I", n_runs=8, n_trace=0)
     tab = res.follower_table()
-    np.testing.assert_array_equal(tab["arrival_rate_hz"], arrival_rates(sc, np.arange(8)))
+    lam = arrival_rates(sc, np.arange(8))
+    np.testing.assert_array_equal(tab["arrival_rate_hz"], lam)
+    # the engine's warnings were queued at those loads, not at comm.arrival_rate_hz
+    v2i = sc.comm.replace(scheme="V2I")
+    at_load = sample_delivery(v2i, sc.sim.seed, np.arange(8), 1, arrival_rate_hz=lam)
+    np.testing.assert_array_equal(tab["warning_delay_s"], at_load.informed_s[:, 0])
+    constant = sample_delivery(v2i, sc.sim.seed, np.arange(8), 1).informed_s[:, 0]
+    assert not np.array_equal(tab["warning_delay_s"], constant)
     assert not res.metrics["collision"][:, 1].any()
     pq.write_table(pa.table({"lam": tab["arrival_rate_hz"]}), tmp_path / "after.parquet")
     assert pq.read_table(tmp_path / "after.parquet").num_rows == 8

@@ -38,8 +38,9 @@ DECEL_LIMITS = ("linear", "tyre", "axle")
 def expected_delay(scenario: Scenario, scheme: str) -> float:
     """Warning delay of the scheme used for r [s] (Sec. 4).
 
-    NC: RT (the median of a lognormal RT); V2I: tau_ul + E[tau_q] + tau_dl with
-    E[tau_q] = 1/(mu - lambda); SV2I: tau_ul + E[tau_f] + tau_dl with
+    NC: RT (the median of an untruncated lognormal RT); V2I: tau_ul + E[tau_q] + tau_dl
+    with E[tau_q] = 1/(mu - lambda), averaged over the steps of the SUMO load when
+    ``traffic.source = "sumo"``; SV2I: tau_ul + E[tau_f] + tau_dl with
     E[tau_f] = (min + max)/2.
     """
     c = scenario.comm
@@ -47,6 +48,13 @@ def expected_delay(scenario: Scenario, scheme: str) -> float:
         return c.reaction_time_s
     legs = c.tau_ul_s + c.tau_dl_s
     if scheme == "V2I":
+        if scenario.traffic.source != "constant":
+            import numpy as np
+
+            from v2xsafety.traffic.coupling import trace_arrival_rates
+
+            lam = trace_arrival_rates(scenario)
+            return legs + float(np.mean(1.0 / (c.service_rate_hz - lam)))
         return legs + c.mean_queue_delay_s
     if scheme == "SV2I":
         return legs + 0.5 * (c.slice_latency_min_s + c.slice_latency_max_s)

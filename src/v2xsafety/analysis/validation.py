@@ -31,7 +31,11 @@ __all__ = ["compare_runs", "random_scenarios", "bound_vs_simulation", "bound_fig
 
 
 def compare_runs(scenario: Scenario, scheme: str, n_runs: int = 1) -> dict[str, np.ndarray]:
-    """Simulate ``n_runs`` runs and evaluate both analytic values for each."""
+    """Simulate ``n_runs`` runs and evaluate both analytic values for each.
+
+    Runs without a danger inside the horizon (a Bernoulli danger that did not occur)
+    have nothing to compare and are left out.
+    """
     from v2xsafety.experiments.platoon import simulate_platoon
 
     res = simulate_platoon(scenario, scheme=scheme, n_runs=n_runs, n_trace=0)
@@ -49,6 +53,8 @@ def compare_runs(scenario: Scenario, scheme: str, n_runs: int = 1) -> dict[str, 
     for b in range(n_runs):
         slip = float(max(m["max_slip_front"][b, 1], m["max_slip_rear"][b, 1]))
         delay = float(m["warning_delay_s"][b, 1])
+        if not np.isfinite(delay):
+            continue
         lim = scheme_bounds(scenario, scheme, delay_s=delay)
         env = scheme_bounds(scenario, scheme, delay_s=delay, max_slip=min(max(slip, 1e-6), 0.999))
         out["final_gap_m"].append(float(m["final_gap_m"][b, 1]))
@@ -131,9 +137,10 @@ def bound_vs_simulation(
         c = compare_runs(sc, s, nr)
         for k, v in c.items():
             rows.setdefault(k, []).extend(v.tolist())
-        rows["source"].extend([name] * nr)
-        rows["random"].extend([rnd] * nr)
-        rows["scheme"].extend([s] * nr)
+        got = len(c["final_gap_m"])
+        rows["source"].extend([name] * got)
+        rows["random"].extend([rnd] * got)
+        rows["scheme"].extend([s] * got)
     arr = {k: np.asarray(v) for k, v in rows.items()}
     free = ~arr["collision"].astype(bool)
     slack = arr["envelope_m"] - arr["final_gap_m"]
@@ -163,6 +170,13 @@ def bound_figure(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
 
     r = result["rows"]
     free = ~r["collision"].astype(bool)
+    if not free.any():
+        from v2xsafety.errors import InputError
+
+        raise InputError(
+            "bound-vs-simulation figure: no collision-free run with a danger inside "
+            "sim.horizon_s to plot (check danger.mode, danger.rate_per_s and the gaps)"
+        )
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
     for ax, key, title in (
         (axes[0], "envelope_m", "envelope at the simulated peak slip"),

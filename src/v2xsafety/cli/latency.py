@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             "lead to the moment the first follower receives the warning (for NC, the moment it "
             "starts to react), and print mean, standard deviation, percentiles, min and max. "
             "With no --set the paper's values apply (RT 0.7 s, tau_ul + tau_dl = 15 ms, mean "
-            "queueing delay 0.05 s, tau_f ~ U[5, 15] ms)."
+            "queueing delay 0.05 s, tau_f ~ U[5, 15] ms). With traffic.source = sumo, V2I "
+            "delays meet the load of a SUMO highway (see the traffic command)."
         ),
     )
     p.add_argument(
@@ -74,7 +75,15 @@ def run(args: argparse.Namespace) -> int:
     seed = sc.sim.seed if args.seed is None else args.seed
     if args.seed is not None:
         sc = sc.replace(sim=sc.sim.replace(seed=seed))
-    d = sample_first_delays(sc.comm, seed, args.samples)
+    if sc.comm.scheme == "V2I" and sc.traffic.source != "constant":
+        from v2xsafety.comm import sample_delivery
+        from v2xsafety.traffic.coupling import arrival_rates
+
+        idx = np.arange(args.samples, dtype=np.int64)
+        lam = arrival_rates(sc, idx)  # each sample meets the SUMO load at a random instant
+        d = sample_delivery(sc.comm, seed, idx, 1, arrival_rate_hz=lam).informed_s[:, 0]
+    else:
+        d = sample_first_delays(sc.comm, seed, args.samples)
     p50, p95, p99 = np.percentile(d, [50.0, 95.0, 99.0])
     result = {
         "scheme": sc.comm.scheme,

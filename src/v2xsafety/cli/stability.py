@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "For the gains, topology and spacing policy of SCENARIO.toml, with the base gains "
             "(theta = 0) and with the add-on (theta = 1): the eigenvalues of the followers' "
             "closed loop eq. (2) (largest real part, smallest damping ratio), the spectral "
-            "radius of its ZOH discretisation at controller.sample_time_s, and string "
+            "radius of the loop with the controller's output held over "
+            "controller.sample_time_s (as the engine runs it; unstable above 1 even when "
+            "eq. (2) is stable) and of eq. (2)'s ZOH e^{Abar T_s}, and string "
             "stability, linearised about a common speed: per follower the peak gain "
             "||G_i||_inf from the lead's acceleration to its spacing error "
             "(x_{i-1} - x_i - d - h v_i) and the largest vehicle-to-vehicle amplification "
@@ -45,10 +47,17 @@ def _text(d) -> str:
     for key, label in (("base", "theta = 0 (base gains)"), ("addon", "theta = 1 (add-on)")):
         r = d[key]
         ss = r["string"]
-        verdict = {True: "string stable", False: "STRING UNSTABLE", None: "one follower"}
+        if r["max_real_eig_per_s"] >= 0:
+            none = "closed loop UNSTABLE: no string stability"
+        else:
+            none = "one follower: no string"
+        verdict = {True: "string stable", False: "STRING UNSTABLE", None: none}
+        sampled = r["sampled_spectral_radius"]
         lines.append(
             f"{label}: max Re(eig) {r['max_real_eig_per_s']:.4g} 1/s, min damping ratio "
-            f"{r['min_damping_ratio']:.3f}, ZOH spectral radius {r['spectral_radius']:.6f}; "
+            f"{r['min_damping_ratio']:.3f}; spectral radius sampled at T_s {sampled:.6f}"
+            + (" (UNSTABLE)" if sampled >= 1 else "")
+            + f", eq. (2) ZOH {r['zoh_spectral_radius']:.6f}; "
             f"{verdict[ss['string_stable']]}"
             + (
                 f" (max |G_i/G_i-1| = {ss['max_ratio']:.4f} at "

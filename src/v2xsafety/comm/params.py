@@ -54,11 +54,11 @@ class CommParams(Params):
         le=5.0,
     )
     reaction_time_max_s: float = param(
-        5.0,
+        60.0,
         "s",
         "lognormal RT truncated above at this value (redrawn, not clipped)",
         gt=0.0,
-        le=60.0,
+        le=3600.0,
     )
     # --- V2I and SV2I: radio legs (paper Sec. 3.2-3.3, Sec. 5) ----------------------
     tau_ul_s: float = param(0.0075, "s", "uplink latency tau_ul (constant)", ge=0.0, le=1.0)

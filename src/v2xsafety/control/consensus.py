@@ -40,6 +40,8 @@ __all__ = [
     "closed_loop_matrices",
     "zoh_discretize",
     "check_stability",
+    "sampled_loop_matrix",
+    "block_eigvals",
     "StabilityWarning",
     "consensus_input",
 ]
@@ -156,28 +158,109 @@ class StabilityWarning(UserWarning):
     """The chosen gains give an unstable closed loop."""
 
 
-def check_stability(
-    gains: Gains, W: np.ndarray, ts: float, theta: np.ndarray | float = 0.0, warn: bool = True
-) -> dict[str, float | bool]:
-    """Eigenvalue check of the closed loop, continuous (eq. (2)) and sampled (ZOH).
+def block_eigvals(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a closed-loop matrix over states ``[p_1..p_n, v_1..v_n]``.
 
-    Returns the largest real part of the eigenvalues of ``Abar``, the spectral
-    radius of ``A`` and whether both indicate asymptotic stability; warns with
-    :class:`StabilityWarning` when they do not.
+    Predecessor-type graphs make it block lower-triangular in the per-vehicle order
+    (p_1, v_1, p_2, v_2, ...) with repeated 2x2 diagonal blocks: such a matrix is
+    defective and a general eigensolver loses accuracy like eps^(1/k) for k-fold
+    roots (tens of percent for long strings). Then the eigenvalues are taken from
+    the 2x2 diagonal blocks, exactly; otherwise :func:`numpy.linalg.eigvals`.
+    """
+    m = M.shape[0] // 2
+    perm = np.ravel(np.column_stack([np.arange(m), np.arange(m, 2 * m)]))
+    P = M[np.ix_(perm, perm)]
+    if not np.any(np.triu(P, 2)[::2, :] != 0) and not np.any(np.triu(P, 1)[1::2, :] != 0):
+        return np.concatenate([np.linalg.eigvals(P[2 * i : 2 * i + 2, 2 * i : 2 * i + 2])
+                               for i in range(m)])  # fmt: skip
+    return np.linalg.eigvals(M)
+
+
+def sampled_loop_matrix(
+    gains: Gains, W: np.ndarray, ts: float, theta: np.ndarray | float = 0.0
+) -> np.ndarray:
+    """Closed loop of the *sampled* controller: u held over T_s (the engine's zero-order hold).
+
+    Each vehicle is a double integrator whose input u_k = -[c_0^p I + L_{c^p},
+    c_0^v I + L_{c^v}] x_k (eq. (5)) is held over a period:
+    ``x_{k+1} = (A_d - B_d K) x_k`` with ``A_d = [[I, T_s I], [0, I]]`` and
+    ``B_d = [[T_s^2/2 I], [T_s I]]``. Unlike e^{Abar T_s} of eq. (2) (the continuous
+    loop sampled), it can be unstable for a stable Abar when T_s is long.
+
+    Returns
+    -------
+    ndarray, shape (2N, 2N)
+    """
+    Abar, _ = closed_loop_matrices(gains, W, theta)
+    n = W.shape[0]
+    K = -Abar[n:, :]  # [c_0^p I + L_p, c_0^v I + L_v]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    Ad = np.block([[eye, ts * eye], [zero, eye]])
+    Bd = np.vstack([0.5 * ts * ts * eye, ts * eye])
+    return Ad - Bd @ K
+
+
+def check_stability(
+    gains: Gains,
+    W: np.ndarray,
+    ts: float,
+    theta: np.ndarray | float = 0.0,
+    warn: bool = True,
+    exogenous_lead: bool = False,
+) -> dict[str, float | bool]:
+    """Eigenvalue check of the closed loop: continuous (eq. (2)), its ZOH, and sampled control.
+
+    Parameters
+    ----------
+    gains : Gains
+        SI gains.
+    W : ndarray, shape (N, N)
+        Neighbour matrix.
+    ts : float
+        Sampling time T_s [s].
+    theta : float or ndarray, shape (N,)
+        Trigger of each vehicle.
+    warn : bool
+        Warn with :class:`StabilityWarning` when unstable.
+    exogenous_lead : bool
+        Check only the followers (vehicle 0 drives by itself, as in the engine);
+        False checks the whole network of eq. (2).
+
+    Returns
+    -------
+    dict
+        ``max_real_eig_per_s`` (largest real part of the eigenvalues of Abar, 1/s),
+        ``spectral_radius`` (of A = e^{Abar T_s}, eq. (2)'s ZOH), ``sampled_spectral_radius``
+        (of :func:`sampled_loop_matrix`, the controller held over T_s) and ``stable``
+        (all three indicate asymptotic stability).
     """
     Abar, Bbar = closed_loop_matrices(gains, W, theta)
+    S = sampled_loop_matrix(gains, W, ts, theta)
+    if exogenous_lead:  # drop the lead's states: it is an input to the followers
+        n = W.shape[0]
+        keep = np.r_[1:n, n + 1 : 2 * n]
+        Abar = Abar[np.ix_(keep, keep)]
+        S = S[np.ix_(keep, keep)]
+        Bbar = np.vstack([np.zeros((n - 1, n - 1)), np.eye(n - 1)])
     A, _ = zoh_discretize(Abar, Bbar, ts)
-    max_re = float(np.max(np.linalg.eigvals(Abar).real))
-    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-    stable = max_re < 0.0 and rho < 1.0
+    max_re = float(np.max(block_eigvals(Abar).real))
+    rho = float(np.max(np.abs(block_eigvals(A))))
+    rho_s = float(np.max(np.abs(block_eigvals(S))))
+    stable = max_re < 0.0 and rho < 1.0 and rho_s < 1.0
     if warn and not stable:
         warnings.warn(
-            f"unstable closed loop: max Re(eig(Abar)) = {max_re:.4g} 1/s, "
-            f"spectral radius of A = {rho:.6g} (needs < 0 and < 1)",
+            f"unstable closed loop: max Re(eig(Abar)) = {max_re:.4g} 1/s, spectral radius "
+            f"of A = {rho:.6g}, of the sampled loop at T_s = {ts:g} s = {rho_s:.6g} "
+            "(needs < 0, < 1 and < 1)",
             StabilityWarning,
             stacklevel=2,
         )
-    return {"max_real_eig_per_s": max_re, "spectral_radius": rho, "stable": stable}
+    return {
+        "max_real_eig_per_s": max_re,
+        "spectral_radius": rho,
+        "sampled_spectral_radius": rho_s,
+        "stable": stable,
+    }
 
 
 @njit(cache=True, inline="always")

@@ -119,19 +119,37 @@ def spacing_error_response(
     eye = np.eye(m)
     T = np.tril(np.ones((m, m)))
     one = np.ones(m)
+    KpT = Kp @ T
+    KpT1 = KpT @ one
     out = np.empty((w.size, m), dtype=complex)
-    for k, om in enumerate(w):
-        s = 1j * om
-        M = s * s * eye + s * Kv + Kp @ (eye + h * s * T)
-        rhs = -(one + (h / s) * (Kp @ (T @ one)))
-        xi = np.linalg.solve(M, rhs)  # Xi / A_0
-        prev = np.concatenate(([0.0], xi[:-1]))
-        out[k] = prev - xi - h * (s * xi + 1.0 / s)
+    chunk = max(1, 2_000_000 // (m * m))  # frequencies per batched solve (~32 MB)
+    for k0 in range(0, w.size, chunk):
+        s = 1j * w[k0 : k0 + chunk, None, None]
+        M = s * s * eye + s * Kv + Kp + h * s * KpT
+        rhs = -(one + (h / s[:, :, 0]) * KpT1)
+        xi = np.linalg.solve(M, rhs[..., None])[..., 0]  # Xi / A_0, shape (F, m)
+        prev = np.concatenate([np.zeros((xi.shape[0], 1)), xi[:, :-1]], axis=1)
+        out[k0 : k0 + chunk] = prev - xi - h * (s[:, :, 0] * xi + 1.0 / s[:, :, 0])
     return out
 
 
 def predecessor_transfer(gains: Gains, omega_rad_s: np.ndarray, theta: float = 0.0) -> np.ndarray:
-    """Closed form H(jω) of (S.2), predecessor topology, constant spacing (dimensionless)."""
+    """Closed form H(jω) of (S.2): predecessor topology, constant spacing.
+
+    Parameters
+    ----------
+    gains : Gains
+        SI gains.
+    omega_rad_s : ndarray
+        Angular frequencies [rad/s].
+    theta : float
+        Trigger θ (adds Δc^p, Δc^v to c^p, c^v).
+
+    Returns
+    -------
+    ndarray of complex
+        H(jω), dimensionless: E_i / E_{i-1} for i >= 2.
+    """
     s = 1j * np.asarray(omega_rad_s, dtype=float)
     kp = gains.cp + theta * gains.delta_cp
     kv = gains.cv + theta * gains.delta_cv
@@ -153,9 +171,12 @@ class StringStability:
         max over i >= 2 and ω of |G_i(jω)| / |G_{i-1}(jω)|; NaN with one follower.
     max_ratio_frequency_rad_s : float
         Where it occurs [rad/s].
-    string_stable : bool
-        ``max_ratio <= 1`` (within 1e-9); False with one follower is not claimed:
-        then it is None.
+    string_stable : bool or None
+        ``max_ratio <= 1`` (within 1e-9). None with one follower, or when the closed
+        loop itself is unstable (then every other field is NaN).
+
+    Frequencies come from a grid of 1201 points over [1e-3, 1e3] rad/s refined
+    around the maximum: a value at 1e-3 rad/s is the low-frequency limit.
     """
 
     theta: float
@@ -236,6 +257,12 @@ def string_stability(
     if not 2 <= n_vehicles <= 200:
         raise InputError(f"vehicles = {n_vehicles!r} is out of range: allowed [2, 200]")
     W = adjacency(int(n_vehicles), topology)
+    modes = closed_loop_modes(gains, W, theta, time_headway_s=time_headway_s)
+    if not modes["max_real_eig_per_s"] < 0.0:
+        # no steady state to amplify: the frequency responses are not the loop's behaviour
+        m = int(n_vehicles) - 1
+        nan = np.full(m, np.nan)
+        return StringStability(theta, time_headway_s, topology, nan, nan, np.nan, np.nan, None)
 
     def resp(w):
         return spacing_error_response(gains, W, np.atleast_1d(w), theta, time_headway_s)
@@ -261,6 +288,8 @@ def string_stability(
         return float(_ratio(g[i + 1], g[i], tiny))
 
     w_r, r_max = _refine_max(ratio_at, int(k))
+    if r_max == 0.0:
+        w_r = float("nan")  # no amplification at any frequency
     return StringStability(
         theta, time_headway_s, topology, peaks, freqs, r_max, w_r, bool(r_max <= 1.0 + 1e-9)
     )
@@ -273,42 +302,71 @@ def closed_loop_modes(
     sample_time_s: float | None = None,
     time_headway_s: float = 0.0,
 ) -> dict[str, float]:
-    """Eigen-summary of the followers' closed loop eq. (2) (lead exogenous).
+    """Eigen-summary of the followers' closed loop (lead exogenous).
 
-    The follower block of eq. (2) in the coordinates of (S.1), state (ξ, w):
-    ``[[0, I], [-K_p, -K_v - h K_p T]]`` (h = 0: exactly the follower rows and
-    columns of eq. (2)'s Abar).
+    Parameters
+    ----------
+    gains : Gains
+        SI gains.
+    W : ndarray, shape (N, N)
+        Neighbour matrix, vehicle 0 the lead.
+    theta : float
+        Trigger θ of every follower.
+    sample_time_s : float, optional
+        Controller sampling time T_s [s]; adds the two spectral radii.
+    time_headway_s : float
+        Time headway h [s].
 
     Returns
     -------
     dict
-        ``max_real_eig_per_s`` [1/s], ``min_damping_ratio`` (-Re λ/|λ| over the
-        eigenvalues λ; 1 for a real mode) and, with ``sample_time_s``,
-        ``spectral_radius`` of its ZOH discretisation A = e^{Abar T_s}.
+        ``max_real_eig_per_s`` [1/s] and ``min_damping_ratio`` (-Re λ/|λ|; 1 for a real
+        mode) of ``Abar_f = [[0, I], [-K_p, -K_v - h K_p T]]`` (state (ξ, w) of (S.1);
+        h = 0: the follower rows and columns of eq. (2)); with ``sample_time_s``,
+        ``zoh_spectral_radius`` of e^{Abar_f T_s} (eq. (2)'s ZOH: below 1 whenever
+        Abar_f is stable) and ``sampled_spectral_radius`` of the loop with the input
+        held over T_s, as the engine runs it
+        (:func:`~v2xsafety.control.consensus.sampled_loop_matrix`).
     """
-    from v2xsafety.control.consensus import zoh_discretize
+    from v2xsafety.control.consensus import block_eigvals, zoh_discretize
 
     Kp, Kv = _follower_gain_matrices(gains, np.asarray(W, dtype=float), theta)
     m = Kp.shape[0]
     T = np.tril(np.ones((m, m)))
-    Abar = np.block([[np.zeros((m, m)), np.eye(m)], [-Kp, -Kv - time_headway_s * Kp @ T]])
-    lam = np.linalg.eigvals(Abar)
+    Kv_eff = Kv + time_headway_s * Kp @ T
+    eye, zero = np.eye(m), np.zeros((m, m))
+    Abar = np.block([[zero, eye], [-Kp, -Kv_eff]])
+    lam = block_eigvals(Abar)
     mag = np.abs(lam)
     zeta = np.where(mag > 0, -lam.real / np.where(mag > 0, mag, 1.0), 1.0)
     out = {"max_real_eig_per_s": float(lam.real.max()), "min_damping_ratio": float(zeta.min())}
     if sample_time_s is not None:
-        Bbar = np.vstack([np.zeros((m, m)), np.eye(m)])
-        A, _ = zoh_discretize(Abar, Bbar, sample_time_s)
-        out["spectral_radius"] = float(np.max(np.abs(np.linalg.eigvals(A))))
+        ts = float(sample_time_s)
+        A, _ = zoh_discretize(Abar, np.vstack([zero, eye]), ts)
+        S = np.block([[eye, ts * eye], [zero, eye]]) - np.vstack(
+            [0.5 * ts * ts * eye, ts * eye]
+        ) @ np.hstack([Kp, Kv_eff])
+        out["zoh_spectral_radius"] = float(np.max(np.abs(block_eigvals(A))))
+        out["sampled_spectral_radius"] = float(np.max(np.abs(block_eigvals(S))))
     return out
 
 
 def stability_report(controller, n_vehicles: int) -> dict:
     """Everything ``v2xsafety stability`` prints, for a ``[controller]`` section.
 
-    For θ = 0 (key ``"base"``) and θ = 1 (``"addon"``): :func:`closed_loop_modes`
-    of the followers at the sampling time and :func:`string_stability` (as a dict
-    under ``"string"``).
+    Parameters
+    ----------
+    controller : ControllerParams
+        The validated ``[controller]`` section (gains, topology, headway, T_s).
+    n_vehicles : int
+        Vehicles in the string, the lead included (2 to 200).
+
+    Returns
+    -------
+    dict
+        ``vehicles``, ``topology``, ``time_headway_s``, ``sample_time_s``, ``gain_unit``
+        and, for θ = 0 (``"base"``) and θ = 1 (``"addon"``), :func:`closed_loop_modes`
+        at the sampling time with :func:`string_stability` under ``"string"``.
     """
     gains = Gains.from_params(controller)
     W = adjacency(int(n_vehicles), controller.topology)

@@ -171,7 +171,7 @@ def simulate_platoon(
     gains = Gains.from_params(sc.controller)
     W = adjacency(n, sc.controller.topology)
     for theta in (0.0, 1.0):
-        check_stability(gains, W, sc.controller.sample_time_s, theta)
+        check_stability(gains, W, sc.controller.sample_time_s, theta, exogenous_lead=True)
 
     # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
     ts = sc.controller.sample_time_s

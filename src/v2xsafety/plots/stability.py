@@ -15,7 +15,22 @@ __all__ = ["string_stability_figure"]
 
 
 def string_stability_figure(controller, n_vehicles: int, out_dir: str | Path) -> list[Path]:
-    """|G_i(jω)| per follower for θ = 0 and θ = 1, PNG + PDF + CSV in ``out_dir``."""
+    """|G_i(jω)| per follower for θ = 0 and θ = 1, PNG + PDF + CSV in ``out_dir``.
+
+    Parameters
+    ----------
+    controller : ControllerParams
+        Gains, topology and headway.
+    n_vehicles : int
+        Vehicles in the string, the lead included.
+    out_dir : str or Path
+        Existing or creatable output directory.
+
+    Returns
+    -------
+    list of Path
+        ``string_stability.png``, ``.pdf`` and ``.csv`` (ω [rad/s], |G_i| [s^2]).
+    """
     gains = Gains.from_params(controller)
     W = adjacency(int(n_vehicles), controller.topology)
     w = np.logspace(-2.0, 2.0, 600)

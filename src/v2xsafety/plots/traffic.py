@@ -12,7 +12,22 @@ __all__ = ["cell_load_figure"]
 
 
 def cell_load_figure(load, service_rate_hz: float, out_dir: str | Path) -> list[Path]:
-    """Vehicles in range and the arrival rate against mu, PNG + PDF in ``out_dir``."""
+    """Vehicles in range and the arrival rate against mu, PNG + PDF in ``out_dir``.
+
+    Parameters
+    ----------
+    load : CellLoad
+        From :func:`v2xsafety.traffic.cell_load`.
+    service_rate_hz : float
+        The base station's service rate mu [1/s], drawn as the stability limit.
+    out_dir : str or Path
+        Output directory.
+
+    Returns
+    -------
+    list of Path
+        ``cell_load.png`` and ``cell_load.pdf``.
+    """
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.2), sharex=True)
     t = load.time_s
     warm = t[load.warmup_steps - 1] if load.warmup_steps > 0 else 0.0

@@ -7,7 +7,46 @@ import numpy as np
 from v2xsafety.errors import InputError
 from v2xsafety.rng import STREAM_TRAFFIC, uniforms
 
-__all__ = ["arrival_rates"]
+__all__ = ["arrival_rates", "trace_arrival_rates"]
+
+
+def trace_arrival_rates(scenario) -> np.ndarray:
+    """The steady part (after the warm-up) of the SUMO arrival rate lambda(t) [1/s].
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Any scenario; its ``[traffic]`` section is simulated whatever ``source`` is.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        lambda at every SUMO step after ``traffic.warmup_s``; every value is checked
+        against ``comm.service_rate_hz`` (rate stability).
+
+    Raises
+    ------
+    InputError
+        When lambda reaches mu anywhere, naming the traffic fields that set it.
+    """
+    from v2xsafety.traffic.sumo import cell_load
+
+    tp, comm = scenario.traffic, scenario.comm
+    load = cell_load(tp, scenario.sim.seed)
+    lam = load.arrival_rate_hz[load.steady]
+    if lam.size == 0:
+        raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
+    worst = float(lam.max())
+    if not worst < comm.service_rate_hz:
+        k = int(np.argmax(lam)) + load.warmup_steps
+        raise InputError(
+            f"traffic.background_rate_hz + packet_rate_hz * n(t) = {tp.background_rate_hz!r} + "
+            f"{tp.packet_rate_hz!r} * {int(load.vehicles_in_range[k])} reaches lambda = "
+            f"{worst:g} 1/s at t = {load.time_s[k]:g} s: allowed lambda < "
+            f"comm.service_rate_hz = {comm.service_rate_hz!r} 1/s at every instant "
+            "(rate stability)"
+        )
+    return lam
 
 
 def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
@@ -21,26 +60,23 @@ def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
     (the load changes over seconds, the queue relaxes in about
     1 / (mu (1 - sqrt(rho))^2), below a second at rho <= 0.8), so the warning's
     sojourn is Exp(mu - lambda_b); every lambda of the trace must stay below mu.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario (``traffic``, ``comm``, ``sim.seed``).
+    run_ids : ndarray of int, shape (B,)
+        Monte Carlo run indices; run b's rate depends only on (seed, b).
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        lambda_b [1/s].
     """
     run_ids = np.asarray(run_ids, dtype=np.int64)
-    tp, comm = scenario.traffic, scenario.comm
-    if tp.source == "constant":
-        return np.full(run_ids.shape[0], comm.arrival_rate_hz)
-    from v2xsafety.traffic.sumo import cell_load
-
-    load = cell_load(tp, scenario.sim.seed)
-    lam = load.arrival_rate_hz[load.steady]
-    if lam.size == 0:
-        raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
-    worst = float(lam.max())
-    if not worst < comm.service_rate_hz:
-        k = int(np.argmax(lam)) + load.warmup_steps
-        raise InputError(
-            f"traffic.packet_rate_hz = {tp.packet_rate_hz!r} makes the SUMO cell load reach "
-            f"lambda = {worst:g} 1/s ({int(load.vehicles_in_range[k])} vehicles in range at "
-            f"t = {load.time_s[k]:g} s): allowed lambda < comm.service_rate_hz = "
-            f"{comm.service_rate_hz!r} 1/s at every instant (rate stability)"
-        )
+    if scenario.traffic.source == "constant":
+        return np.full(run_ids.shape[0], scenario.comm.arrival_rate_hz)
+    lam = trace_arrival_rates(scenario)
     u = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC)
     idx = np.minimum((u * lam.size).astype(np.int64), lam.size - 1)
     return lam[idx]

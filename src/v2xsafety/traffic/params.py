@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -66,15 +67,35 @@ class TrafficParams(Params):
     )
     step_s: float = param(1.0, "s", "SUMO step length", ge=0.01, le=10.0)
 
+    @property
+    def n_steps(self) -> int:
+        """SUMO steps simulated: floor(duration_s / step_s)."""
+        return int(math.floor(self.duration_s / self.step_s + 1e-9))
+
+    @property
+    def warmup_steps(self) -> int:
+        """Leading steps discarded as warm-up: ceil(warmup_s / step_s)."""
+        return int(math.ceil(self.warmup_s / self.step_s - 1e-9))
+
     def _check(self) -> None:
         if not self.bs_position_m <= self.road_length_m:
             raise InputError(
-                f"traffic.bs_position_m = {self.bs_position_m!r} is out of range: "
+                f"bs_position_m = {self.bs_position_m!r} is out of range: "
                 f"allowed [0, road_length_m = {self.road_length_m!r}] m"
             )
-        if not self.warmup_s + self.step_s <= self.duration_s:
+        if not self.bs_range_m > self.bs_offset_m:
             raise InputError(
-                f"traffic.warmup_s = {self.warmup_s!r} is out of range: allowed "
-                f"[0, duration_s - step_s = {self.duration_s - self.step_s!r}] s "
-                "(some traffic must remain after the warm-up)"
+                f"bs_range_m = {self.bs_range_m!r} is out of range: allowed "
+                f"(bs_offset_m = {self.bs_offset_m!r}, 50000] m (the cell must reach the road)"
+            )
+        if self.n_steps < 1:
+            raise InputError(
+                f"duration_s = {self.duration_s!r} is out of range: allowed "
+                f"[step_s = {self.step_s!r}, 86400] s (at least one SUMO step)"
+            )
+        if not self.warmup_steps < self.n_steps:
+            raise InputError(
+                f"warmup_s = {self.warmup_s!r} is out of range: allowed [0, "
+                f"{(self.n_steps - 1) * self.step_s:.9g}] s (at least one step of "
+                f"duration_s = {self.duration_s!r} s must follow the warm-up)"
             )

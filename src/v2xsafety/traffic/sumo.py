@@ -89,10 +89,24 @@ class CellLoad:
 
 
 def highway_net_xml(lanes: int, length_m: float, speed_mps: float) -> str:
-    """A SUMO network: one straight edge "road" from x = 0 to x = length_m, ``lanes`` lanes.
+    """A SUMO network: one straight edge "road" from x = 0 to x = length_m.
 
     Lane k's centre line is at y = -(lanes - k - 0.5) * LANE_WIDTH_M (lane 0 outermost),
     the layout netconvert writes for a single edge between two dead-end nodes.
+
+    Parameters
+    ----------
+    lanes : int
+        Number of lanes.
+    length_m : float
+        Edge length [m].
+    speed_mps : float
+        Lane speed limit [m/s].
+
+    Returns
+    -------
+    str
+        The ``.net.xml`` document.
     """
     w = LANE_WIDTH_M
     lane_xml = "\n".join(
@@ -118,7 +132,18 @@ shape="0.00,0.00 0.00,{-lanes * w:.2f}"/>
 
 
 def routes_xml(tp: TrafficParams) -> str:
-    """Route file: Poisson departures (``period="exp(q)"``) on the one edge."""
+    """Route file: Poisson departures (``period="exp(q)"``) on the one edge.
+
+    Parameters
+    ----------
+    tp : TrafficParams
+        Flow [veh/h], speed limit [m/s], speed-factor spread and duration [s].
+
+    Returns
+    -------
+    str
+        The ``.rou.xml`` document (no flow when ``flow_veh_per_h`` is 0).
+    """
     rate = tp.flow_veh_per_h / 3600.0
     flow = (
         f'    <flow id="f" type="car" route="r" begin="0" end="{tp.duration_s:.3f}" '
@@ -163,13 +188,14 @@ def cell_load(tp: TrafficParams, seed: int = 0) -> CellLoad:
     """
     if not isinstance(tp, TrafficParams):
         raise InputError("tp must be a TrafficParams section")
-    return _cell_load_cached(tp, int(seed) % 2**31)
+    # the trace does not depend on where it is used: one cache entry whatever `source` is
+    return _cell_load_cached(tp.replace(source="sumo"), int(seed) % 2**31)
 
 
 @functools.lru_cache(maxsize=16)
 def _cell_load_cached(tp: TrafficParams, sumo_seed: int) -> CellLoad:
     ls = _libsumo()
-    n_steps = int(round(tp.duration_s / tp.step_s))
+    n_steps = tp.n_steps
     counts = np.zeros(n_steps, dtype=np.int64)
     speeds = np.full(n_steps, np.nan)
     # the road occupies y in [-lanes * w, 0]; the station stands beside its right edge
@@ -182,7 +208,7 @@ def _cell_load_cached(tp: TrafficParams, sumo_seed: int) -> CellLoad:
         ls.start(
             [
                 "sumo", "-n", str(net), "-r", str(rou),
-                "--step-length", f"{tp.step_s:.9g}", "--end", f"{tp.duration_s:.9g}",
+                "--step-length", f"{tp.step_s:.9g}", "--end", f"{n_steps * tp.step_s:.9g}",
                 "--seed", str(sumo_seed), "--no-step-log", "--no-warnings",
                 "--duration-log.disable",
             ]
@@ -213,5 +239,4 @@ def _cell_load_cached(tp: TrafficParams, sumo_seed: int) -> CellLoad:
         )
     time_s = (np.arange(n_steps) + 1) * tp.step_s
     lam = tp.background_rate_hz + tp.packet_rate_hz * counts
-    warm = int(np.ceil(tp.warmup_s / tp.step_s - 1e-9))
-    return CellLoad(time_s, counts, lam, speeds, pending, warm)
+    return CellLoad(time_s, counts, lam, speeds, pending, tp.warmup_steps)
