@@ -167,3 +167,17 @@ def test_traffic_cli(tmp_path):
     bad = run_cli("traffic", "scenarios/case2.toml", "--set", "traffic.packet_rate_hz=5")
     assert bad.returncode == 2 and bad.stderr.startswith("error:")
     assert "packet_rate_hz" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_rush_hour_scenario_file_runs(tmp_path):
+    """The example file runs as a new user would run it; every run reports its load."""
+    r = run_cli("run", "scenarios/rush_hour_v2i.toml", "--runs", "20", "--json",
+                "--out", str(tmp_path))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["followers"]
+    lam = np.array([row["arrival_rate_hz"] for row in rows])
+    assert len(rows) == 20 and np.all((lam > 30) & (lam < 100))
+    import pandas as pd
+
+    tab = pd.read_parquet(tmp_path / "metrics.parquet")
+    np.testing.assert_array_equal(tab["arrival_rate_hz"].to_numpy(), lam)
