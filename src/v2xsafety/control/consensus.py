@@ -41,6 +41,7 @@ __all__ = [
     "zoh_discretize",
     "check_stability",
     "sampled_loop_matrix",
+    "held_input_loop",
     "block_eigvals",
     "StabilityWarning",
     "consensus_input",
@@ -176,6 +177,28 @@ def block_eigvals(M: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(M)
 
 
+def held_input_loop(K: np.ndarray, ts: float) -> np.ndarray:
+    """``A_d - B_d K``: double integrators with the feedback ``u_k = -K x_k`` held over T_s.
+
+    Parameters
+    ----------
+    K : ndarray, shape (n, 2n)
+        Feedback on the state ``x = [p; v]`` [1/s^2, 1/s].
+    ts : float
+        Hold time T_s [s].
+
+    Returns
+    -------
+    ndarray, shape (2n, 2n)
+        With ``A_d = [[I, T_s I], [0, I]]`` and ``B_d = [[T_s^2/2 I], [T_s I]]``.
+    """
+    n = K.shape[0]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    Ad = np.block([[eye, ts * eye], [zero, eye]])
+    Bd = np.vstack([0.5 * ts * ts * eye, ts * eye])
+    return Ad - Bd @ K
+
+
 def sampled_loop_matrix(
     gains: Gains, W: np.ndarray, ts: float, theta: np.ndarray | float = 0.0
 ) -> np.ndarray:
@@ -192,12 +215,7 @@ def sampled_loop_matrix(
     ndarray, shape (2N, 2N)
     """
     Abar, _ = closed_loop_matrices(gains, W, theta)
-    n = W.shape[0]
-    K = -Abar[n:, :]  # [c_0^p I + L_p, c_0^v I + L_v]
-    eye, zero = np.eye(n), np.zeros((n, n))
-    Ad = np.block([[eye, ts * eye], [zero, eye]])
-    Bd = np.vstack([0.5 * ts * ts * eye, ts * eye])
-    return Ad - Bd @ K
+    return held_input_loop(-Abar[W.shape[0] :, :], ts)  # K = [c_0^p I + L_p, c_0^v I + L_v]
 
 
 def check_stability(

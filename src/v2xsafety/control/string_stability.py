@@ -328,7 +328,7 @@ def closed_loop_modes(
         held over T_s, as the engine runs it
         (:func:`~v2xsafety.control.consensus.sampled_loop_matrix`).
     """
-    from v2xsafety.control.consensus import block_eigvals, zoh_discretize
+    from v2xsafety.control.consensus import block_eigvals, held_input_loop, zoh_discretize
 
     Kp, Kv = _follower_gain_matrices(gains, np.asarray(W, dtype=float), theta)
     m = Kp.shape[0]
@@ -343,9 +343,7 @@ def closed_loop_modes(
     if sample_time_s is not None:
         ts = float(sample_time_s)
         A, _ = zoh_discretize(Abar, np.vstack([zero, eye]), ts)
-        S = np.block([[eye, ts * eye], [zero, eye]]) - np.vstack(
-            [0.5 * ts * ts * eye, ts * eye]
-        ) @ np.hstack([Kp, Kv_eff])
+        S = held_input_loop(np.hstack([Kp, Kv_eff]), ts)
         out["zoh_spectral_radius"] = float(np.max(np.abs(block_eigvals(A))))
         out["sampled_spectral_radius"] = float(np.max(np.abs(block_eigvals(S))))
     return out
