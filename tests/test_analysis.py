@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from tests.helpers import assert_input_error
 from v2xsafety.analysis import formulas as F
 from v2xsafety.analysis.bounds import scheme_bounds, slip_limited_decel
 from v2xsafety.experiments.paper import case_scenario
@@ -185,3 +186,26 @@ def test_tune_case2_sv2i_requirement():
     m = res.metrics
     assert max(m["max_slip_front"][0, 1], m["max_slip_rear"][0, 1]) <= 0.10
     assert not m["collision"][0, 1]
+
+
+def test_tune_by_lateral_reserve():
+    """--min-lateral-reserve R is the slip limit at which eq. (1.13) leaves R of the
+    cornering force; the tuned gains, simulated afresh, keep at least R on both axles."""
+    from v2xsafety.experiments.platoon import simulate_platoon
+    from v2xsafety.vehicle.combined_slip import slip_for_reserve
+
+    r = cli("tune", "scenarios/case2.toml", "--min-lateral-reserve", "0.8", "--grid", "9", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    sc = case_scenario("case2")
+    assert d["lateral_reserve_limit"] == 0.8
+    assert d["max_slip_limit"] == pytest.approx(slip_for_reserve(0.8, sc.tyre), rel=1e-12)
+    sc = sc.replace(
+        controller=sc.controller.replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
+    )
+    m = simulate_platoon(sc, scheme="SV2I").metrics
+    assert min(m["lateral_reserve_front"][0, 1], m["lateral_reserve_rear"][0, 1]) >= 0.8
+    both = cli("tune", "scenarios/case2.toml", "--min-lateral-reserve", "0.8", "--max-slip", "0.1")
+    assert both.returncode == 2 and "not allowed with" in both.stderr
+    low = cli("tune", "scenarios/case2.toml", "--min-lateral-reserve", "0.01")
+    assert_input_error(low, "--min-lateral-reserve", "allowed (")

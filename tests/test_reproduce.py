@@ -105,6 +105,22 @@ def test_case2_sv2i_slip_near_7_percent_and_v2i_below_nc(repro):
     assert 0.05 <= m["SV2I"] <= 0.09
 
 
+def test_add_on_keeps_lateral_grip(repro):
+    """The paper's maneuverability argument (Sec. 1, 5), quantified by eq. (1.13): with the
+    add-on (SV2I) the follower keeps most of its cornering force in both cases, under NC
+    the ABS-level slip leaves about half or less; V2I lies in between on average."""
+    res, _ = repro
+    for case in ("case1", "case2"):
+        lat = {
+            s: min(res.mc(case, s)["lateral_reserve_front_mean"],
+                   res.mc(case, s)["lateral_reserve_rear_mean"])
+            for s in ("NC", "V2I", "SV2I")
+        }  # fmt: skip
+        assert lat["SV2I"] >= 0.85, (case, lat)
+        assert lat["NC"] <= 0.60, (case, lat)
+        assert lat["NC"] < lat["V2I"], (case, lat)
+
+
 def test_outputs_load_in_pandas(repro):
     _, out = repro
     df = pd.read_csv(out / "metrics.csv")
@@ -119,7 +135,8 @@ def test_outputs_load_in_pandas(repro):
     pd.testing.assert_frame_equal(df, pq, check_dtype=False)
     mc = pd.read_parquet(out / "montecarlo.parquet")
     assert (mc["runs"] == 100).all()
-    for stem in ("case1_speed_accel", "case1_slip", "case2_position_decel", "case2_slip"):
+    stems = ("case1_speed_accel", "case1_slip", "case2_position_decel", "case2_slip")
+    for stem in (*stems, "case1_lateral_reserve", "case2_lateral_reserve"):
         for ext in ("png", "pdf"):
             assert (out / "figures" / f"{stem}.{ext}").stat().st_size > 10_000
     tr = pd.read_parquet(out / "traces" / "case2_NC.parquet")

@@ -60,6 +60,9 @@ def test_sweep_cli_outputs(tmp_path):
     assert len(df) == 2 and "collision_probability" in df.columns
     assert (tmp_path / "scenario.toml").exists()
     assert (tmp_path / "figures" / "sweep_collision_probability.png").exists()
+    assert (tmp_path / "figures" / "sweep_lateral_reserve_mean.png").exists()
+    # a harder lead brake never leaves the SV2I follower more lateral grip
+    assert 0.0 < df["lateral_reserve_mean"].iloc[1] <= df["lateral_reserve_mean"].iloc[0] <= 1.0
     assert_input_error(run_cli("sweep", "scenarios/case1.toml"), "--param")
     assert_input_error(
         run_cli("sweep", "scenarios/case1.toml", "--param", "tyre.surfac=1,2"), "tyre.surfac"

@@ -446,12 +446,15 @@ def test_cli_brake_json_keys_and_values():
     assert list(out) == [
         "stopping_distance_m", "stopping_time_s", "max_decel_mps2", "mean_decel_mps2",
         "max_slip_front", "max_slip_rear", "abs_active_s", "wheel_locked_s",
+        "lateral_reserve_front", "lateral_reserve_rear",
     ]  # fmt: skip
     sc = scen("tyre.surface=wet")
     assert out["stopping_distance_m"] == pytest.approx(stop_m(sc, 80.0), rel=1e-12)
     assert out["abs_active_s"] > 0 and out["wheel_locked_s"] == 0.0
     locked = json.loads(run_cli("brake", "--json", "--no-abs", "--surface", "wet").stdout)
     assert locked["wheel_locked_s"] > 1.0 and locked["max_slip_front"] == 1.0
+    # ABS keeps some cornering force; a locked axle keeps almost none (eq. 1.13)
+    assert out["lateral_reserve_front"] > 0.3 and locked["lateral_reserve_front"] < 0.05
 
 
 def test_cli_brake_trace_and_resolved_scenario(tmp_path):

@@ -52,8 +52,8 @@ def _table(res) -> str:
     head = (
         f"{'case':<6} {'scheme':<5} {'delay':>7} {'coll':>5} {'t_coll':>6} {'t_cross':>7} "
         f"{'min_gap':>8} "
-        f"{'slip_f':>7} {'slip_r':>7} {'decel':>6} {'req':>6} {'abs_s':>6} | "
-        f"{'P(coll)':>7} {'slip_f':>7} {'slip_r':>7}"
+        f"{'slip_f':>7} {'slip_r':>7} {'lat':>5} {'decel':>6} {'req':>6} {'abs_s':>6} | "
+        f"{'P(coll)':>7} {'slip_f':>7} {'slip_r':>7} {'lat':>5}"
     )
     lines = [
         f"{'representative run (run 0)':<{head.index('|')}}| Monte Carlo means",
@@ -66,17 +66,20 @@ def _table(res) -> str:
         tc = f"{r['collision_time_s']:.2f}" if r["collision"] else "-"
         tx = f"{r['crossing_time_s']:.2f}" if math.isfinite(r["crossing_time_s"]) else "-"
         coll = "yes" if r["collision"] else "no"
+        lat = min(r["lateral_reserve_front"], r["lateral_reserve_rear"])
+        lat_mc = min(m["lateral_reserve_front_mean"], m["lateral_reserve_rear_mean"])
         lines.append(
             f"{r['case']:<6} {r['scheme']:<5} {r['warning_delay_s']:7.3f} {coll:>5} "
             f"{tc:>6} {tx:>7} {r['min_gap_m']:8.2f} {100 * r['max_slip_front']:6.1f}% "
-            f"{100 * r['max_slip_rear']:6.1f}% {r['max_decel_mps2']:6.2f} "
+            f"{100 * r['max_slip_rear']:6.1f}% {100 * lat:4.0f}% {r['max_decel_mps2']:6.2f} "
             f"{r['max_requested_decel_mps2']:6.2f} {r['abs_active_s']:6.2f} | "
             f"{m['collision_probability']:7.2f} {100 * m['max_slip_front_mean']:6.1f}% "
-            f"{100 * m['max_slip_rear_mean']:6.1f}%"
+            f"{100 * m['max_slip_rear_mean']:6.1f}% {100 * lat_mc:4.0f}%"
         )
     lines.append(
         "delay [s]; t_coll: bumpers touch, t_cross: the CG position trajectories cross [s]; "
-        "min_gap [m] bumper to bumper; decel and req(uested) [m/s^2]"
+        "min_gap [m] bumper to bumper; lat: lateral grip left on the weaker axle at its peak "
+        "slip (docs/model.md eq. 1.13); decel and req(uested) [m/s^2]"
     )
     return "\n".join(lines)
 

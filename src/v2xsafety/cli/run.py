@@ -85,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
                 f"delay {row['warning_delay_s']:.3f} s, {coll}, "
                 f"min gap {row['min_gap_m']:.2f} m, slip front/rear "
                 f"{100 * row['max_slip_front']:.1f}/{100 * row['max_slip_rear']:.1f} %, "
+                f"lateral grip left {100 * row['lateral_reserve_front']:.0f}/"
+                f"{100 * row['lateral_reserve_rear']:.0f} %, "
                 f"decel {row['max_decel_mps2']:.2f} m/s^2 "
                 f"(requested {row['max_requested_decel_mps2']:.2f})"
             )

@@ -88,13 +88,14 @@ def run(args: argparse.Namespace) -> int:
         widths = [max(12, len(k)) for k in keys]
         print(
             "  ".join(f"{k:>{w}}" for k, w in zip(keys, widths, strict=True))
-            + f"  {'scheme':<5} {'P(coll)':>8} {'min_gap':>8} {'slip':>6}"
+            + f"  {'scheme':<5} {'P(coll)':>8} {'min_gap':>8} {'slip':>6} {'lateral':>7}"
         )
         for i in range(len(res.columns["scheme"])):
             c = res.columns
             print(
                 "  ".join(f"{c[k][i]:{w}.4g}" for k, w in zip(keys, widths, strict=True))
                 + f"  {c['scheme'][i]:<5} {c['collision_probability'][i]:8.3f} "
-                f"{c['min_gap_m_mean'][i]:8.2f} {c['max_slip_mean'][i]:6.3f}"
+                f"{c['min_gap_m_mean'][i]:8.2f} {c['max_slip_mean'][i]:6.3f} "
+                f"{c['lateral_reserve_mean'][i]:7.3f}"
             )
     return 0

@@ -30,14 +30,22 @@ def register(sub: argparse._SubParsersAction) -> None:
             "--max-slip (front and rear axles), no collision and, with --final-gap, a standstill "
             "gap >= P: a grid over [0, --max-gain]^2 in one batched simulation, each point on "
             "several warning-delay draws, zoomed once, verified on 16 runs. Also prints the "
-            "analytic answer of the Sec. 4 model and the difference. Exit status 0: feasible; "
+            "analytic answer of the Sec. 4 model and the difference. Instead of a slip limit, "
+            "--min-lateral-reserve R asks that each axle keep at least the share R of its "
+            "cornering force (docs/model.md eq. 1.13 at tyre.reserve_slip_angle_deg), "
+            "converted to the slip limit it implies. Exit status 0: feasible; "
             "1: no gains meet the limits (the best-effort gains are still printed, the reason "
             "on stderr); 2: bad input."
         ),
     )
     add_scenario_args(p)
-    p.add_argument(
-        "--max-slip", type=_slip, required=True, metavar="K", help="slip limit in (0, 1)"
+    limit = p.add_mutually_exclusive_group(required=True)
+    limit.add_argument("--max-slip", type=_slip, metavar="K", help="slip limit in (0, 1)")
+    limit.add_argument(
+        "--min-lateral-reserve",
+        type=_slip,
+        metavar="R",
+        help="least share of the cornering force each axle keeps, in (0, 1); sets the slip limit",
     )
     p.add_argument("--final-gap", type=_gap, metavar="P", help="required standstill gap [m]")
     p.add_argument("--scheme", type=scheme_arg, default="SV2I", help="NC, V2I or SV2I (default)")
@@ -51,9 +59,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _text(d) -> str:
     a = d["analytic"]
+    why = ""
+    if "lateral_reserve_limit" in d:
+        why = f" (lateral reserve >= {d['lateral_reserve_limit']:g})"
     lines = [
         f"{d['scheme']}: {'feasible' if d['feasible'] else 'INFEASIBLE'} for peak slip <= "
-        f"{d['max_slip_limit']:g}",
+        f"{d['max_slip_limit']:.4g}{why}",
         f"simulated: delta_cp = {d['delta_cp']:.4g}, delta_cv = {d['delta_cv']:.4g} -> "
         f"max_slip {d['max_slip']:.4f}, collision {d['collision']}, min_gap {d['min_gap_m']:.3f} m"
         f" (worst of {d['verify_worst']['runs']} runs: slip {d['verify_worst']['max_slip']:.4f}, "
@@ -75,10 +86,20 @@ def run(args: argparse.Namespace) -> int:
     if args.grid < 2:
         raise InputError(f"--grid = {args.grid} is out of range: allowed an integer >= 2")
     sc = load_from_args(args)
+    max_slip = args.max_slip
+    if args.min_lateral_reserve is not None:
+        from v2xsafety.vehicle.combined_slip import slip_for_reserve
+
+        try:
+            max_slip = slip_for_reserve(args.min_lateral_reserve, sc.tyre)
+        except InputError as exc:
+            raise InputError(f"--min-lateral-reserve: {exc}") from None
     res = simulate_tune(
-        sc, args.scheme, args.max_slip, args.final_gap, n_grid=args.grid, max_gain=args.max_gain
+        sc, args.scheme, max_slip, args.final_gap, n_grid=args.grid, max_gain=args.max_gain
     )
     d = res.to_dict()
+    if args.min_lateral_reserve is not None:
+        d["lateral_reserve_limit"] = args.min_lateral_reserve
     emit(args, d, _text)
     if not res.feasible:
         print(res.message, file=sys.stderr)

@@ -41,13 +41,16 @@ from v2xsafety.vehicle import kernels as vk
 
 __all__ = [
     "METRICS",
+    "KERNEL_METRICS",
+    "DERIVED_METRICS",
     "TRACE_CHANNELS",
     "init_rows",
     "run_kernel",
 ]
 
-# Per-vehicle metrics, in this column order (followers are measured against their predecessor).
-METRICS = (
+# Per-vehicle metrics the kernel computes, in this column order (followers are measured
+# against their predecessor).
+KERNEL_METRICS = (
     "warning_delay_s",
     "collision",
     "collision_time_s",
@@ -67,7 +70,12 @@ METRICS = (
 M_DELAY, M_COLL, M_TCOLL, M_VIMP, M_MINGAP, M_FINGAP = 0, 1, 2, 3, 4, 5
 M_SLIPF, M_SLIPR, M_DECEL, M_REQ, M_ABS, M_SDIST, M_TSTOP, M_TBRAKE = 6, 7, 8, 9, 10, 11, 12, 13
 M_TCROSS = 14
-NM = len(METRICS)
+NM = len(KERNEL_METRICS)
+#: Metrics derived after the kernel from its columns: the least lateral reserve of each axle,
+#: eq. (1.13) at the peak braking slip (v2xsafety.vehicle.combined_slip).
+DERIVED_METRICS = ("lateral_reserve_front", "lateral_reserve_rear")
+#: Every per-vehicle metric of a platoon run, in output column order.
+METRICS = KERNEL_METRICS + DERIVED_METRICS
 
 TRACE_CHANNELS = (
     "position_m",
@@ -355,7 +363,7 @@ def run_kernel(
     ``spacing`` is (d, h): standstill spacing [m] and time headway [s], the desired gap
     to the predecessor being d + h v_i; ``gains`` (B, 6) holds each run's SI gains
     (cp, cv, cp0, cv0, delta_cp, delta_cv), so one batch can sweep the gains.
-    Returns ``metrics`` (B, N, len(METRICS)) and ``trace`` (n_trace, N, samples, NCH).
+    Returns ``metrics`` (B, N, len(KERNEL_METRICS)) and ``trace`` (n_trace, N, samples, NCH).
     """
     nb, n = inform_k.shape
     n_samples = (n_ctrl * substeps) // trace_every + 1

@@ -8,7 +8,12 @@ tests check both against each other and against hand-made traces.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from v2xsafety.vehicle.combined_slip import lateral_reduction
+from v2xsafety.vehicle.params import TyreParams
 
 __all__ = ["follower_metrics"]
 
@@ -29,6 +34,7 @@ def follower_metrics(
     braking_start_s: float = 0.0,
     stop_speed_mps: float = 1e-3,
     slip_min_speed_mps: float = 1.0,
+    tyre: TyreParams | None = None,
 ) -> dict[str, float]:
     """Metrics of a follower behind its predecessor (docs/model.md, section 4).
 
@@ -54,6 +60,9 @@ def follower_metrics(
     slip_min_speed_mps : float
         Slip maxima count only at speeds at or above this [m/s]: near standstill the
         slip ratio is ill-defined and ABS lets the wheels lock below its cut-off.
+    tyre : TyreParams, optional
+        Combined-slip coefficients and reference slip angle of the lateral reserve
+        (defaults: :class:`~v2xsafety.vehicle.params.TyreParams`).
 
     Returns
     -------
@@ -63,7 +72,10 @@ def follower_metrics(
         ``max_decel_mps2``, ``max_requested_decel_mps2``, ``abs_active_s``,
         ``stopping_distance_m`` and ``crossing_time_s``, the first time the position
         trajectories cross (centre-to-centre distance <= 0; with no contact forces the
-        bodies pass through each other, as in the paper's Fig. 5), NaN where undefined.
+        bodies pass through each other, as in the paper's Fig. 5), NaN where undefined;
+        with the slips, ``lateral_reserve_front`` and ``lateral_reserve_rear``: the least
+        fraction of the pure-slip lateral force left over the samples counted for the slip
+        maxima, eq. (1.13) at every sample.
     """
     t = np.asarray(time_s, dtype=float)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
@@ -86,10 +98,15 @@ def follower_metrics(
         req = req[np.isfinite(req)]
         out["max_requested_decel_mps2"] = float(max(0.0, req.max())) if req.size else 0.0
     moving = np.asarray(speed_mps) >= slip_min_speed_mps
-    for name, arr in (("max_slip_front", slip_front), ("max_slip_rear", slip_rear)):
+    tyre = tyre or TyreParams()
+    alpha = math.radians(tyre.reserve_slip_angle_deg)
+    for axle, arr in (("front", slip_front), ("rear", slip_rear)):
         if arr is not None:
-            a = np.abs(np.asarray(arr))[moving]
-            out[name] = float(a.max()) if a.size else 0.0
+            a = np.asarray(arr, dtype=float)[moving]
+            out[f"max_slip_{axle}"] = float(np.abs(a).max()) if a.size else 0.0
+            # braking side: the reserve at -|kappa| (eq. 1.13 is for the braking tyre here)
+            g = lateral_reduction(-np.abs(a), alpha, tyre)
+            out[f"lateral_reserve_{axle}"] = float(g.min()) if a.size else 1.0
     if abs_active is not None:
         out["abs_active_s"] = float(np.count_nonzero(abs_active) * dt)
     after = np.flatnonzero((t > braking_start_s) & (np.asarray(speed_mps) < stop_speed_mps))

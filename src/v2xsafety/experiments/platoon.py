@@ -18,12 +18,19 @@ from v2xsafety.comm.params import SCHEMES
 from v2xsafety.comm.timing import reception_steps
 from v2xsafety.control.consensus import Gains, adjacency, check_stability
 from v2xsafety.errors import InputError
-from v2xsafety.experiments.engine import METRICS, TRACE_CHANNELS, init_rows, run_kernel
+from v2xsafety.experiments.engine import (
+    KERNEL_METRICS,
+    METRICS,
+    TRACE_CHANNELS,
+    init_rows,
+    run_kernel,
+)
 from v2xsafety.rng import STREAM_DANGER, uniforms
 from v2xsafety.scenario.schema import Scenario
 from v2xsafety.traffic.coupling import arrival_rates
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.braking import pack_vehicle_params
+from v2xsafety.vehicle.combined_slip import lateral_reserve
 
 __all__ = ["PlatoonResult", "simulate_platoon", "danger_times"]
 
@@ -224,7 +231,9 @@ def simulate_platoon(
         sc.sim.trace_every,
         n_trace,
     )
-    metrics = {m: metrics_arr[:, :, c] for c, m in enumerate(METRICS)}
+    metrics = {m: metrics_arr[:, :, c] for c, m in enumerate(KERNEL_METRICS)}
+    for axle in ("front", "rear"):
+        metrics[f"lateral_reserve_{axle}"] = lateral_reserve(metrics[f"max_slip_{axle}"], sc.tyre)
     delay = metrics["warning_delay_s"]
     delay[:, 0] = np.where(has_danger, 0.0, np.nan)
     delay[:, 1:] = np.where(has_danger[:, None], delivery.informed_s, np.nan)

@@ -29,6 +29,8 @@ SWEEP_STATS = (
     "min_gap_m_p05",
     "max_slip_mean",
     "max_slip_p95",
+    "lateral_reserve_mean",
+    "lateral_reserve_p05",
     "max_decel_mps2_mean",
     "abs_active_s_mean",
     "warning_delay_s_mean",
@@ -126,12 +128,16 @@ def _point_stats(
     fol = slice(1, None)
     min_gap = np.min(m["min_gap_m"][:, fol], axis=1)
     slip = np.max(np.maximum(m["max_slip_front"][:, fol], m["max_slip_rear"][:, fol]), axis=1)
+    lat = m["lateral_reserve_front"][:, fol], m["lateral_reserve_rear"][:, fol]
+    lat = np.min(np.minimum(*lat), axis=1)  # weakest axle of any follower, eq. (1.13)
     return {
         "collision_probability": float(np.mean(np.any(m["collision"][:, fol] > 0, axis=1))),
         "min_gap_m_mean": float(np.mean(min_gap)),
         "min_gap_m_p05": float(np.percentile(min_gap, 5)),
         "max_slip_mean": float(np.mean(slip)),
         "max_slip_p95": float(np.percentile(slip, 95)),
+        "lateral_reserve_mean": float(np.mean(lat)),
+        "lateral_reserve_p05": float(np.percentile(lat, 5)),
         "max_decel_mps2_mean": float(np.mean(np.max(m["max_decel_mps2"][:, fol], axis=1))),
         "abs_active_s_mean": float(np.mean(np.max(m["abs_active_s"][:, fol], axis=1))),
         "warning_delay_s_mean": float(np.mean(m["warning_delay_s"][:, 1])),

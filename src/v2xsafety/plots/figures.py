@@ -6,6 +6,7 @@ written as PNG and PDF, atomically.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -13,11 +14,20 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
+from v2xsafety.experiments.engine import SLIP_MIN_SPEED  # noqa: E402
 from v2xsafety.experiments.platoon import PlatoonResult  # noqa: E402
 from v2xsafety.io import atomic_path  # noqa: E402
+from v2xsafety.vehicle.combined_slip import lateral_reduction  # noqa: E402
 
-__all__ = ["SCHEME_COLORS", "save_figure", "case1_figures", "case2_figures"]
+__all__ = [
+    "SCHEME_COLORS",
+    "save_figure",
+    "case1_figures",
+    "case2_figures",
+    "lateral_reserve_figure",
+]
 
 SCHEME_COLORS = {"NC": "tab:red", "V2I": "tab:orange", "SV2I": "tab:green"}
 LEAD_COLOR = "tab:blue"
@@ -78,6 +88,7 @@ def case1_figures(
     fig.suptitle(f"{tag}: speed and measured acceleration of lead j and follower i")
     paths += save_figure(fig, out_dir / f"{tag}_speed_accel")
     paths += _slip_figure(results, out_dir, tag)
+    paths += lateral_reserve_figure(results, out_dir, tag)
     return paths
 
 
@@ -95,6 +106,38 @@ def _slip_figure(results: Mapping[str, PlatoonResult], out_dir: Path, tag: str) 
     axes[1].set_xlabel("time since the danger [s]")
     fig.suptitle(f"{tag}: front and rear slip ratio of follower i")
     return save_figure(fig, out_dir / f"{tag}_slip")
+
+
+def lateral_reserve_figure(
+    results: Mapping[str, PlatoonResult], out_dir: Path, tag: str
+) -> list[Path]:
+    """The lateral grip left on each axle of follower i over time, eq. (1.13) of the slip.
+
+    Beyond the paper: its maneuverability argument made visible.  Shown while the
+    follower moves faster than the slip metrics' threshold (1 m/s).
+    """
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True, sharey=True)
+    alpha_deg = 2.0
+    for s, res in results.items():
+        t, w = _window(res)
+        fol = res.vehicle_trace(1)
+        tyre = res.scenario.tyre
+        alpha_deg = tyre.reserve_slip_angle_deg
+        moving = fol["speed_mps"] >= SLIP_MIN_SPEED
+        for ax, axle in zip(axes, ("front", "rear"), strict=True):
+            g = lateral_reduction(-np.abs(fol[f"slip_{axle}"]), math.radians(alpha_deg), tyre)
+            g = np.where(moving, g, np.nan)
+            ax.plot(t[w], 100 * g[w], color=SCHEME_COLORS[s], lw=1.0, label=s)
+    for ax, axle in zip(axes, ("front", "rear"), strict=True):
+        ax.set_ylabel(f"{axle} lateral grip left [%]")
+        ax.set_ylim(0, 105)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[1].set_xlabel("time since the danger [s]")
+    fig.suptitle(
+        f"{tag}: lateral grip follower i keeps while braking (at {alpha_deg:g} deg slip angle)"
+    )
+    return save_figure(fig, out_dir / f"{tag}_lateral_reserve")
 
 
 def case2_figures(
@@ -131,4 +174,5 @@ def case2_figures(
     fig.suptitle(f"{tag}: positions, and requested vs measured deceleration of follower i")
     paths += save_figure(fig, out_dir / f"{tag}_position_decel")
     paths += _slip_figure(results, out_dir, tag)
+    paths += lateral_reserve_figure(results, out_dir, tag)
     return paths

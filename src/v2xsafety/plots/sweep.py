@@ -18,6 +18,7 @@ __all__ = ["sweep_figures"]
 LABELS = {
     "collision_probability": "collision probability [-]",
     "max_slip_mean": "mean peak slip [-]",
+    "lateral_reserve_mean": "mean lateral grip left, weakest axle [-]",
     "min_gap_m_mean": "mean minimum gap [m]",
 }
 

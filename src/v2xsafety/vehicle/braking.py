@@ -12,6 +12,7 @@ from scipy.optimize import brentq
 
 from v2xsafety.errors import InputError
 from v2xsafety.vehicle import kernels as k
+from v2xsafety.vehicle.combined_slip import lateral_reserve
 from v2xsafety.vehicle.params import AbsParams, BrakeParams, TyreParams, VehicleParams
 
 __all__ = ["BrakingResult", "pack_vehicle_params", "peak_slip", "simulate_braking"]
@@ -167,7 +168,9 @@ class BrakingResult:
         ``stopping_distance_m``, ``stopping_time_s``, ``max_decel_mps2``,
         ``mean_decel_mps2`` (UN R13-H mean fully developed deceleration),
         ``max_slip_front``, ``max_slip_rear`` (largest |slip| while v > 1 m/s),
-        ``abs_active_s``, ``wheel_locked_s`` (some axle locked, v > 1 m/s).
+        ``abs_active_s``, ``wheel_locked_s`` (some axle locked, v > 1 m/s),
+        ``lateral_reserve_front``, ``lateral_reserve_rear`` (share of the pure-slip
+        lateral force left at the peak slip, eq. 1.13).
     stopped : ndarray of bool
         Whether each run reached standstill within the step budget.
     steps : ndarray of int
@@ -280,6 +283,8 @@ def simulate_braking(
     out = run_braking_batch(vp, v0, ar, dt, max_steps)
     pairs = zip(METRIC_NAMES, _METRIC_COLS, strict=True)
     metrics = {name: out[:, col].copy() for name, col in pairs}
+    for axle in ("front", "rear"):  # eq. (1.13) at the peak slip
+        metrics[f"lateral_reserve_{axle}"] = lateral_reserve(metrics[f"max_slip_{axle}"], sc.tyre)
     tr = None
     if trace:
         every = int(sc.sim.trace_every if trace_every is None else trace_every)

@@ -84,6 +84,33 @@ class TyreParams(Params):
         1.0, "", "multiplier on the preset's peak friction D (mu_peak = scale * D)", gt=0.0, le=1.5
     )
 
+    # Combined-slip reduction of the lateral force, eq. (1.13) (Magic Formula 5.2 / PAC2002
+    # weighting function G_y,kappa).  Defaults: the PAC2002 example tyre of the MSC ADAMS/Tire
+    # handbook, as published with the CommonRoad vehicle models (Althoff et al., 2020).
+    r_by1: float = param(
+        7.1433, "", "slope factor of the lateral force reduction (RBY1)", gt=0.0, le=100.0
+    )
+    r_by2: float = param(
+        9.1916, "", "variation of that slope with the slip angle (RBY2)", ge=0.0, le=100.0
+    )
+    r_by3: float = param(-0.027856, "rad", "slip-angle shift of that slope (RBY3)", ge=-0.5, le=0.5)
+    r_cy1: float = param(
+        1.0719, "", "shape factor of the lateral force reduction (RCY1)", gt=0.0, le=2.0
+    )
+    r_ey1: float = param(
+        -0.27572, "", "curvature factor of the lateral force reduction (REY1)", ge=-10.0, le=1.0
+    )
+    r_hy1: float = param(
+        5.7448e-6, "", "slip shift of the lateral force reduction (RHY1)", ge=-0.1, le=0.1
+    )
+    reserve_slip_angle_deg: float = param(
+        2.0,
+        "deg",
+        "slip angle of the manoeuvre at which the lateral reserve is judged (lane change: 1-3)",
+        gt=0.0,
+        le=20.0,
+    )
+
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
         """(B, C, D, E) of the preset, with D multiplied by ``friction_scale``."""
