@@ -320,11 +320,16 @@ def test_imperfect_handover():
     missed = ~out.warned
     for m in range(3):  # each follower misses independently with probability 0.3
         assert stats.binomtest(int(missed[:, m].sum()), N, 0.3).pvalue > ALPHA
-    # a follower that missed the broadcast reacts to its predecessor after its own RT
+    # a follower reacts to its predecessor after its own RT (the NC draws of the same
+    # vehicle), or earlier when it gets the broadcast first
     prev = np.concatenate([np.zeros((N, 1)), out.informed_s[:, :-1]], axis=1)
-    rt = out.informed_s - prev
-    assert np.all(rt[missed] > 0)
-    assert np.array_equal(out.informed_s[~missed], out.warned_s[~missed])
+    rt_own = np.diff(np.concatenate([np.zeros((N, 1)), nc], axis=1), axis=1)
+    t_nc = prev + rt_own
+    np.testing.assert_allclose(out.informed_s[missed], t_nc[missed], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        out.informed_s[~missed], np.minimum(out.warned_s, t_nc)[~missed], rtol=0, atol=1e-12
+    )
+    assert np.mean(out.informed_s[~missed] == out.warned_s[~missed]) > 0.999
 
 
 # ------------------------------------------------------------------ reproducibility

@@ -40,7 +40,8 @@ def expected_delay(scenario: Scenario, scheme: str) -> float:
 
     NC: RT (the median of an untruncated lognormal RT); V2I: tau_ul + E[tau_q] + tau_dl
     with E[tau_q] = 1/(mu - lambda), averaged over the steps of the SUMO load when
-    ``traffic.source = "sumo"``; SV2I: tau_ul + E[tau_f] + tau_dl with
+    ``traffic.source = "sumo"`` (with ``queue_dynamics = "transient"``: (E[N(t)] + 1)/mu
+    of the M(t)/M/1 law, averaged over the steps); SV2I: tau_ul + E[tau_f] + tau_dl with
     E[tau_f] = (min + max)/2.
     """
     c = scenario.comm
@@ -53,6 +54,16 @@ def expected_delay(scenario: Scenario, scheme: str) -> float:
 
             from v2xsafety.traffic.coupling import trace_arrival_rates
 
+            if scenario.traffic.queue_dynamics == "transient":
+                # E[N(t)] of the M(t)/M/1 law (model.md (8.3)) over the steady steps
+                from v2xsafety.traffic.sumo import cell_load
+                from v2xsafety.traffic.transient import transient_queue
+
+                load = cell_load(scenario.traffic, scenario.sim.seed)
+                tp = scenario.traffic
+                tq = transient_queue(load.arrival_rate_hz, c.service_rate_hz, tp.step_s)
+                n_mean = tq.mean_in_system[load.warmup_steps :]
+                return legs + float(np.mean(n_mean + 1.0)) / c.service_rate_hz
             lam = trace_arrival_rates(scenario)
             return legs + float(np.mean(1.0 / (c.service_rate_hz - lam)))
         return legs + c.mean_queue_delay_s

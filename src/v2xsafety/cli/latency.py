@@ -76,12 +76,12 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         sc = sc.replace(sim=sc.sim.replace(seed=seed))
     if sc.comm.scheme == "V2I" and sc.traffic.source != "constant":
-        from v2xsafety.comm import sample_delivery
-        from v2xsafety.traffic.coupling import arrival_rates
+        from v2xsafety.comm.delivery import first_delays
+        from v2xsafety.traffic.coupling import loaded_delivery
 
         idx = np.arange(args.samples, dtype=np.int64)
-        lam = arrival_rates(sc, idx)  # each sample meets the SUMO load at a random instant
-        d = sample_delivery(sc.comm, seed, idx, 1, arrival_rate_hz=lam).informed_s[:, 0]
+        # each sample meets the SUMO load (and, if transient, the queue) at a random instant
+        d = first_delays(loaded_delivery(sc, idx, 1)[0])
     else:
         d = sample_first_delays(sc.comm, seed, args.samples)
     p50, p95, p99 = np.percentile(d, [50.0, 95.0, 99.0])

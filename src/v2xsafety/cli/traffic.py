@@ -57,6 +57,14 @@ def _text(d) -> str:
             f"lambda [1/s]: mean {ld['lambda_mean']:.2f}, p5 {ld['lambda_p5']:.2f}, p95 "
             f"{ld['lambda_p95']:.2f}, max {ld['lambda_max']:.2f}; rho mean "
             f"{ld['rho_mean']:.3f}, max {ld['rho_max']:.3f} (mu = {d['service_rate_hz']:g} 1/s)",
+            f"queue: {d['queue_dynamics']}"
+            + (
+                f", mean packets in system {d['queue']['mean_in_system']:.2f} (largest "
+                f"{d['queue']['max_mean_in_system']:.2f}), {d['queue']['overloaded_steps']} "
+                "steps with lambda >= mu"
+                if "queue" in d
+                else ""
+            ),
             f"V2I delay [s] under this load: mean {dl['traffic']['mean']:.4f}, p95 "
             f"{dl['traffic']['p95']:.4f}, p99 {dl['traffic']['p99']:.4f}; at the constant "
             f"lambda = {d['constant_arrival_rate_hz']:g} 1/s: mean "
@@ -78,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_dir(args.out)
     tp, comm = sc.traffic, sc.comm.replace(scheme="V2I")
     sumo_sc = sc.replace(traffic=tp.replace(source="sumo"), comm=comm)
-    from v2xsafety.traffic.coupling import arrival_rates
+    from v2xsafety.traffic.coupling import queue_draws
     from v2xsafety.traffic.sumo import LANE_WIDTH_M, cell_load
 
     load = cell_load(tp, sc.sim.seed)
@@ -89,9 +97,17 @@ def run(args: argparse.Namespace) -> int:
     chord = 2.0 * np.sqrt(max(tp.bs_range_m**2 - y_mid**2, 0.0))
     v_bar = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
     idx = np.arange(args.samples, dtype=np.int64)
-    rates = arrival_rates(sumo_sc, idx)  # checks lambda < mu over the whole trace
-    d_traffic = sample_delivery(comm, sc.sim.seed, idx, 1, arrival_rate_hz=rates).informed_s[:, 0]
-    d_const = sample_delivery(comm, sc.sim.seed, idx, 1).informed_s[:, 0]
+    q = queue_draws(sumo_sc, idx)  # quasi-static: checks lambda < mu over the whole trace
+    d_traffic = sample_delivery(
+        comm, sc.sim.seed, idx, 1, arrival_rate_hz=q.arrival_rate_hz, in_system=q.in_system
+    ).warned_s[:, 0]
+    mean_n = None
+    if tp.queue_dynamics == "transient":
+        from v2xsafety.traffic.transient import transient_queue
+
+        tq = transient_queue(load.arrival_rate_hz, comm.service_rate_hz, tp.step_s)
+        mean_n = tq.mean_in_system
+    d_const = sample_delivery(comm, sc.sim.seed, idx, 1).warned_s[:, 0]
 
     def stats(x):
         p95, p99 = np.percentile(x, [95.0, 99.0])
@@ -120,8 +136,16 @@ def run(args: argparse.Namespace) -> int:
             "rho_mean": float(lam.mean() / comm.service_rate_hz),
             "rho_max": float(lam.max() / comm.service_rate_hz),
         },
+        "queue_dynamics": tp.queue_dynamics,
         "v2i_delay_s": {"traffic": stats(d_traffic), "constant": stats(d_const)},
     }
+    if mean_n is not None:
+        steady = mean_n[load.warmup_steps :]
+        out["queue"] = {
+            "mean_in_system": float(steady.mean()),
+            "max_mean_in_system": float(steady.max()),
+            "overloaded_steps": int(np.count_nonzero(lam >= comm.service_rate_hz)),
+        }
     if args.out:
         from pathlib import Path
 
@@ -131,10 +155,13 @@ def run(args: argparse.Namespace) -> int:
 
         o = Path(args.out)
         meta = {"scenario": dump_scenario(sumo_sc)}
+        table = load.to_table()
+        if mean_n is not None:
+            table["queue_mean_in_system"] = mean_n  # E[N] at the start of each step (8.3)
         files = [
-            write_table(o / "cell_load.parquet", load.to_table(), meta),
-            write_table(o / "cell_load.csv", load.to_table()),
-            *cell_load_figure(load, comm.service_rate_hz, o),
+            write_table(o / "cell_load.parquet", table, meta),
+            write_table(o / "cell_load.csv", table),
+            *cell_load_figure(load, comm.service_rate_hz, o, mean_in_system=mean_n),
             write_scenario(sumo_sc, o / "scenario.toml"),
         ]
         out["files"] = [str(f) for f in files]

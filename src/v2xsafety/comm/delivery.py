@@ -18,6 +18,10 @@ SV2I (Sec. 3.3)
     ``tau_ul + tau_f + tau_dl``, tau_f ~ U[min, max], one draw per warning,
     shared by every follower in range.  Regular traffic does not enter.
 
+Every follower also sees its predecessor's brake status over V2V (Sec. 3.1), so even a
+served follower starts to act no later than ``t_{m-1} + RT_m``: a warning that arrives
+after that (an overloaded LTE queue) only switches the add-on on at its reception.
+
 Assumptions of Sec. 3 as settings.  With ``base_station_in_range = false`` no
 follower is served and all fall back to NC.  With ``perfect_handover = false``
 each follower independently misses the broadcast with probability
@@ -52,6 +56,7 @@ from v2xsafety.rng import (
     STREAM_QUEUE,
     STREAM_REACTION,
     STREAM_SLICE,
+    exponential,
     key,
     normal,
     uniform,
@@ -63,6 +68,7 @@ __all__ = [
     "sample_delivery",
     "sample_warning_delays",
     "sample_first_delays",
+    "first_delays",
 ]
 
 
@@ -92,11 +98,20 @@ def _reaction_time(seed, scen, vehicle, model, rt, log_sigma, rt_lo, rt_hi):
 
 
 @njit(cache=True)
-def _infra_delay(seed, scen, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, f_hi):
-    """Detection-to-reception delay through the base station [s] (V2I or SV2I)."""
+def _infra_delay(seed, scen, scheme, legs, qmodel, lam, n_ahead, mu, slot, warmup, f_lo, f_hi):
+    """Detection-to-reception delay through the base station [s] (V2I or SV2I).
+
+    n_ahead >= 0: the packets in the system the warning joins are given (the transient
+    queue, docs/model.md (8.3)); its sojourn is then the sum of n_ahead + 1 Exp(mu)
+    services on counters 1.. of the queue key, as in the stationary draw.
+    """
     if scheme == _V2I:
         k = key(seed, scen, SENDER, STREAM_QUEUE)
-        if qmodel == _Q_STATIONARY:
+        if n_ahead >= 0:
+            tq = 0.0
+            for j in range(n_ahead + 1):
+                tq += exponential(k, j + 1, mu)
+        elif qmodel == _Q_STATIONARY:
             _, _, tq = _mm1_tagged(k, lam, mu)
         else:
             _, _, d = _slotted_tagged(k, lam * slot, mu * slot, warmup)
@@ -108,26 +123,30 @@ def _infra_delay(seed, scen, scheme, legs, qmodel, lam, mu, slot, warmup, f_lo, 
 
 @njit(cache=True)
 def _deliver(
-    seed, scen, n_f, scheme, rt_model, rt, log_sigma, rt_lo, rt_hi, legs, qmodel, lam, mu,
-    slot, warmup, f_lo, f_hi, in_range, perfect_ho, p_miss, warned, start,
+    seed, scen, n_f, scheme, rt_model, rt, log_sigma, rt_lo, rt_hi, legs, qmodel, lam, n_ahead,
+    mu, slot, warmup, f_lo, f_hi, in_range, perfect_ho, p_miss, warned, start,
 ):  # fmt: skip
     for i in range(scen.shape[0]):
         sc = scen[i]
         served_any = scheme != _NC and in_range
         t_w = np.inf
         if served_any:
-            t_w = _infra_delay(seed, sc, scheme, legs, qmodel, lam[i], mu, slot, warmup, f_lo, f_hi)
+            t_w = _infra_delay(
+                seed, sc, scheme, legs, qmodel, lam[i], n_ahead[i], mu, slot, warmup, f_lo, f_hi
+            )
         prev = 0.0
         for m in range(1, n_f + 1):
             served = served_any
             if served and not perfect_ho:
                 served = uniform(key(seed, sc, m, STREAM_HANDOVER), 0) >= p_miss
+            # its own reaction to the predecessor's brake status (V2V), warned or not
+            t_nc = prev + _reaction_time(seed, sc, m, rt_model, rt, log_sigma, rt_lo, rt_hi)
             if served:
                 warned[i, m - 1] = t_w
-                prev = t_w
+                prev = min(t_w, t_nc)  # a late warning: it has reacted already
             else:
                 warned[i, m - 1] = np.inf
-                prev = prev + _reaction_time(seed, sc, m, rt_model, rt, log_sigma, rt_lo, rt_hi)
+                prev = t_nc
             start[i, m - 1] = prev
 
 
@@ -138,14 +157,14 @@ class WarningDelivery:
     Attributes
     ----------
     informed_s : numpy.ndarray, shape (n_scenarios, n_followers)
-        Time from the lead's detection to the moment follower m is informed
-        [s]: the warning's reception when it is delivered, otherwise (NC, no
-        base station, missed handover) the moment the follower starts to react
-        to its predecessor's brake status.
+        Time from the lead's detection to the moment follower m starts to act [s]:
+        the warning's reception, or the moment it reacts to its predecessor's brake
+        status (``t_{m-1} + RT_m``) if that is earlier or no warning comes (NC, no base
+        station, missed handover).
     warned_s : numpy.ndarray, shape (n_scenarios, n_followers)
         Reception time of the infrastructure warning [s]; ``inf`` when the
         follower does not receive it.  Only a received warning triggers the
-        add-on (theta = 1).
+        add-on (theta = 1), from its reception on.
     scheme : str
         The scheme that produced the batch.
     """
@@ -166,6 +185,7 @@ def sample_delivery(
     scenario_indices,
     n_followers: int,
     arrival_rate_hz: np.ndarray | None = None,
+    in_system: np.ndarray | None = None,
 ) -> WarningDelivery:
     """Sample the warning's delivery to every follower of every scenario.
 
@@ -184,6 +204,11 @@ def sample_delivery(
         Arrival rate lambda of regular traffic met by each scenario's warning [1/s]
         (e.g. from a SUMO cell load, :func:`v2xsafety.traffic.arrival_rates`);
         default ``comm.arrival_rate_hz`` for all. Each must lie in [0, mu).
+    in_system : ndarray of int, shape (n_scenarios,), optional
+        Packets in the system each scenario's warning joins (the transient queue,
+        :func:`v2xsafety.traffic.coupling.queue_draws`); replaces the stationary draw of
+        N (V2I with ``comm.queue_model = "stationary"`` only), and then
+        ``arrival_rate_hz`` is not used.
 
     Returns
     -------
@@ -199,7 +224,18 @@ def sample_delivery(
     sc = _scenarios(scenario_indices)
     s = _seed(seed)
     n = sc.shape[0]
-    if arrival_rate_hz is None:
+    n_ahead = np.full(n, -1, dtype=np.int64)
+    if in_system is not None:
+        n_ahead = np.ascontiguousarray(in_system, dtype=np.int64)
+        if n_ahead.shape != (n,) or np.any(n_ahead < 0):
+            raise InputError(
+                f"in_system has shape {n_ahead.shape}: one count >= 0 per scenario, ({n},), needed"
+            )
+        if comm.queue_model != "stationary":
+            raise InputError(
+                "in_system needs comm.queue_model = 'stationary' (the M/M/1 service law)"
+            )
+    if arrival_rate_hz is None or in_system is not None:
         lam = np.full(n, comm.arrival_rate_hz)
     else:
         lam = np.ascontiguousarray(arrival_rate_hz, dtype=float)
@@ -220,7 +256,7 @@ def sample_delivery(
         comm.reaction_time_s, comm.reaction_time_log_sigma, comm.reaction_time_min_s,
         comm.reaction_time_max_s, comm.tau_ul_s + comm.tau_dl_s,
         _Q_SLOTTED if comm.queue_model == "slotted" else _Q_STATIONARY,
-        lam, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
+        lam, n_ahead, comm.service_rate_hz, comm.slot_s, np.int64(comm.slot_warmup),
         comm.slice_latency_min_s, comm.slice_latency_max_s, comm.base_station_in_range,
         comm.perfect_handover, comm.handover_miss_prob, warned, start,
     )  # fmt: skip
@@ -244,6 +280,14 @@ def sample_warning_delays(
     return sample_delivery(comm, seed, scenario_indices, n_followers).informed_s
 
 
+def first_delays(delivery: WarningDelivery) -> np.ndarray:
+    """Delay of each scenario's first follower [s]: the warning's reception where it gets
+    the warning (even after it reacted to the brake lights), else its reaction."""
+    w, i = delivery.warned_s[:, 0], delivery.informed_s[:, 0]
+    return np.where(np.isfinite(w), w, i)
+
+
 def sample_first_delays(comm: CommParams, seed: int, n_samples: int) -> np.ndarray:
-    """``n_samples`` independent delays to the first follower (scenarios 0..n-1) [s]."""
-    return sample_warning_delays(comm, seed, np.arange(int(n_samples)), 1)[:, 0]
+    """``n_samples`` independent delays to the first follower (scenarios 0..n-1) [s]: the
+    warning's reception under V2I/SV2I (when served), the reaction time otherwise."""
+    return first_delays(sample_delivery(comm, seed, np.arange(int(n_samples)), 1))

@@ -136,7 +136,7 @@ def _simulate_one(
     state,
     vp,
     inform_k,
-    addon,
+    addon_k,
     W,
     gains,
     spacing,
@@ -200,9 +200,10 @@ def _simulate_one(
         for i in range(n):
             if k >= inform_k[i] and not engaged[i]:
                 engaged[i] = True
-                theta[i] = addon[i]
                 x_brake[i] = state[r0 + i, vk.S_X]
                 out[b, i, M_TBRAKE] = t
+            if engaged[i] and not stopped[i] and k >= addon_k[i]:
+                theta[i] = 1.0  # the warning has arrived: eq. (3), until standstill
             if (
                 engaged[i]
                 and not stopped[i]
@@ -291,7 +292,7 @@ def _platoon_kernel(
     state,
     vp,
     inform_k,
-    addon,
+    addon_k,
     W,
     gains,
     spacing,
@@ -316,7 +317,7 @@ def _platoon_kernel(
             state,
             vp,
             inform_k[b],
-            addon[b],
+            addon_k[b],
             W,
             gains[b],
             spacing,
@@ -340,7 +341,7 @@ def run_kernel(
     state: np.ndarray,
     vp: np.ndarray,
     inform_k: np.ndarray,
-    addon: np.ndarray,
+    addon_k: np.ndarray,
     W: np.ndarray,
     gains: np.ndarray,
     spacing: np.ndarray,
@@ -359,7 +360,9 @@ def run_kernel(
     """Run the batched platoon kernel (arrays in, arrays out); see :func:`simulate_platoon`.
 
     ``state`` (B*N, NS) holds one row per vehicle, scenario-major; ``vp`` (1, NP) the
-    parameter row every (identical) vehicle shares;
+    parameter row every (identical) vehicle shares; ``inform_k`` (B, N) the controller
+    step at which each vehicle starts to act and ``addon_k`` (B, N) the step from which
+    its add-on is on (theta = 1, the warning's reception; NEVER without one);
     ``spacing`` is (d, h): standstill spacing [m] and time headway [s], the desired gap
     to the predecessor being d + h v_i; ``gains`` (B, 6) holds each run's SI gains
     (cp, cv, cp0, cv0, delta_cp, delta_cv), so one batch can sweep the gains.
@@ -373,7 +376,7 @@ def run_kernel(
         state,
         vp,
         np.ascontiguousarray(inform_k, dtype=np.int64),
-        addon,
+        np.ascontiguousarray(addon_k, dtype=np.int64),
         W,
         gains,
         np.ascontiguousarray(spacing, dtype=np.float64),

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from v2xsafety.comm.delivery import sample_delivery
 from v2xsafety.comm.params import SCHEMES
 from v2xsafety.comm.timing import reception_steps
 from v2xsafety.control.consensus import Gains, adjacency, check_stability
@@ -27,7 +26,7 @@ from v2xsafety.experiments.engine import (
 )
 from v2xsafety.rng import STREAM_DANGER, uniforms
 from v2xsafety.scenario.schema import Scenario
-from v2xsafety.traffic.coupling import arrival_rates
+from v2xsafety.traffic.coupling import loaded_delivery
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.braking import pack_vehicle_params
 from v2xsafety.vehicle.combined_slip import lateral_reserve
@@ -80,6 +79,9 @@ class PlatoonResult:
         lam = self.extras.get("arrival_rate_hz")
         if lam is not None and self.scenario.traffic.source != "constant":
             cols["arrival_rate_hz"] = np.repeat(lam, n - 1)  # the load the warning met
+        n_q = self.extras.get("in_system")
+        if n_q is not None:
+            cols["queue_in_system"] = np.repeat(n_q, n - 1)  # packets it queued behind
         return cols
 
     def trace_table(self, run: int = 0) -> dict[str, np.ndarray]:
@@ -183,8 +185,7 @@ def simulate_platoon(
     # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
     ts = sc.controller.sample_time_s
     t_danger = danger_times(sc, run_ids)
-    lam = arrival_rates(sc, run_ids) if sc.comm.scheme == "V2I" else None
-    delivery = sample_delivery(sc.comm, sc.sim.seed, run_ids, n - 1, arrival_rate_hz=lam)
+    delivery, queue = loaded_delivery(sc, run_ids, n - 1)
     # integer controller steps (Sec. 4): the danger acts at the first step at or after it,
     # follower i at k_danger + r_i with r_i = ceil(delay_i / T_s); NEVER if no danger
     has_danger = np.isfinite(t_danger)
@@ -195,9 +196,15 @@ def simulate_platoon(
     inform_k[has_danger, 1:] = k_danger[has_danger, None] + reception_steps(
         delivery.informed_s[has_danger], ts
     )
-    addon = np.zeros((n_runs, n))
+    # the add-on switches on at the warning's reception step (which may come after the
+    # follower has reacted to the brake lights, over an overloaded queue); never under NC
+    addon_k = np.full((n_runs, n), NEVER, dtype=np.int64)
     if sc.comm.scheme != "NC":
-        addon[:, 1:] = delivery.warned.astype(float)
+        got = has_danger[:, None] & delivery.warned
+        warned_k = np.full((n_runs, n - 1), NEVER, dtype=np.int64)
+        rows, cols = np.nonzero(got)
+        warned_k[rows, cols] = k_danger[rows] + reception_steps(delivery.warned_s[rows, cols], ts)
+        addon_k[:, 1:] = warned_k
 
     # arrays: one row per vehicle, scenario-major
     row = pack_vehicle_params(sc)
@@ -215,7 +222,7 @@ def simulate_platoon(
         state,
         vp,
         inform_k,
-        addon,
+        addon_k,
         W,
         _gain_rows(gains, n_runs, gain_rows),
         np.array([sc.controller.standstill_spacing_m, sc.controller.time_headway_s]),
@@ -247,6 +254,7 @@ def simulate_platoon(
         extras={
             "danger_time_s": t_danger,
             "warned": delivery.warned,
-            "arrival_rate_hz": lam,
+            "arrival_rate_hz": None if queue is None else queue.arrival_rate_hz,
+            "in_system": None if queue is None else queue.in_system,
         },
     )

@@ -1,28 +1,38 @@
-"""Per-run arrival rate of the LTE queue from the traffic section (eq. (T.1))."""
+"""Per-run load of the LTE queue from the traffic section (eqs. (8.1)-(8.3))."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from v2xsafety.errors import InputError
-from v2xsafety.rng import STREAM_TRAFFIC, uniforms
+from v2xsafety.rng import STREAM_QUEUE, STREAM_TRAFFIC, uniforms
 
-__all__ = ["arrival_rates", "trace_arrival_rates"]
+__all__ = [
+    "QueueDraws",
+    "arrival_rates",
+    "loaded_delivery",
+    "queue_draws",
+    "trace_arrival_rates",
+]
 
 
-def trace_arrival_rates(scenario) -> np.ndarray:
+def trace_arrival_rates(scenario, *, check_stability: bool | None = None) -> np.ndarray:
     """The steady part (after the warm-up) of the SUMO arrival rate lambda(t) [1/s].
 
     Parameters
     ----------
     scenario : Scenario
         Any scenario; its ``[traffic]`` section is simulated whatever ``source`` is.
+    check_stability : bool, optional
+        Require lambda < mu at every step; default: unless ``traffic.queue_dynamics`` is
+        ``"transient"`` (which models overloads).
 
     Returns
     -------
     ndarray, shape (K,)
-        lambda at every SUMO step after ``traffic.warmup_s``; every value is checked
-        against ``comm.service_rate_hz`` (rate stability).
+        lambda at every SUMO step after ``traffic.warmup_s``.
 
     Raises
     ------
@@ -36,15 +46,17 @@ def trace_arrival_rates(scenario) -> np.ndarray:
     lam = load.arrival_rate_hz[load.steady]
     if lam.size == 0:
         raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
+    if check_stability is None:
+        check_stability = tp.queue_dynamics != "transient"
     worst = float(lam.max())
-    if not worst < comm.service_rate_hz:
+    if check_stability and not worst < comm.service_rate_hz:
         k = int(np.argmax(lam)) + load.warmup_steps
         raise InputError(
             f"traffic.background_rate_hz + packet_rate_hz * n(t) = {tp.background_rate_hz!r} + "
             f"{tp.packet_rate_hz!r} * {int(load.vehicles_in_range[k])} reaches lambda = "
             f"{worst:g} 1/s at t = {load.time_s[k]:g} s: allowed lambda < "
             f"comm.service_rate_hz = {comm.service_rate_hz!r} 1/s at every instant "
-            "(rate stability)"
+            "(rate stability; traffic.queue_dynamics = transient models overloads)"
         )
     return lam
 
@@ -80,3 +92,98 @@ def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
     u = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC)
     idx = np.minimum((u * lam.size).astype(np.int64), lam.size - 1)
     return lam[idx]
+
+
+@dataclass(frozen=True)
+class QueueDraws:
+    """What each run's warning meets at the LTE queue.
+
+    Attributes
+    ----------
+    arrival_rate_hz : ndarray, shape (B,)
+        lambda of the run's instant [1/s].
+    in_system : ndarray of int, shape (B,) or None
+        Packets in the system the warning joins, from the transient law (eq. 8.3);
+        None when the queue is taken as stationary at ``arrival_rate_hz`` (eq. 8.2).
+    """
+
+    arrival_rate_hz: np.ndarray
+    in_system: np.ndarray | None
+
+
+def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
+    """The load and, for ``traffic.queue_dynamics = "transient"``, the queue state each
+    run's warning meets.
+
+    The instant of run b is the same in both dynamics: ``t_b = warmup + U_b K h`` (U_b of
+    STREAM_TRAFFIC), in step ``warmup + floor(U_b K)``. Transient: the M(t)/M/1 law is
+    run from an empty queue at t = 0 through the whole trace (warm-up included,
+    :mod:`v2xsafety.traffic.transient`), and N_b is drawn from the law at t_b with the
+    uniform the stationary queue draws N with (counter 0 of key(seed, b, 0,
+    STREAM_QUEUE)), so at a constant load both give the same N.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    run_ids : ndarray of int, shape (B,)
+        Monte Carlo run indices.
+
+    Returns
+    -------
+    QueueDraws
+    """
+    run_ids = np.asarray(run_ids, dtype=np.int64)
+    tp = scenario.traffic
+    if tp.source == "constant" or tp.queue_dynamics == "quasi_static":
+        return QueueDraws(arrival_rates(scenario, run_ids), None)
+    if scenario.comm.queue_model != "stationary":
+        raise InputError(
+            "traffic.queue_dynamics = 'transient' needs comm.queue_model = 'stationary' "
+            f"(got {scenario.comm.queue_model!r}): the transient law is the M(t)/M/1 queue"
+        )
+    from v2xsafety.comm.queueing import SENDER
+    from v2xsafety.traffic.sumo import cell_load
+    from v2xsafety.traffic.transient import transient_queue
+
+    load = cell_load(tp, scenario.sim.seed)
+    lam_all = load.arrival_rate_hz
+    k_steady = lam_all.size - load.warmup_steps
+    if k_steady <= 0:
+        raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
+    u = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC)
+    pos = u * k_steady
+    idx = np.minimum(pos.astype(np.int64), k_steady - 1)
+    steps = load.warmup_steps + idx
+    fracs = np.clip(pos - idx, 0.0, 1.0 - 1e-12)
+    uq = uniforms(scenario.sim.seed, run_ids, SENDER, STREAM_QUEUE)
+    tq = transient_queue(
+        lam_all, scenario.comm.service_rate_hz, tp.step_s, at_steps=steps, at_fracs=fracs,
+        uniforms=uq,
+    )  # fmt: skip
+    return QueueDraws(lam_all[steps], tq.in_system)
+
+
+def loaded_delivery(scenario, run_ids: np.ndarray, n_followers: int):
+    """:func:`~v2xsafety.comm.delivery.sample_delivery` under the scenario's queue load.
+
+    V2I with ``traffic.source = "sumo"``: each run's warning meets the SUMO load of its
+    instant, stationary (8.2) or transient (8.3) by ``traffic.queue_dynamics``; otherwise
+    the constant ``comm.arrival_rate_hz``.
+
+    Returns
+    -------
+    (WarningDelivery, QueueDraws or None)
+        The delivery, and what the warnings met (None unless V2I).
+    """
+    from v2xsafety.comm.delivery import sample_delivery
+
+    comm = scenario.comm
+    if comm.scheme != "V2I":
+        return sample_delivery(comm, scenario.sim.seed, run_ids, n_followers), None
+    q = queue_draws(scenario, run_ids)
+    d = sample_delivery(
+        comm, scenario.sim.seed, run_ids, n_followers, arrival_rate_hz=q.arrival_rate_hz,
+        in_system=q.in_system,
+    )  # fmt: skip
+    return d, q

@@ -9,9 +9,10 @@ from typing import ClassVar
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
 
-__all__ = ["TrafficParams", "TRAFFIC_SOURCES"]
+__all__ = ["TrafficParams", "TRAFFIC_SOURCES", "QUEUE_DYNAMICS"]
 
 TRAFFIC_SOURCES = ("constant", "sumo")
+QUEUE_DYNAMICS = ("quasi_static", "transient")
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,14 @@ class TrafficParams(Params):
         180.0, "s", "discarded start while the empty road fills", ge=0.0, le=86400.0
     )
     step_s: float = param(1.0, "s", "SUMO step length", ge=0.01, le=10.0)
+    queue_dynamics: str = param(
+        "quasi_static",
+        "",
+        "how the LTE queue follows the SUMO load: quasi_static (stationary at each instant's "
+        "lambda, which must stay below mu) or transient (the M(t)/M/1 queue driven through "
+        "the trace from empty; overloads allowed)",
+        choices=QUEUE_DYNAMICS,
+    )
 
     @property
     def n_steps(self) -> int:

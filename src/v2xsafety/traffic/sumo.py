@@ -10,7 +10,7 @@ queue (paper Sec. 3.2) is then
 
 .. math::
 
-    \\lambda(t) = \\lambda_{bg} + r\\, n(t)                                  \\qquad (T.1)
+    \\lambda(t) = \\lambda_{bg} + r\\, n(t)                                  \\qquad (8.1)
 
 with r = ``packet_rate_hz`` per vehicle and :math:`\\lambda_{bg}` =
 ``background_rate_hz``. By Little's law the mean count is the flow times the time a
@@ -57,7 +57,7 @@ class CellLoad:
     vehicles_in_range : ndarray of int, shape (K,)
         n(t): vehicles within ``bs_range_m`` of the base station.
     arrival_rate_hz : ndarray, shape (K,)
-        lambda(t) of eq. (T.1) [1/s].
+        lambda(t) of eq. (8.1) [1/s].
     mean_speed_in_range_mps : ndarray, shape (K,)
         Mean speed of the vehicles in the cell (NaN when empty) [m/s].
     pending : int
