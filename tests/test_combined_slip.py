@@ -74,12 +74,15 @@ def test_reserve_falls_with_braking_slip(tyre, s1, s2):
     assert 0.0 <= g_hi <= g_lo + 1e-12 <= 1.0 + 1e-12
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(tyre=_tyres, s=st.floats(0.01, 1.0), a1=st.floats(0.2, 15.0), a2=st.floats(0.2, 15.0))
 def test_reserve_grows_with_slip_angle(tyre, s, a1, a2):
     """For alpha above the shift r_By3 the slope B falls with alpha, so at a given slip a
-    larger slip angle keeps a larger share of its (larger) pure-slip force."""
+    larger slip angle keeps a larger share of its (larger) pure-slip force. Exact without
+    the slip shift r_Hy1 (with it, the normalisation G_0 also moves with B, by ~1e-6 at
+    r_Hy1 = 0.01, which hypothesis finds)."""
     lo, hi = sorted((a1, a2))
+    tyre = tyre.replace(r_hy1=0.0)
     assume(math.radians(lo) >= tyre.r_by3)
     g_lo = float(lateral_reserve(s, tyre.replace(reserve_slip_angle_deg=lo)))
     g_hi = float(lateral_reserve(s, tyre.replace(reserve_slip_angle_deg=hi)))
