@@ -53,16 +53,24 @@ def test_default_tyre_values():
     assert lateral_reserve(0.22, wide) > lateral_reserve(0.22)
 
 
+def _valid_tyre(**kw):
+    try:
+        return TyreParams(**kw)
+    except InputError:
+        return None
+
+
+# every combination the validation accepts (a G_0 below 0.9 is an input error)
 _tyres = st.builds(
-    TyreParams,
-    r_by1=st.floats(0.5, 50.0),
-    r_by2=st.floats(0.0, 50.0),
-    r_by3=st.floats(-0.1, 0.1),
-    r_cy1=st.floats(0.3, 2.0),
-    r_ey1=st.floats(-5.0, 1.0),
-    r_hy1=st.floats(-0.01, 0.01),
-    reserve_slip_angle_deg=st.floats(0.5, 15.0),
-)
+    _valid_tyre,
+    r_by1=st.floats(1e-3, 100.0),
+    r_by2=st.floats(0.0, 100.0),
+    r_by3=st.floats(-0.5, 0.5),
+    r_cy1=st.floats(1e-3, 2.0),
+    r_ey1=st.floats(-10.0, 1.0),
+    r_hy1=st.floats(-0.1, 0.1),
+    reserve_slip_angle_deg=st.floats(0.01, 20.0),
+).filter(lambda t: t is not None)
 
 
 @settings(max_examples=200, deadline=None)
@@ -118,3 +126,6 @@ def test_trace_metric_is_the_least_reserve_over_the_stop():
 def test_bad_coefficient_is_a_clear_error():
     p = run_cli("run", "scenarios/case1.toml", "--set", "tyre.r_ey1=2")
     assert_input_error(p, "r_ey1", "1")
+    # each in range, together a zero-slip weighting G_0 <= 0 (the reserve would flip)
+    bad = ["--set", "tyre.r_by1=100", "--set", "tyre.r_hy1=0.1", "--set", "tyre.r_cy1=2"]
+    assert_input_error(run_cli("brake", *bad), "r_hy1", "G_0 >= 0.9")

@@ -190,10 +190,13 @@ def test_overloaded_cell_quasi_static_refuses_transient_runs():
     res = simulate_platoon(tr, n_runs=400, n_trace=0)
     table = res.follower_table()
     assert "queue_in_system" in table
-    # no follower waits for the warning longer than for the brake lights
-    assert np.all(res.metrics["braking_start_s"][:, 1] <= tr.comm.reaction_time_s + 1e-9)
+    # no follower waits for the warning longer than for the brake lights; the metric
+    # warning_delay_s keeps the warning's own (later) reception
+    start = res.metrics["braking_start_s"][:, 1]
+    assert np.all(start <= tr.comm.reaction_time_s + 1e-9)
     late = res.extras["in_system"] > 100
     assert late.any()
+    assert np.all(res.metrics["warning_delay_s"][late, 1] > start[late])
     sets = [a for o in [*_OVERLOAD, "traffic.queue_dynamics=transient"] for a in ("--set", o)]
     cli = run_cli("latency", "--scheme", "V2I", "--samples", "2000", *sets, "--json")
     assert cli.returncode == 0, cli.stderr
@@ -201,3 +204,30 @@ def test_overloaded_cell_quasi_static_refuses_transient_runs():
     assert d["p99_s"] > 1.0  # the warning itself, not the brake-light reaction, is reported
     refused = run_cli("latency", "--scheme", "V2I", "--samples", "20", *sets[:-2])
     assert_input_error(refused, "queue_dynamics = transient")
+
+
+def test_runaway_overload_is_refused_before_any_work():
+    with pytest.raises(InputError, match="backlog of about 30000 packets"):
+        transient_queue(np.full(300, 200.0), 100.0, 1.0)
+
+
+def test_transient_needs_the_stationary_service_law():
+    from v2xsafety.experiments import case_scenario
+
+    with pytest.raises(InputError, match="comm.queue_model = 'slotted' is not allowed"):
+        case_scenario(
+            "case2",
+            ["traffic.source=sumo", "traffic.queue_dynamics=transient", "comm.queue_model=slotted"],
+        )
+    # without SUMO traffic the setting has no effect and is accepted
+    case_scenario("case2", ["traffic.queue_dynamics=transient", "comm.queue_model=slotted"])
+
+
+def test_traffic_cli_statistics_stay_finite_without_a_warning():
+    pytest.importorskip("libsumo")
+    p = run_cli("traffic", "scenarios/case2.toml", "--set", "comm.perfect_handover=false",
+                "--samples", "5000", "--json")  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)["v2i_delay_s"]
+    for k in ("traffic", "constant"):
+        assert all(np.isfinite(v) for v in d[k].values()), d

@@ -41,8 +41,9 @@ def expected_delay(scenario: Scenario, scheme: str) -> float:
     NC: RT (the median of an untruncated lognormal RT); V2I: tau_ul + E[tau_q] + tau_dl
     with E[tau_q] = 1/(mu - lambda), averaged over the steps of the SUMO load when
     ``traffic.source = "sumo"`` (with ``queue_dynamics = "transient"``: (E[N(t)] + 1)/mu
-    of the M(t)/M/1 law, averaged over the steps); SV2I: tau_ul + E[tau_f] + tau_dl with
-    E[tau_f] = (min + max)/2.
+    of the M(t)/M/1 law, averaged over the steps; under an overload the follower then
+    acts earlier, on the brake lights, which Sec. 4's single r does not model); SV2I:
+    tau_ul + E[tau_f] + tau_dl with E[tau_f] = (min + max)/2.
     """
     c = scenario.comm
     if scheme == "NC":

@@ -23,6 +23,7 @@ import numpy as np
 
 from v2xsafety.analysis.bounds import scheme_bounds
 from v2xsafety.comm.params import SCHEMES
+from v2xsafety.comm.timing import reception_step
 
 if TYPE_CHECKING:
     from v2xsafety.scenario.schema import Scenario
@@ -40,6 +41,7 @@ def compare_runs(scenario: Scenario, scheme: str, n_runs: int = 1) -> dict[str, 
 
     res = simulate_platoon(scenario, scheme=scheme, n_runs=n_runs, n_trace=0)
     m = res.metrics
+    ts = scenario.controller.sample_time_s
     names = (
         "final_gap_m",
         "min_gap_m",
@@ -52,9 +54,12 @@ def compare_runs(scenario: Scenario, scheme: str, n_runs: int = 1) -> dict[str, 
     out: dict[str, list[Any]] = {k: [] for k in names}
     for b in range(n_runs):
         slip = float(max(m["max_slip_front"][b, 1], m["max_slip_rear"][b, 1]))
-        delay = float(m["warning_delay_s"][b, 1])
-        if not np.isfinite(delay):
+        # Sec. 4's r: the steps from the danger until the follower acts (its warning, or
+        # the brake lights when those come first)
+        t_d = float(res.extras["danger_time_s"][b])
+        if not np.isfinite(t_d):
             continue
+        delay = float(m["braking_start_s"][b, 1]) - reception_step(t_d, ts) * ts
         lim = scheme_bounds(scenario, scheme, delay_s=delay)
         env = scheme_bounds(scenario, scheme, delay_s=delay, max_slip=min(max(slip, 1e-6), 0.999))
         out["final_gap_m"].append(float(m["final_gap_m"][b, 1]))

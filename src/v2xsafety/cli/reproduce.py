@@ -79,7 +79,8 @@ def _table(res) -> str:
     lines.append(
         "delay [s]; t_coll: bumpers touch, t_cross: the CG position trajectories cross [s]; "
         "min_gap [m] bumper to bumper; lat: lateral grip left on the weaker axle at its peak "
-        "slip (docs/model.md eq. 1.13); decel and req(uested) [m/s^2]"
+        "slip (docs/model.md eq. 1.13; Monte Carlo: the smaller of the two axles' means); "
+        "decel and req(uested) [m/s^2]"
     )
     return "\n".join(lines)
 

@@ -79,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from v2xsafety.comm import sample_delivery
+    from v2xsafety.comm.delivery import first_delays
     from v2xsafety.io import check_output_dir
 
     sc = load_from_args(args)
@@ -98,16 +99,13 @@ def run(args: argparse.Namespace) -> int:
     v_bar = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
     idx = np.arange(args.samples, dtype=np.int64)
     q = queue_draws(sumo_sc, idx)  # quasi-static: checks lambda < mu over the whole trace
-    d_traffic = sample_delivery(
-        comm, sc.sim.seed, idx, 1, arrival_rate_hz=q.arrival_rate_hz, in_system=q.in_system
-    ).warned_s[:, 0]
-    mean_n = None
-    if tp.queue_dynamics == "transient":
-        from v2xsafety.traffic.transient import transient_queue
-
-        tq = transient_queue(load.arrival_rate_hz, comm.service_rate_hz, tp.step_s)
-        mean_n = tq.mean_in_system
-    d_const = sample_delivery(comm, sc.sim.seed, idx, 1).warned_s[:, 0]
+    d_traffic = first_delays(
+        sample_delivery(
+            comm, sc.sim.seed, idx, 1, arrival_rate_hz=q.arrival_rate_hz, in_system=q.in_system
+        )
+    )
+    mean_n = None if q.law is None else q.law.mean_in_system
+    d_const = first_delays(sample_delivery(comm, sc.sim.seed, idx, 1))
 
     def stats(x):
         p95, p99 = np.percentile(x, [95.0, 99.0])

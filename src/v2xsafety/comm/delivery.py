@@ -274,8 +274,9 @@ def sample_warning_delays(
     -------
     numpy.ndarray of float64, shape (len(scenario_indices), n_followers)
         NC: cumulative reaction times, follower m at RT_1 + ... + RT_m.
-        V2I / SV2I: the shared broadcast delay for every served follower; an
-        unserved follower falls back to its predecessor's time plus its RT.
+        V2I / SV2I: the shared broadcast delay for every served follower, or its
+        predecessor's time plus its RT when that is earlier; an unserved follower
+        falls back to its predecessor's time plus its RT.
     """
     return sample_delivery(comm, seed, scenario_indices, n_followers).informed_s
 

@@ -128,6 +128,14 @@ class Scenario:
                 "(no larger than the fastest actuator time constant, brakes.tau_p_s or "
                 "vehicle.powertrain_tau_s)"
             )
+        tr = self.traffic
+        if tr.source == "sumo" and tr.queue_dynamics == "transient":
+            if self.comm.queue_model != "stationary":
+                raise InputError(
+                    f"comm.queue_model = {self.comm.queue_model!r} is not allowed with "
+                    "traffic.queue_dynamics = 'transient': choose stationary (the transient "
+                    "law is the M(t)/M/1 queue)"
+                )
         ratio = self.controller.sample_time_s / self.sim.dt_s
         if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise InputError(

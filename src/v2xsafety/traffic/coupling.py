@@ -105,10 +105,13 @@ class QueueDraws:
     in_system : ndarray of int, shape (B,) or None
         Packets in the system the warning joins, from the transient law (eq. 8.3);
         None when the queue is taken as stationary at ``arrival_rate_hz`` (eq. 8.2).
+    law : TransientQueue or None
+        The transient law along the whole trace (mean in system per step), or None.
     """
 
     arrival_rate_hz: np.ndarray
     in_system: np.ndarray | None
+    law: object | None = None
 
 
 def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
@@ -137,11 +140,6 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
     tp = scenario.traffic
     if tp.source == "constant" or tp.queue_dynamics == "quasi_static":
         return QueueDraws(arrival_rates(scenario, run_ids), None)
-    if scenario.comm.queue_model != "stationary":
-        raise InputError(
-            "traffic.queue_dynamics = 'transient' needs comm.queue_model = 'stationary' "
-            f"(got {scenario.comm.queue_model!r}): the transient law is the M(t)/M/1 queue"
-        )
     from v2xsafety.comm.queueing import SENDER
     from v2xsafety.traffic.sumo import cell_load
     from v2xsafety.traffic.transient import transient_queue
@@ -161,7 +159,7 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
         lam_all, scenario.comm.service_rate_hz, tp.step_s, at_steps=steps, at_fracs=fracs,
         uniforms=uq,
     )  # fmt: skip
-    return QueueDraws(lam_all[steps], tq.in_system)
+    return QueueDraws(lam_all[steps], tq.in_system, tq)
 
 
 def loaded_delivery(scenario, run_ids: np.ndarray, n_followers: int):

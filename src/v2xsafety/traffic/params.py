@@ -70,7 +70,8 @@ class TrafficParams(Params):
     queue_dynamics: str = param(
         "quasi_static",
         "",
-        "how the LTE queue follows the SUMO load: quasi_static (stationary at each instant's "
+        "how the LTE queue follows the SUMO load (source = sumo only): quasi_static "
+        "(stationary at each instant's "
         "lambda, which must stay below mu) or transient (the M(t)/M/1 queue driven through "
         "the trace from empty; overloads allowed)",
         choices=QUEUE_DYNAMICS,

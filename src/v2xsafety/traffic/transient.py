@@ -34,6 +34,11 @@ __all__ = ["TransientQueue", "evolve_law", "transient_queue"]
 _SUB_RATE = 50.0  # largest Lambda h of one uniformization sub-step
 _TRIM = 1e-30  # trailing probabilities below this are dropped (per state)
 MAX_STATES = 2_000_000  # the queue may not outgrow this many packets (memory guard)
+#: Largest fluid-limit backlog max_t sum (lambda - mu)^+ h [packets] a trace may build up
+#: (checked before any work). 20,000 packets at mu = 100 /s are 200 s of queueing: a
+#: warning behind them is minutes later than the brake lights, and the law would take
+#: minutes to integrate.
+MAX_BACKLOG = 20_000
 
 
 def _terms(x: float) -> int:
@@ -237,9 +242,26 @@ def transient_queue(
     Returns
     -------
     TransientQueue
+
+    Raises
+    ------
+    InputError
+        When the load's fluid backlog exceeds ``MAX_BACKLOG`` packets.
     """
     lam = np.asarray(lam, dtype=float)
     k_steps = lam.shape[0]
+    backlog, worst, k_worst = 0.0, 0.0, 0
+    for k in range(k_steps):  # the fluid limit of the queue, an upper bound of E[N] - O(1)
+        backlog = max(0.0, backlog + (lam[k] - mu) * step_s)
+        if backlog > worst:
+            worst, k_worst = backlog, k
+    if worst > MAX_BACKLOG:
+        raise InputError(
+            f"the LTE queue would build a backlog of about {worst:.0f} packets (a warning "
+            f"waiting about {worst / mu:.0f} s) by t = {(k_worst + 1) * step_s:g} s: allowed "
+            f"at most {MAX_BACKLOG} (lower traffic.packet_rate_hz or flow_veh_per_h, or raise "
+            "comm.service_rate_hz)"
+        )
     law = _Law()
     mean = np.empty(k_steps)
     p_empty = np.empty(k_steps)

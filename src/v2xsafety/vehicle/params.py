@@ -8,6 +8,7 @@ to docs/model.md, section 1.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -110,6 +111,21 @@ class TyreParams(Params):
         gt=0.0,
         le=20.0,
     )
+
+    def _check(self) -> None:
+        # eq. (1.13) normalises by G_0, its value at zero slip: r_Hy1 is a small offset,
+        # and a G_0 near or below 0 would flip or blow up the reserve
+        alpha = math.radians(self.reserve_slip_angle_deg)
+        b = self.r_by1 * math.cos(math.atan(self.r_by2 * (alpha - self.r_by3)))
+        x = b * self.r_hy1
+        g0 = math.cos(self.r_cy1 * math.atan(x - self.r_ey1 * (x - math.atan(x))))
+        if not g0 >= 0.9:
+            raise InputError(
+                f"r_hy1 = {self.r_hy1!r} is out of range for r_by1 = {self.r_by1!r}, r_cy1 = "
+                f"{self.r_cy1!r} at reserve_slip_angle_deg = {self.reserve_slip_angle_deg!r}: "
+                f"allowed values that keep the zero-slip weighting G_0 >= 0.9 (here {g0:.3g}); "
+                "make |r_hy1| smaller"
+            )
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
