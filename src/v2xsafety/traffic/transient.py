@@ -41,9 +41,13 @@ MAX_STATES = 2_000_000  # the queue may not outgrow this many packets (memory gu
 MAX_BACKLOG = 20_000
 
 
-def _terms(x: float) -> int:
-    """Poisson terms of one sub-step: mean x plus 10 standard deviations, plus 10."""
-    return int(math.ceil(x + 10.0 * math.sqrt(x) + 10.0))
+@njit(cache=True)
+def _split(x):
+    """(sub-steps, Poisson terms per sub-step) for Lambda h = x: sub-steps of Lambda h <=
+    50, each summed to its mean plus 10 standard deviations, plus 10."""
+    n_sub = max(1, int(math.ceil(x / _SUB_RATE)))
+    xs = x / n_sub
+    return n_sub, int(math.ceil(xs + 10.0 * math.sqrt(xs) + 10.0))
 
 
 @njit(cache=True)
@@ -117,9 +121,7 @@ def _sample_step(p, hi, lam, mu, h, fracs, us, cap, out):
         top = hi
         dt = fracs[b] * h
         if dt > 0.0:
-            x = (lam + mu) * dt
-            n_sub = max(1, int(math.ceil(x / _SUB_RATE)))
-            n_terms = int(math.ceil(x / n_sub + 10.0 * math.sqrt(x / n_sub) + 10.0))
+            n_sub, n_terms = _split((lam + mu) * dt)
             top = _evolve(q, hi, lam, mu, dt, n_sub, n_terms, v, w_new, acc)
         out[b] = _survival_inverse(q, top, us[b])
 
@@ -147,26 +149,19 @@ class _Law:
             self.p = grown
             self._work = [np.zeros(size) for _ in range(3)]
 
-    def advance(self, lam: float, mu: float, h: float, p=None, hi=None):
-        """Advance (in place, or a copy given as p, hi) by h; returns (p, hi)."""
-        x = (lam + mu) * h
-        n_sub = max(1, int(math.ceil(x / _SUB_RATE)))
-        n_terms = _terms(x / n_sub)
-        own = p is None
-        if own:
-            p, hi = self.p, self.hi
-        self._room(hi + n_sub * (n_terms + 1) + 2)
-        if own:
-            p = self.p
-        elif p.size < self.p.size:
-            grown = np.zeros(self.p.size)
-            grown[: p.size] = p
-            p = grown
+    def room_for(self, lam: float, mu: float, h: float) -> int:
+        """Grow the arrays for an advance by h; returns the length that needs."""
+        n_sub, n_terms = _split((lam + mu) * h)
+        need = self.hi + n_sub * (n_terms + 1) + 2
+        self._room(need)
+        return need
+
+    def advance(self, lam: float, mu: float, h: float) -> None:
+        """Advance the law by h at constant (lam, mu), in place."""
+        self.room_for(lam, mu, h)
+        n_sub, n_terms = _split((lam + mu) * h)
         v, w_new, acc = self._work
-        hi = _evolve(p, hi, lam, mu, h, n_sub, n_terms, v, w_new, acc)
-        if own:
-            self.hi = hi
-        return p, hi
+        self.hi = _evolve(self.p, self.hi, lam, mu, h, n_sub, n_terms, v, w_new, acc)
 
 
 def evolve_law(p0: np.ndarray, lam: float, mu: float, h: float) -> np.ndarray:
@@ -287,10 +282,7 @@ def transient_queue(
             while end < order.size and at_steps[order[end]] == k:
                 end += 1
             sel = order[pos:end]
-            x = (lam[k] + mu) * step_s
-            n_sub = max(1, int(math.ceil(x / _SUB_RATE)))
-            cap = law.hi + n_sub * (_terms(x / n_sub) + 1) + 2
-            law._room(cap)
+            cap = law.room_for(lam[k], mu, step_s)  # an instant is at most a step in
             got = np.empty(sel.size, dtype=np.int64)
             _sample_step(
                 law.p, law.hi, lam[k], mu, step_s, np.ascontiguousarray(at_fracs[sel]),
