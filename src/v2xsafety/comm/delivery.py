@@ -178,6 +178,12 @@ class WarningDelivery:
         """Boolean mask of the followers that received the warning."""
         return np.isfinite(self.warned_s)
 
+    @property
+    def warning_delay_s(self) -> np.ndarray:
+        """The warning's reception where one is received (even after the follower reacted
+        to the brake lights), else the follower's reaction [s]; the engine's metric."""
+        return np.where(self.warned, self.warned_s, self.informed_s)
+
 
 def sample_delivery(
     comm: CommParams,
@@ -282,10 +288,8 @@ def sample_warning_delays(
 
 
 def first_delays(delivery: WarningDelivery) -> np.ndarray:
-    """Delay of each scenario's first follower [s]: the warning's reception where it gets
-    the warning (even after it reacted to the brake lights), else its reaction."""
-    w, i = delivery.warned_s[:, 0], delivery.informed_s[:, 0]
-    return np.where(np.isfinite(w), w, i)
+    """:attr:`WarningDelivery.warning_delay_s` of each scenario's first follower [s]."""
+    return delivery.warning_delay_s[:, 0]
 
 
 def sample_first_delays(comm: CommParams, seed: int, n_samples: int) -> np.ndarray:

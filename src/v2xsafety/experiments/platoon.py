@@ -243,10 +243,8 @@ def simulate_platoon(
         metrics[f"lateral_reserve_{axle}"] = lateral_reserve(metrics[f"max_slip_{axle}"], sc.tyre)
     delay = metrics["warning_delay_s"]
     delay[:, 0] = np.where(has_danger, 0.0, np.nan)
-    # the warning's delay where one is received (even after the follower reacted to the
-    # brake lights), otherwise the delay of that reaction; braking_start_s has when it acted
-    first = np.where(np.isfinite(delivery.warned_s), delivery.warned_s, delivery.informed_s)
-    delay[:, 1:] = np.where(has_danger[:, None], first, np.nan)
+    # braking_start_s has when the follower acted; this the warning's own delay
+    delay[:, 1:] = np.where(has_danger[:, None], delivery.warning_delay_s, np.nan)
     time_s = np.arange(trace.shape[2]) * sc.sim.dt_s * sc.sim.trace_every
     return PlatoonResult(
         scenario=sc,
