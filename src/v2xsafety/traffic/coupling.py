@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from v2xsafety.errors import InputError
 from v2xsafety.rng import STREAM_QUEUE, STREAM_TRAFFIC, uniforms
+
+if TYPE_CHECKING:
+    from v2xsafety.traffic.transient import TransientQueue
 
 __all__ = [
     "QueueDraws",
@@ -89,9 +93,16 @@ def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
     if scenario.traffic.source == "constant":
         return np.full(run_ids.shape[0], scenario.comm.arrival_rate_hz)
     lam = trace_arrival_rates(scenario)
-    u = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC)
-    idx = np.minimum((u * lam.size).astype(np.int64), lam.size - 1)
+    idx, _ = _instants(scenario, run_ids, lam.size)
     return lam[idx]
+
+
+def _instants(scenario, run_ids: np.ndarray, k_steady: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each run's instant U_b K of the K steady steps: (step after the warm-up, fraction of
+    the step in [0, 1)), U_b from key(seed, b, 0, STREAM_TRAFFIC)."""
+    pos = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC) * k_steady
+    idx = np.minimum(pos.astype(np.int64), k_steady - 1)
+    return idx, np.clip(pos - idx, 0.0, 1.0 - 1e-12)
 
 
 @dataclass(frozen=True)
@@ -111,7 +122,7 @@ class QueueDraws:
 
     arrival_rate_hz: np.ndarray
     in_system: np.ndarray | None
-    law: object | None = None
+    law: TransientQueue | None = None
 
 
 def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
@@ -149,11 +160,8 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
     k_steady = lam_all.size - load.warmup_steps
     if k_steady <= 0:
         raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
-    u = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC)
-    pos = u * k_steady
-    idx = np.minimum(pos.astype(np.int64), k_steady - 1)
+    idx, fracs = _instants(scenario, run_ids, k_steady)
     steps = load.warmup_steps + idx
-    fracs = np.clip(pos - idx, 0.0, 1.0 - 1e-12)
     uq = uniforms(scenario.sim.seed, run_ids, SENDER, STREAM_QUEUE)
     tq = transient_queue(
         lam_all, scenario.comm.service_rate_hz, tp.step_s, at_steps=steps, at_fracs=fracs,
