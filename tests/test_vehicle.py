@@ -173,31 +173,6 @@ def test_abs_stops_shorter_than_locked_wheels(surface):
         assert s_abs < 0.9 * s_lock  # mu_peak / mu(1) = 0.82 / 0.64 on the wet preset
 
 
-@pytest.mark.parametrize("surface", SURFACES)
-def test_first_cycle_hold_tames_the_first_overshoot(surface):
-    """The -a threshold of ABS control cycles (pressure held when the wheel decelerates
-    faster than the road can; e.g. Subaru's ABS description: hold at wheel deceleration
-    -b0, release at the slip threshold): before the first release, full braking goes
-    OFF -> HOLD -> RELEASE, the first peak slip falls (snow 0.58 -> 0.45, ice 0.77 ->
-    0.60 at 100 km/h) and the stopping distance changes by under 1 %."""
-    on = simulate_braking(scen(f"tyre.surface={surface}"), [100.0], trace=True, trace_every=1)
-    off = simulate_braking(scen(f"tyre.surface={surface}", "abs.first_cycle_hold=false"), [100.0])
-    peak_on = max(on.metrics["max_slip_front"][0], on.metrics["max_slip_rear"][0])
-    peak_off = max(off.metrics["max_slip_front"][0], off.metrics["max_slip_rear"][0])
-    assert peak_on < peak_off
-    d_on, d_off = on.metrics["stopping_distance_m"][0], off.metrics["stopping_distance_m"][0]
-    assert abs(d_on - d_off) < 0.01 * d_off
-    for axle in ("front", "rear"):
-        ph = on.trace[f"abs_{axle}"]
-        first = ph[ph != k.ABS_OFF]
-        assert first[0] == k.ABS_HOLD, axle  # the first modulation is a hold
-        # and no OFF -> HOLD hold again after the first release
-        after = ph[np.argmax(ph == k.ABS_RELEASE) :]
-        changes = np.flatnonzero(np.diff(after.astype(int)) != 0)
-        pairs = {(int(after[c]), int(after[c + 1])) for c in changes}
-        assert (k.ABS_OFF, k.ABS_HOLD) not in pairs, axle
-
-
 @pytest.mark.parametrize("surface", ["dry", "wet"])
 def test_abs_holds_slip_near_the_peak(surface):
     """While ABS acts (v > 5 m/s), per axle: the mean |slip| lies within 0.5-1.2 x the

@@ -129,9 +129,6 @@ def pack_vehicle_params(
     row[k.P_SLIP_REL] = ab.release_slip_factor * kp
     row[k.P_SLIP_REAPPLY] = ab.reapply_slip_factor * kp
     row[k.P_REAPPLY_RATE] = ab.reapply_rate_nmps
-    d_peak = row[k.P_MF_D]
-    row[k.P_HOLD_DECEL] = ab.hold_decel_factor * d_peak * k.G if ab.first_cycle_hold else np.inf
-    row[k.P_HOLD_SLIP] = ab.hold_slip_factor * kp
     row[k.P_ABS_CUTOFF] = ab.cutoff_speed_mps
     row[k.P_INV_M] = 1.0 / veh.mass_kg
     row[k.P_INV_JF] = 1.0 / veh.wheel_inertia_front_kgm2

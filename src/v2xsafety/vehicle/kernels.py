@@ -89,9 +89,7 @@ P_FZ0_F = 30  #: static front load M g (L - l_f) / L [N]
 P_MH_L = 31  #: load transfer per unit deceleration M h / L [kg]
 P_INV_TAU_P = 32  #: 1 / tau_p [1/s]
 P_INV_TAU_D = 33  #: 1 / tau_d [1/s]
-P_HOLD_DECEL = 34  #: first-cycle hold: wheel peripheral deceleration threshold [m/s^2]
-P_HOLD_SLIP = 35  #: first-cycle hold: least |slip| for it [-]
-P_TAB = 36  #: first column of the tabulated Magic Formula, eq. (1.6a)
+P_TAB = 34  #: first column of the tabulated Magic Formula, eq. (1.6a)
 N_TAB = 256  #: intervals of the table on |kappa| in [0, 1]
 NP = P_TAB + 2 * (N_TAB + 1)  #: number of parameter columns (value, slope per node)
 
@@ -219,19 +217,12 @@ def init_state_row(state, i, v0, vp, k):
 
 
 @_inline
-def _abs_phase(phase, slip, t_req, t_now, active, s_rel, s_re, a_wheel, a_hold, s_hold):
-    """Next ABS phase of one axle from its braking slip ``slip`` = -kappa, eq. (1.10).
-
-    ``a_wheel`` is the wheel's peripheral deceleration -R_e d(omega)/dt [m/s^2]; before
-    the first release (phase OFF) the pressure is held once it exceeds ``a_hold`` with
-    the slip above ``s_hold`` (the -a threshold of ABS control cycles).
-    """
+def _abs_phase(phase, slip, t_req, t_now, active, s_rel, s_re):
+    """Next ABS phase of one axle from its braking slip ``slip`` = -kappa, eq. (1.10)."""
     if not active or t_req <= 0.0:
         return ABS_OFF
     if slip > s_rel:
         return ABS_RELEASE
-    if phase == ABS_OFF and a_wheel > a_hold and slip > s_hold:
-        return ABS_HOLD
     if phase == ABS_RELEASE:
         return ABS_HOLD
     if phase == ABS_HOLD and slip < s_re:
@@ -353,15 +344,10 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
     s_re = vp[k, P_SLIP_REAPPLY]
     tb_f = state[i, S_TB_F]
     tb_r = state[i, S_TB_R]
-    # wheel peripheral decelerations from (1.2) with the torques and forces of the last step
-    a_hold = vp[k, P_HOLD_DECEL]
-    s_hold = vp[k, P_HOLD_SLIP]
-    aw_f = -r_e * (state[i, S_TD] - tb_f - r_e * state[i, S_FX_F]) * vp[k, P_INV_JF]
-    aw_r = (tb_r + r_e * state[i, S_FX_R]) * r_e * vp[k, P_INV_JR]
     ph_f = _abs_phase(int(state[i, S_ABS_F]), -state[i, S_KAPPA_F], treq_f, tb_f, active,
-                      s_rel, s_re, aw_f, a_hold, s_hold)  # fmt: skip
+                      s_rel, s_re)  # fmt: skip
     ph_r = _abs_phase(int(state[i, S_ABS_R]), -state[i, S_KAPPA_R], treq_r, tb_r, active,
-                      s_rel, s_re, aw_r, a_hold, s_hold)  # fmt: skip
+                      s_rel, s_re)  # fmt: skip
     lag = dt * vp[k, P_INV_TAU_P]
     rate = vp[k, P_TB_RATE]
     reapply = vp[k, P_REAPPLY_RATE]

@@ -185,29 +185,8 @@ class AbsParams(Params):
     cutoff_speed_mps: float = param(
         1.0, "m/s", "speed below which ABS stops modulating", ge=0.0, le=10.0
     )
-    first_cycle_hold: bool = param(
-        True,
-        "",
-        "hold the pressure when the wheel runs away on an approach from unmodulated braking "
-        "(the first control cycle; the -a threshold of ABS)",
-    )
-    hold_decel_factor: float = param(
-        1.5,
-        "",
-        "hold when the wheel's peripheral deceleration exceeds factor * peak friction * g",
-        gt=0.0,
-        le=20.0,
-    )
-    hold_slip_factor: float = param(
-        0.35, "", "... and |slip| exceeds factor * peak slip", gt=0.0, le=5.0
-    )
 
     def _check(self) -> None:
-        if not self.hold_slip_factor < self.release_slip_factor:
-            raise InputError(
-                f"hold_slip_factor = {self.hold_slip_factor!r} is out of range: "
-                f"allowed (0, release_slip_factor = {self.release_slip_factor!r})"
-            )
         if not self.reapply_slip_factor < self.release_slip_factor:
             raise InputError(
                 f"reapply_slip_factor = {self.reapply_slip_factor!r} is out of range: "
