@@ -57,13 +57,10 @@ def expected_delay(scenario: Scenario, scheme: str) -> float:
 
             if scenario.traffic.queue_dynamics == "transient":
                 # E[N(t)] of the M(t)/M/1 law (model.md (8.3)) over the steady steps
-                from v2xsafety.traffic.sumo import cell_load
-                from v2xsafety.traffic.transient import transient_queue
+                from v2xsafety.traffic.coupling import queue_draws
 
-                load = cell_load(scenario.traffic, scenario.sim.seed)
-                tp = scenario.traffic
-                tq = transient_queue(load.arrival_rate_hz, c.service_rate_hz, tp.step_s)
-                n_mean = tq.mean_in_system[load.warmup_steps :]
+                law = queue_draws(scenario, np.arange(0)).law  # the law only, no runs
+                n_mean = law.mean_in_system[scenario.traffic.warmup_steps :]
                 return legs + float(np.mean(n_mean + 1.0)) / c.service_rate_hz
             lam = trace_arrival_rates(scenario)
             return legs + float(np.mean(1.0 / (c.service_rate_hz - lam)))

@@ -22,21 +22,20 @@ __all__ = [
 ]
 
 
-def trace_arrival_rates(scenario, *, check_stability: bool | None = None) -> np.ndarray:
+def trace_arrival_rates(scenario) -> np.ndarray:
     """The steady part (after the warm-up) of the SUMO arrival rate lambda(t) [1/s].
 
     Parameters
     ----------
     scenario : Scenario
         Any scenario; its ``[traffic]`` section is simulated whatever ``source`` is.
-    check_stability : bool, optional
-        Require lambda < mu at every step; default: unless ``traffic.queue_dynamics`` is
-        ``"transient"`` (which models overloads).
 
     Returns
     -------
     ndarray, shape (K,)
-        lambda at every SUMO step after ``traffic.warmup_s``.
+        lambda at every SUMO step after ``traffic.warmup_s``; unless
+        ``traffic.queue_dynamics`` is ``"transient"`` (which models overloads), every
+        value must be below ``comm.service_rate_hz`` (rate stability).
 
     Raises
     ------
@@ -50,10 +49,8 @@ def trace_arrival_rates(scenario, *, check_stability: bool | None = None) -> np.
     lam = load.arrival_rate_hz[load.steady]
     if lam.size == 0:
         raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
-    if check_stability is None:
-        check_stability = tp.queue_dynamics != "transient"
     worst = float(lam.max())
-    if check_stability and not worst < comm.service_rate_hz:
+    if tp.queue_dynamics != "transient" and not worst < comm.service_rate_hz:
         k = int(np.argmax(lam)) + load.warmup_steps
         raise InputError(
             f"traffic.background_rate_hz + packet_rate_hz * n(t) = {tp.background_rate_hz!r} + "

@@ -149,17 +149,17 @@ class _Law:
             self.p = grown
             self._work = [np.zeros(size) for _ in range(3)]
 
-    def room_for(self, lam: float, mu: float, h: float) -> int:
-        """Grow the arrays for an advance by h; returns the length that needs."""
+    def room_for(self, lam: float, mu: float, h: float) -> tuple[int, int, int]:
+        """Grow the arrays for an advance by h; returns (length it needs, sub-steps,
+        Poisson terms per sub-step)."""
         n_sub, n_terms = _split((lam + mu) * h)
         need = self.hi + n_sub * (n_terms + 1) + 2
         self._room(need)
-        return need
+        return need, n_sub, n_terms
 
     def advance(self, lam: float, mu: float, h: float) -> None:
         """Advance the law by h at constant (lam, mu), in place."""
-        self.room_for(lam, mu, h)
-        n_sub, n_terms = _split((lam + mu) * h)
+        _, n_sub, n_terms = self.room_for(lam, mu, h)
         v, w_new, acc = self._work
         self.hi = _evolve(self.p, self.hi, lam, mu, h, n_sub, n_terms, v, w_new, acc)
 
@@ -282,7 +282,7 @@ def transient_queue(
             while end < order.size and at_steps[order[end]] == k:
                 end += 1
             sel = order[pos:end]
-            cap = law.room_for(lam[k], mu, step_s)  # an instant is at most a step in
+            cap = law.room_for(lam[k], mu, step_s)[0]  # an instant is at most a step in
             got = np.empty(sel.size, dtype=np.int64)
             _sample_step(
                 law.p, law.hi, lam[k], mu, step_s, np.ascontiguousarray(at_fracs[sel]),
