@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+BASE   := $(VENV)/.installed-base
 
 .PHONY: demo test test-all lint clean clean-cache
 
@@ -10,12 +11,17 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP): $(BIN)/python pyproject.toml
+# the package alone (what the demo needs), then the test extras on top
+$(BASE): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(BASE)
+
+$(STAMP): $(BASE)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
 ## make demo: install into .venv and reproduce the paper's two cases into results/paper
-demo: $(STAMP)
+demo: $(BASE)
 	$(BIN)/v2xsafety reproduce --out results/paper
 
 ## make lint: ruff over the sources, tests, benchmarks and tools
@@ -35,7 +41,8 @@ test-all: lint
 clean:
 	rm -rf $(VENV) results .pytest_cache .ruff_cache
 
-## make clean-cache: drop numba's on-disk kernel cache (after editing a kernel that other
-## kernels inline or call: numba only checks the caller's own file for changes)
-clean-cache:
-	find src tests -name '*.nbi' -delete -o -name '*.nbc' -delete
+## make clean-cache: drop v2xsafety's compiled kernels (never needed for correctness: the
+## cache directory is keyed by a digest of every source file, src/v2xsafety/_cache.py; this
+## only frees the space of old source trees' directories)
+clean-cache: $(BASE)
+	$(BIN)/python -c "from v2xsafety._cache import clear; print(*clear(), sep='\\n')"
