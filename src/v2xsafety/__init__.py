@@ -9,15 +9,15 @@ Formula tyres and ABS (``v2xsafety.vehicle``), the paper's analytic bounds
 (``v2xsafety.analysis``) and its experiments (``v2xsafety.experiments``).
 """
 
-__version__ = "0.1.0"
-
 # numba's kernel cache, keyed by this package's source (before any kernel is decorated)
-from v2xsafety import _cache  # noqa: E402
+from v2xsafety import _cache
 
 _cache.configure()
 
 from v2xsafety import _lazy  # noqa: E402
 from v2xsafety.errors import InputError  # noqa: E402
+
+__version__ = _cache.VERSION
 
 # Scenario and load_scenario load on first use (PEP 562): the scenario schema imports
 # numba, which ``--version``, ``--help`` and a plugin's import do not need (issue 24).

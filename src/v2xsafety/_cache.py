@@ -41,6 +41,7 @@ __all__ = ["cache_dir", "cache_root", "clear", "configure", "source_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
 _PREFIX = "v2xsafety-"
+VERSION = "0.1.0"  #: the package's version (``v2xsafety.__version__`` is this)
 
 
 def source_digest(package: Path = _PACKAGE) -> str:
@@ -93,9 +94,7 @@ def cache_root(environ: dict[str, str] | None = None) -> Path:
 
 def cache_dir(environ: dict[str, str] | None = None) -> Path:
     """This source tree's kernel cache directory: ``cache_root() / v2xsafety-<ver>-<digest>``."""
-    from v2xsafety import __version__
-
-    return cache_root(environ) / f"{_PREFIX}{__version__}-{source_digest()}"
+    return cache_root(environ) / f"{_PREFIX}{VERSION}-{source_digest()}"
 
 
 def configure() -> Path:
@@ -116,7 +115,8 @@ def clear(keep_current: bool = False) -> list[Path]:
     gone = []
     if root.is_dir():
         for d in root.iterdir():
-            if d.is_dir() and d.name.startswith(_PREFIX) and not (keep_current and d.name == current):
+            ours = d.is_dir() and d.name.startswith(_PREFIX)
+            if ours and not (keep_current and d.name == current):
                 shutil.rmtree(d, ignore_errors=True)
                 gone.append(d)
     return gone
