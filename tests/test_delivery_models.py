@@ -22,6 +22,7 @@ from v2xsafety.comm.models import (
 )
 from v2xsafety.errors import InputError
 from v2xsafety.rng import STREAM_USER, uniforms
+from v2xsafety.scenario import scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "tests" / "data" / "delivery_reference.npz"
@@ -297,10 +298,16 @@ def test_registry_errors():
 
 
 def test_comm_scheme_accepts_registered_names_in_any_case():
-    assert CommParams(scheme="fixed50").scheme == "FIXED50"
-    assert CommParams(scheme="neverw").scheme == "NeverW"
-    with pytest.raises(InputError, match="scheme = 'LTE' is not allowed: choose one of NC"):
-        CommParams(scheme="LTE")
+    """The scenario asks the registry (the [comm] section does not import it, issue 22):
+    any letter case of a registered name, stored in the registered spelling."""
+    from v2xsafety.scenario import Scenario
+
+    assert Scenario(comm=CommParams(scheme="fixed50")).comm.scheme == "FIXED50"
+    assert Scenario(comm=CommParams(scheme="neverw")).comm.scheme == "NeverW"
+    with pytest.raises(InputError, match="comm.scheme = 'LTE' is not allowed: choose one of NC"):
+        Scenario(comm=CommParams(scheme="LTE"))
+    with pytest.raises(InputError, match="comm.scheme = 'LTE' is not allowed: choose one of NC"):
+        scenario_from_dict({"comm": {"scheme": "LTE"}})
 
 
 def test_simulate_platoon_with_a_registered_model():

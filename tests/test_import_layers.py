@@ -22,14 +22,11 @@ _spec.loader.exec_module(layers)
 
 P = "v2xsafety."
 
-#: the circles on main when this test was written (issue 22 describes both)
+#: the circles on main when this test was written (issue 22 describes both); the
+#: 14-module circle of the parts (comm.models, comm.params, control.laws, control.params,
+#: control.consensus, cost, scenario.schema) is paid off: the sections no longer import
+#: the registries, the parts no longer import the scenario
 KNOWN_CIRCLES: list[frozenset[str]] = [
-    frozenset(P + m for m in (
-        "comm.models", "comm.models.base", "comm.models.registry", "comm.params",
-        "control.consensus", "control.laws", "control.laws.acc", "control.laws.aeb",
-        "control.laws.base", "control.laws.cacc", "control.laws.consensus",
-        "control.params", "cost", "scenario.schema",
-    )),
     frozenset(P + m for m in ("experiments.platoon", "experiments.summary")),
 ]  # fmt: skip
 
@@ -38,11 +35,8 @@ KNOWN_UPWARD: set[tuple[str, str]] = {
     (P + a, P + b)
     for a, b in (
         ("analysis.validation", "plots.figures"),
-        ("comm.models.base", "scenario.schema"),
-        ("control.laws.base", "scenario.schema"),
         ("experiments.paper", "plots.figures"),
         ("experiments.sweep", "plugins"),
-        ("scenario.schema", "analysis.params"),
         ("vehicle.braking", "scenario"),
     )
 }
@@ -88,3 +82,37 @@ def test_the_checker_sees_a_circle_and_an_upward_import():
     }
     assert layers.circles(edges) == [frozenset({P + "vehicle.a", P + "vehicle.b"})]
     assert layers.upward(edges) == [(P + "vehicle.b", P + "plots.c")]
+
+
+def test_the_checker_sees_an_import_by_name(tmp_path):
+    """A registry that loads a built-in by its import string (``"pkg.mod:attr"``, what
+    ``importlib.import_module`` is handed) depends on that module: the checker sees it,
+    so the circle it closes is found (issue 22: v2i -> traffic -> comm.delivery ->
+    comm.models -> v2i was invisible)."""
+    pkg = tmp_path / "v2xsafety" / "comm"
+    pkg.mkdir(parents=True)
+    (tmp_path / "v2xsafety" / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "registry.py").write_text('_BUILTIN = {"nc": "v2xsafety.comm.nc:NC"}\n')
+    (pkg / "nc.py").write_text("from v2xsafety.comm.registry import _BUILTIN\n")
+    (pkg / "doc.py").write_text('"""See v2xsafety.comm.nc for the model."""\n')
+    edges = layers.imports(layers.modules(tmp_path))
+    assert edges[P + "comm.registry"] == {P + "comm.nc"}
+    assert edges[P + "comm.doc"] == set()  # prose naming a module is no import
+    assert layers.circles(edges) == [frozenset({P + "comm.registry", P + "comm.nc"})]
+
+
+def test_the_parts_do_not_import_the_scenario(graph):
+    """Issue 22, item 2: no part module (vehicle, comm, control, traffic) imports
+    ``v2xsafety.scenario``; the sections do not import the registries."""
+    parts = ("vehicle", "comm", "control", "traffic")
+    found = sorted(
+        (a, b)
+        for a, ts in graph.items()
+        for b in ts
+        if a.split(".")[1:2] and a.split(".")[1] in parts and b.startswith(P + "scenario")
+        and (a, b) not in KNOWN_UPWARD
+    )
+    assert not found, f"parts importing the scenario: {found}"
+    for section in ("comm.params", "control.params"):
+        assert not {m for m in graph[P + section] if ".models" in m or ".laws" in m}

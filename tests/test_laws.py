@@ -95,7 +95,7 @@ def test_laws_zero_at_their_equilibrium(law):
     obs = np.zeros((2, N_OBS))
     obs[:, O_V] = v
     obs[:, O_GAP] = [np.inf, p.standstill_gap_m + p.time_gap_s * v]
-    row = get_law(law).pack(sc)
+    row = get_law(law).row(sc)
     assert get_law(law).kernel(1, obs, np.zeros((2, 2)), 0.0, row) == pytest.approx(0.0, abs=1e-12)
 
 

@@ -115,7 +115,7 @@ def _link_row(period, delay, loss, run=0.0):
     sc = load_scenario(None, ["controller.law=cacc", "cacc.v2v_link=periodic",
                               f"cacc.v2v_period_s={period}", f"cacc.v2v_delay_s={delay}",
                               f"cacc.v2v_loss_prob={loss}"])  # fmt: skip
-    row = get_law("cacc").pack(sc)
+    row = get_law("cacc").row(sc)
     row[R_RUN] = run
     return row
 

@@ -2,11 +2,15 @@
 
 Every ``import`` and ``from ... import`` of the package is read from the source (module
 level and inside functions alike: a deferred import is still a dependency), without
-importing anything.  The layers, bottom up (docs/model.md, "Layers of the package"):
+importing anything.  So is an import by name: a string constant that spells a package
+module, ``"v2xsafety.comm.models.nc"`` or ``"v2xsafety.comm.models.nc:NC"`` (a registry
+that loads its built-ins on first use, ``importlib.import_module``), is an edge too.
+The layers, bottom up (docs/model.md, "Layers of the package"):
 
 ====  ==========================================================================
-0     the package root (version), constants, errors, rng, params and the utilities
-      (``_lazy``, ``tables``, ``io``, ``progress``, ``outdir``)
+0     the package root (version), constants, errors, rng, params, context (what the
+      engine hands a part) and the utilities (``_lazy``, ``tables``, ``io``,
+      ``progress``, ``outdir``)
 1     the parts: ``vehicle``, ``comm``, ``control``, ``traffic``; ``cost``
 2     ``scenario``
 3     ``experiments``, ``analysis``
@@ -31,6 +35,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import re
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -40,7 +45,7 @@ PACKAGE = "v2xsafety"
 
 #: layer of each first-level name under the package (the root itself is layer 0)
 LAYERS: dict[str, int] = {
-    "constants": 0, "errors": 0, "rng": 0, "params": 0,
+    "constants": 0, "errors": 0, "rng": 0, "params": 0, "context": 0,
     "_lazy": 0, "tables": 0, "io": 0, "progress": 0, "outdir": 0,
     "vehicle": 1, "comm": 1, "control": 1, "traffic": 1, "cost": 1,
     "scenario": 2,
@@ -59,6 +64,10 @@ def modules(src: Path = ROOT / "src") -> dict[str, Path]:
             parts = parts[:-1]
         out[".".join(parts)] = path
     return out
+
+
+#: a string constant naming a module of the package, optionally ``:attribute``
+_IMPORT_STRING = re.compile(rf"^{PACKAGE}(\.[A-Za-z_]\w*)+(:[A-Za-z_]\w*)?$")
 
 
 def _owner(name: str, mods: dict[str, Path]) -> str | None:
@@ -88,6 +97,13 @@ def imports(mods: dict[str, Path]) -> dict[str, set[str]]:
                     f"{name}.{a.name}" if f"{name}.{a.name}" in mods else name
                     for a in node.names
                 ]
+            elif (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and _IMPORT_STRING.match(node.value)
+                and node.value.partition(":")[0] in mods
+            ):
+                targets = [node.value.partition(":")[0]]  # an import by name
             for t in targets:
                 if t == PACKAGE or t.startswith(PACKAGE + "."):
                     owner = _owner(t, mods)

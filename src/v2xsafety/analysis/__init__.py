@@ -6,6 +6,5 @@
   Delta c^p, Delta c^v under a slip limit;
 * :mod:`~v2xsafety.analysis.validation` -- the bound against simulation.
 
-Submodules are imported on use (``v2xsafety.scenario`` imports
-:mod:`~v2xsafety.analysis.params`, so this package must stay light).
+Submodules are imported on use, so this package stays light.
 """

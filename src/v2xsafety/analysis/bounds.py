@@ -98,9 +98,10 @@ def delay_summary(scenario: Scenario, scheme: str) -> dict[str, Any]:
         sampled 99th percentile; None for a closed form).
     """
     from v2xsafety.comm.models import delivery_model
+    from v2xsafety.scenario.parts import expected_delay_s
 
     model = delivery_model(scheme)
-    d = model.expected_delay_s(scenario)
+    d = expected_delay_s(scenario, model)  # its [comm] section and the traffic load as data
     if d is not None:
         return {"delay_s": float(d), "delay_statistic": "closed form", "delay_p99_s": None}
     from v2xsafety.comm.delivery import first_delays

@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from v2xsafety.comm.models.registry import scheme_names
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
 
@@ -23,22 +22,28 @@ __all__ = ["PAPER_SCHEMES", "SCHEMES", "CommParams", "MAX_ATTEMPTS", "trace_unit
 MAX_ATTEMPTS = 100_000
 
 #: The paper's three schemes, in its order: what the reproduction runs by definition.
-#: ``comm.scheme`` accepts any registered model (:func:`v2xsafety.comm.models.scheme_names`).
+#: ``comm.scheme`` accepts any registered model (:func:`v2xsafety.comm.models.scheme_names`):
+#: the registry checks the name when a scenario is built (this section does not import it).
 PAPER_SCHEMES = ("NC", "V2I", "SV2I")
 SCHEMES = PAPER_SCHEMES  # the name used before the registry
 
 
 @dataclass(frozen=True)
 class CommParams(Params):
-    """How the warning reaches the followers."""
+    """How the warning reaches the followers.
+
+    ``scheme`` names a delivery model of the registry :mod:`v2xsafety.comm.models`; the
+    section itself takes any name: the scenario asks the registry, which refuses an
+    unknown one and stores the canonical spelling (:class:`v2xsafety.scenario.Scenario`).
+    """
 
     section: ClassVar[str] = "comm"
 
     scheme: str = param(
         "SV2I",
         "",
-        "warning delivery model: NC, V2I, SV2I or a registered one (v2xsafety.comm.models)",
-        choices=scheme_names,
+        "warning delivery model: NC, V2I, SV2I, TRACE or a registered one "
+        "(v2xsafety.comm.models; any letter case)",
     )
     # --- NC: driver reaction time (paper Sec. 3.1, Definition 1) ---------------------
     reaction_time_model: str = param(
@@ -247,7 +252,7 @@ class CommParams(Params):
                 f"slice_latency_min_s = {self.slice_latency_min_s!r} is out of range: "
                 f"allowed [0, slice_latency_max_s = {self.slice_latency_max_s!r}] s"
             )
-        if self.scheme == "TRACE" and not self.trace_file:
+        if str(self.scheme).upper() == "TRACE" and not self.trace_file:
             raise InputError(
                 "trace_file is empty: comm.scheme = 'TRACE' needs a CSV or Parquet file of "
                 "measured delays"

@@ -69,8 +69,8 @@ class Gains:
 
     @classmethod
     def from_params(cls, p: ControllerParams) -> Gains:
-        s = G if p.gain_unit == "g" else 1.0
-        return cls(p.cp * s, p.cv * s, p.cp0 * s, p.cv0 * s, p.delta_cp * s, p.delta_cv * s)
+        """The SI gains of ``[controller]`` (:meth:`ControllerParams.si_gains`)."""
+        return cls(*p.si_gains())
 
 
 def adjacency(n: int, topology: str) -> np.ndarray:

@@ -208,7 +208,7 @@ def numeric_jacobian(law, scenario, n: int, W: np.ndarray, theta: float,
     its memory, is refused (InputError naming the law and ``analysis``).
     """
     base = _cruise_obs(scenario, n, time_gap_s, v_star)
-    row = law.pack(scenario)
+    row = law.row(scenario)  # the law's own section and the engine context
     W = np.ascontiguousarray(W, dtype=float)
     J = np.zeros((n, n, N_OBS))
     step = 1e-3

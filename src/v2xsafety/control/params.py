@@ -5,28 +5,30 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from v2xsafety.constants import G
 from v2xsafety.params import Params, param
+
+__all__ = ["ControllerParams", "TOPOLOGIES"]
 
 TOPOLOGIES = ("predecessor", "bidirectional", "leader_predecessor")
 
 
-def _law_names() -> tuple[str, ...]:
-    from v2xsafety.control.laws import law_names
-
-    return law_names()
-
-
 @dataclass(frozen=True)
 class ControllerParams(Params):
-    """Gains c^p, c^v, c_0^p, c_0^v and add-on Delta_c^p, Delta_c^v (paper Sec. 5)."""
+    """Gains c^p, c^v, c_0^p, c_0^v and add-on Delta_c^p, Delta_c^v (paper Sec. 5).
+
+    ``law`` names a control law of the registry :mod:`v2xsafety.control.laws`; the
+    section takes any name and the scenario asks the registry (which refuses an unknown
+    one and stores the registered spelling).
+    """
 
     section: ClassVar[str] = "controller"
 
     law: str = param(
         "consensus",
         "",
-        "control law of the followers (v2xsafety.control.laws; consensus: the paper's eq. (4))",
-        choices=_law_names,
+        "control law of the followers: consensus (the paper's eq. (4)), acc, cacc, aeb or a "
+        "registered one (v2xsafety.control.laws)",
     )
 
     cp: float = param(0.10, "1/s^2 (si) or g/m", "relative position gain c^p_ij", ge=0.0, le=100.0)
@@ -79,3 +81,15 @@ class ControllerParams(Params):
         "simulate gains whose closed loop (eq. (2), sampled at T_s) is unstable instead of "
         "refusing them",
     )
+
+    def si_gains(self) -> tuple[float, float, float, float, float, float]:
+        """(c^p, c^v, c_0^p, c_0^v, Delta c^p, Delta c^v) in SI units (1/s^2, 1/s).
+
+        ``gain_unit = "g"``: the paper's numbers are per g, multiplied by
+        :data:`v2xsafety.constants.G` = 9.81 m/s^2; ``"si"``: as given.
+        """
+        s = G if self.gain_unit == "g" else 1.0
+        return (
+            self.cp * s, self.cv * s, self.cp0 * s, self.cv0 * s,
+            self.delta_cp * s, self.delta_cv * s,
+        )  # fmt: skip

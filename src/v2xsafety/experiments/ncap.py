@@ -48,8 +48,8 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.constants import KPH
-from v2xsafety.control.laws.aeb import K_BRAKED, K_FCW, K_TBRAKE, K_TFCW, aeb_law, pack
-from v2xsafety.control.laws.base import N_OBS, O_GAP, O_MEM, O_T, O_U, O_V
+from v2xsafety.control.laws.aeb import EVENTS, LAW, aeb_law, event_times
+from v2xsafety.control.laws.base import N_OBS, O_GAP, O_T, O_U, O_V
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -479,6 +479,7 @@ def _replay(trace, row, ts, out):
     """
     obs = np.zeros((2, N_OBS))
     W = np.zeros((2, 2))
+    ev = np.empty(len(EVENTS))  # (fcw, brake): the law's published events
     n_s = trace.shape[2]
     for b in range(trace.shape[0]):
         obs[:, :] = 0.0
@@ -495,10 +496,11 @@ def _replay(trace, row, ts, out):
             obs[1, O_GAP] -= row[-1]
             theta = trace[b, 1, k + 1, 12]
             aeb_law(1, obs, W, theta, row[:-1])
-            if obs[1, O_MEM + K_FCW] != 0.0 and np.isnan(out[b, 0]):
-                out[b, 0] = obs[1, O_MEM + K_TFCW]
-            if obs[1, O_MEM + K_BRAKED] != 0.0 and np.isnan(out[b, 1]):
-                out[b, 1] = obs[1, O_MEM + K_TBRAKE]
+            event_times(obs, 1, ev)
+            if not np.isnan(ev[0]) and np.isnan(out[b, 0]):
+                out[b, 0] = ev[0]
+            if not np.isnan(ev[1]) and np.isnan(out[b, 1]):
+                out[b, 1] = ev[1]
             if not np.isnan(out[b, 0]) and not np.isnan(out[b, 1]):
                 break
 
@@ -566,7 +568,7 @@ def _phase_result(cell: TestCell, sc, res, t_warn: float | None) -> dict[str, An
     half = 0.5 * sum(sc.vehicle_sections(i).vehicle.length_m for i in (0, 1))
     ts = sc.controller.sample_time_s
     times = np.full((runs, 2), np.nan)
-    _replay(res.traces, np.append(pack(sc), half), ts, times)
+    _replay(res.traces, np.append(LAW.row(sc), half), ts, times)
     dt_tr = res.time_s[1] - res.time_s[0]
     red, v_vut_imp = np.empty(runs), np.zeros(runs)
     ttc_f, ttc_b, recv = np.empty(runs), np.empty(runs), np.full(runs, np.nan)

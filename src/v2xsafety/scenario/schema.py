@@ -2,6 +2,13 @@
 
 A scenario file (TOML) has one table per section below; a missing table or
 key takes its default.  See ``scenarios/*.toml`` and ``v2xsafety scenario --help``.
+
+The scenario layer composes the sections and asks the registries of parts: it checks
+``comm.scheme`` and ``controller.law`` against them (the sections themselves do not
+import a registry), holds the sections of registered parts (``[acc]``, ``[cacc]``,
+``[aeb]``, a user's law or delivery model) and hands each part only its own section
+and the engine context (:meth:`Scenario.engine_context`, :meth:`Scenario.delivery_part`,
+:meth:`v2xsafety.control.laws.base.ControlLaw.row`).
 """
 
 from __future__ import annotations
@@ -9,9 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
-from v2xsafety.analysis.params import AnalysisParams
+from v2xsafety.comm.models.base import DeliveryModel
+from v2xsafety.comm.models.registry import delivery_model, model_sections
 from v2xsafety.comm.params import CommParams
+from v2xsafety.context import EngineContext
 from v2xsafety.control.params import ControllerParams
+from v2xsafety.cost import MAX_VEHICLES
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
 from v2xsafety.scenario.lead import LeadParams
@@ -27,6 +37,26 @@ from v2xsafety.vehicle.params import (
 )
 
 START_MODES = ("given", "equilibrium")  #: values of platoon.start
+
+
+@dataclass(frozen=True)
+class AnalysisParams(Params):
+    """Slip limit kappa_bar_max and desired standstill gap p_f of paper Sec. 4.
+
+    A section of the scenario, read by :mod:`v2xsafety.analysis` (also importable as
+    ``v2xsafety.analysis.params.AnalysisParams``).
+    """
+
+    section: ClassVar[str] = "analysis"
+
+    max_slip: float = param(0.10, "", "slip limit kappa_bar_max of eq. (max_s_r)", gt=0.0, lt=1.0)
+    final_gap_m: float = param(
+        2.0,
+        "m",
+        "desired bumper-to-bumper gap p_f at standstill (eq. max_accel, corrected form)",
+        ge=0.0,
+        le=1000.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -76,8 +106,6 @@ class PlatoonParams(Params):
     )
 
     def _check(self) -> None:
-        from v2xsafety.cost import MAX_VEHICLES
-
         n = len(self.initial_speeds_kph)
         if n > MAX_VEHICLES:  # before the per-vehicle checks, which grow with n
             raise InputError(
@@ -171,6 +199,7 @@ class Scenario:
     )  # fmt: skip
 
     def __post_init__(self) -> None:
+        self._canonical_names()
         given = dict(self.parts)
         for name, cls in part_sections().items():
             if name not in given:
@@ -179,6 +208,46 @@ class Scenario:
         if self.platoon.start == "equilibrium":
             object.__setattr__(self, "platoon", self._equilibrium_platoon())
         self._check()
+
+    def _canonical_names(self) -> None:
+        """``comm.scheme`` and ``controller.law`` checked against the registries and
+        stored in their registered spelling (InputError naming the field otherwise)."""
+        from v2xsafety.control.laws import get_law
+
+        scheme = delivery_model(self.comm.scheme).name
+        if scheme != self.comm.scheme:
+            object.__setattr__(self, "comm", self.comm.replace(scheme=scheme))
+        law = get_law(self.controller.law).name
+        if law != self.controller.law:
+            object.__setattr__(self, "controller", self.controller.replace(law=law))
+
+    def engine_context(self) -> EngineContext:
+        """What the engine hands a part besides its own section (sample time, vehicles,
+        seed, time step, horizon)."""
+        return EngineContext(
+            sample_time_s=self.controller.sample_time_s,
+            dt_s=self.sim.dt_s,
+            n_vehicles=self.platoon.n_vehicles,
+            seed=self.sim.seed,
+            horizon_s=self.sim.horizon_s,
+        )
+
+    def delivery_part(self, scheme: str | DeliveryModel | None = None) -> DeliveryModel:
+        """The delivery model ``scheme`` (default ``comm.scheme``), bound to its section.
+
+        A model that owns a section (``DeliveryModel.params``) gets this scenario's
+        instance of it (:meth:`~v2xsafety.comm.models.base.DeliveryModel.bind`); a model
+        without one is returned as registered.  ``scheme`` may be a name (any letter
+        case) or a model object.
+        """
+        if isinstance(scheme, DeliveryModel):
+            model = scheme
+        else:
+            model = delivery_model(self.comm.scheme if scheme is None else scheme)
+        if model.params is None:
+            return model
+        sec = self.section_params(model.params.section)
+        return model if model.section is sec else model.bind(sec)
 
     def _equilibrium_platoon(self) -> PlatoonParams:
         """``platoon`` with the gaps at the law's spacing policy (``platoon.start``).
@@ -198,7 +267,7 @@ class Scenario:
                 f"platoon.start = 'equilibrium' is not allowed with controller.law = "
                 f"{law.name!r}: the law declares no spacing policy (use start = 'given')"
             )
-        policy = law.spacing(self)
+        policy = law.spacing_policy(self)
         gaps = []
         for k, v in enumerate(pl.initial_speeds_kph[1:]):
             g = pl.gap_factor * policy.gap_m(v * KPH)
@@ -352,10 +421,25 @@ class Scenario:
 
 
 def part_sections() -> dict[str, type[Params]]:
-    """Sections owned by registered parts (control laws), name -> Params class."""
+    """Sections owned by registered parts (control laws, delivery models), name -> class.
+
+    Raises
+    ------
+    InputError
+        A part's section has the name of a fixed section, or two parts claim one name
+        with different classes.
+    """
     from v2xsafety.control.laws import law_sections
 
-    return law_sections()
+    out = dict(law_sections())
+    for name, cls in model_sections().items():
+        if name in Scenario.SECTIONS or out.get(name, cls) is not cls:
+            raise InputError(
+                f"delivery model section [{name}] is taken (a fixed section or another "
+                "part's): give its params class a section name of its own"
+            )
+        out[name] = cls
+    return out
 
 
 SECTION_TYPES: dict[str, type[Params]] = {

@@ -13,21 +13,53 @@ the danger?  Everything every model shares is applied afterwards, once, by
   reaction to its predecessor's brake status over V2V (paper Sec. 3.1).
 
 So NC is the model that never warns, and a model must not add reaction times itself.
+
+A model sees only its own parameters: the ``[comm]`` section it is handed (the
+settings every model shares and those of the built-ins), and, if it declares one, its
+own section (``params``, a TOML table of its own as ``[acc]`` is for the ACC law), bound
+to it by the scenario (:meth:`DeliveryModel.bind`,
+:meth:`v2xsafety.scenario.Scenario.delivery_part`).  It never sees the whole scenario:
+what the traffic layer computes (the cell's load) is handed in as data
+(:class:`CellLoad`).
 """
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+import dataclasses
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from v2xsafety.errors import InputError
+
 if TYPE_CHECKING:
     from v2xsafety.comm.params import CommParams
-    from v2xsafety.scenario.schema import Scenario
+    from v2xsafety.params import Params
 
-__all__ = ["DeliveryModel", "DelayComponent", "radio_legs"]
+__all__ = ["DeliveryModel", "DelayComponent", "CellLoad", "radio_legs"]
+
+
+@dataclass(frozen=True)
+class CellLoad:
+    """The regular traffic the warning meets at the base station, as data.
+
+    Computed beforehand by the traffic layer (:mod:`v2xsafety.traffic`) and handed to a
+    model's :meth:`DeliveryModel.expected_delay_s`; ``None`` fields: no such load (the
+    constant ``comm.arrival_rate_hz``).
+
+    Attributes
+    ----------
+    arrival_rate_hz : numpy.ndarray of float64 or None
+        Arrival rate lambda of each step of a SUMO count [1/s] (a stationary queue per
+        step).
+    mean_in_system : numpy.ndarray of float64 or None
+        E[N(t)] of the transient M(t)/M/1 queue over its steady steps (model.md (8.3)).
+    """
+
+    arrival_rate_hz: np.ndarray | None = None
+    mean_in_system: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +117,13 @@ class DeliveryModel(abc.ABC):
         True when the warning passes the LTE base station's FIFO queue (V2I): with
         ``traffic.source = "sumo"`` each run's warning then meets the SUMO load
         (``arrival_rate_hz`` and ``in_system`` of :meth:`draw_warned`).
+    params : type of Params or None
+        The model's own scenario section (its ``section`` class attribute names the TOML
+        table and the ``--set`` prefix), or None (the built-ins: ``[comm]`` only).  A
+        scenario then holds that section, with its defaults where not given, and binds it
+        to the model (:meth:`bind`); :attr:`own` reads it in :meth:`draw_warned`.
+    section : Params or None
+        The bound section (set by :meth:`bind`; None when unbound).
     """
 
     name: str
@@ -92,6 +131,43 @@ class DeliveryModel(abc.ABC):
     description: str = ""
     has_warning: bool = True
     meets_traffic_load: bool = False
+    params: type[Params] | None = field(default=None, kw_only=True)
+    section: Any = field(default=None, kw_only=True, compare=False, repr=False)
+
+    def bind(self, section: Params) -> DeliveryModel:
+        """A copy of the model holding ``section``, an instance of its :attr:`params`.
+
+        Raises
+        ------
+        InputError
+            The model declares no section, or ``section`` is not of its type.
+        """
+        if self.params is None or not isinstance(section, self.params):
+            raise InputError(
+                f"delivery model {self.name!r}: {type(section).__name__} is not its section "
+                f"(params = {getattr(self.params, '__name__', None)})"
+            )
+        return dataclasses.replace(self, section=section)
+
+    @property
+    def own(self) -> Params:
+        """The model's own section (bound by the scenario, :meth:`bind`).
+
+        Raises
+        ------
+        InputError
+            The model declares a section but none was bound: the values of the scenario's
+            table would be ignored silently, so the model refuses to draw.
+        """
+        if self.params is None:
+            raise InputError(f"delivery model {self.name!r} declares no section of its own")
+        if self.section is None:
+            raise InputError(
+                f"delivery model {self.name!r} owns the section [{self.params.section}] but "
+                "was not bound to a scenario's: pass Scenario.delivery_part() to the "
+                "simulation, or bind(section) it"
+            )
+        return self.section
 
     @abc.abstractmethod
     def draw_warned(
@@ -155,10 +231,28 @@ class DeliveryModel(abc.ABC):
         """
         return True
 
-    def expected_delay_s(self, scenario: Scenario) -> float | None:
+    def expected_delay_s(self, comm: CommParams, load: CellLoad | None = None) -> float | None:
         """Closed-form warning delay of the first follower used by the Sec. 4 bounds [s].
 
-        ``None`` (the default) when the model has none: the bounds then use the median
-        of sampled first-follower delays (see :func:`v2xsafety.analysis.bounds.expected_delay`).
+        Parameters
+        ----------
+        comm : CommParams
+            The ``[comm]`` section.
+        load : CellLoad, optional
+            The traffic load the warning meets, computed by the traffic layer (None: the
+            constant ``comm.arrival_rate_hz``); read by models that meet the queue.
+
+        Returns
+        -------
+        float or None
+            ``None`` (the default) when the model has none: the bounds then use the
+            median of sampled first-follower delays (see
+            :func:`v2xsafety.analysis.bounds.expected_delay`).
+
+        Notes
+        -----
+        Before issue 22 this method took the whole scenario, ``expected_delay_s(scenario)``;
+        an override with that one-argument signature still works through
+        :func:`v2xsafety.scenario.parts.expected_delay_s`, with a DeprecationWarning.
         """
         return None

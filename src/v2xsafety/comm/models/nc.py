@@ -31,9 +31,9 @@ class NoInfrastructure(DeliveryModel):
             ),
         )
 
-    def expected_delay_s(self, scenario) -> float:
+    def expected_delay_s(self, comm, load=None) -> float:
         """RT [s] (the median of an untruncated lognormal RT)."""
-        return scenario.comm.reaction_time_s
+        return comm.reaction_time_s
 
 
 NC = NoInfrastructure(

@@ -22,6 +22,7 @@ __all__ = [
     "scheme_names",
     "scheme_colour",
     "private_delivery_model",
+    "model_sections",
 ]
 
 BUILTIN = ("NC", "V2I", "SV2I", "TRACE")
@@ -121,6 +122,10 @@ def register_delivery_model(model: DeliveryModel, *, replace: bool = False) -> D
         raise InputError(
             f"delivery model name {name!r} is not allowed: letters, digits, '_' and '-' only"
         )
+    if model.params is not None and not getattr(model.params, "section", ""):
+        raise InputError(
+            f"delivery model {name!r}: its params class needs a section name of its own"
+        )
     low = name.lower()
     if low in _models and not replace:
         raise InputError(
@@ -187,3 +192,16 @@ def delivery_model(name: str) -> DeliveryModel:
 def scheme_colour(name: str) -> str:
     """The matplotlib colour of the scheme ``name`` (any letter case)."""
     return delivery_model(name).colour
+
+
+def model_sections() -> dict[str, type]:
+    """Scenario sections owned by registered delivery models: section name -> Params class.
+
+    Only models registered as objects can own one (the built-ins read ``[comm]`` and are
+    not loaded to list their names).
+    """
+    return {
+        m.params.section: m.params
+        for m in _models.values()
+        if not isinstance(m, str) and m.params is not None
+    }

@@ -52,9 +52,9 @@ class SliceDelivery(DeliveryModel):
             "slice latency ~ U[comm.slice_latency_min_s, comm.slice_latency_max_s]",
         )
 
-    def expected_delay_s(self, scenario) -> float:
+    def expected_delay_s(self, comm, load=None) -> float:
         """``tau_ul + E[tau_f] + tau_dl`` with E[tau_f] = (min + max) / 2 [s]."""
-        c = scenario.comm
+        c = comm
         return c.tau_ul_s + c.tau_dl_s + 0.5 * (c.slice_latency_min_s + c.slice_latency_max_s)
 
 

@@ -84,30 +84,22 @@ class QueueDelivery(DeliveryModel):
             "FIFO sojourn (wait + own service) at the LTE base station, comm.queue_model",
         )
 
-    def expected_delay_s(self, scenario) -> float:
+    def expected_delay_s(self, comm, load=None) -> float:
         """``tau_ul + E[tau_q] + tau_dl`` [s], E[tau_q] = 1/(mu - lambda).
 
-        With ``traffic.source = "sumo"``, averaged over the steps of the SUMO load (with
-        ``queue_dynamics = "transient"``: (E[N(t)] + 1)/mu of the M(t)/M/1 law, averaged
-        over the steady steps; under an overload the follower then acts earlier, on the
-        brake lights, which Sec. 4's single r does not model).
+        With a traffic load (:class:`~v2xsafety.comm.models.base.CellLoad`, from
+        ``traffic.source = "sumo"``), averaged over its steps: with ``mean_in_system``
+        (``queue_dynamics = "transient"``) (E[N(t)] + 1)/mu of the M(t)/M/1 law over the
+        steady steps (under an overload the follower then acts earlier, on the brake
+        lights, which Sec. 4's single r does not model), else 1/(mu - lambda_k).
         """
-        c = scenario.comm
-        legs = c.tau_ul_s + c.tau_dl_s
-        if scenario.traffic.source != "constant":
-            from v2xsafety.traffic.coupling import trace_arrival_rates
-
-            if scenario.traffic.queue_dynamics == "transient":
-                # E[N(t)] of the M(t)/M/1 law (model.md (8.3)) over the steady steps
-                from v2xsafety.traffic.coupling import queue_draws
-
-                law = queue_draws(scenario, np.arange(0)).law  # the law only, no runs
-                n_mean = law.mean_in_system[scenario.traffic.warmup_steps :]
-                return legs + float(np.mean(n_mean + 1.0)) / c.service_rate_hz
-            lam = trace_arrival_rates(scenario)
-            return legs + float(np.mean(1.0 / (c.service_rate_hz - lam)))
-        return legs + c.mean_queue_delay_s
-
+        legs = comm.tau_ul_s + comm.tau_dl_s
+        if load is not None and load.mean_in_system is not None:
+            return legs + float(np.mean(load.mean_in_system + 1.0)) / comm.service_rate_hz
+        if load is not None and load.arrival_rate_hz is not None:
+            lam = load.arrival_rate_hz
+            return legs + float(np.mean(1.0 / (comm.service_rate_hz - lam)))
+        return legs + comm.mean_queue_delay_s
 
 V2I = QueueDelivery(
     "V2I",

@@ -14,11 +14,19 @@ A user law is one ``numba.njit`` kernel registered with :func:`register_law` (se
 >>> @njit
 ... def follow(i, obs, W, theta_i, row):    # brake harder the closer the predecessor
 ...     return row[0] * (obs[i, O_GAP] - 10.0) + row[1] * (obs[i - 1, O_V] - obs[i, O_V])
->>> law = register_law("p_law", follow, pack=lambda sc: [0.3, 0.8], replace=True)
+>>> law = register_law("p_law", follow, pack=lambda params, ctx: [0.3, 0.8], replace=True)
+
+A law sees only its own section and the engine context: ``pack(params, ctx)``,
+``spacing(params)``, ``warning_response(params)``.  A law registered with the interface
+before issue 22, ``pack(scenario)`` (one argument), still runs: its callables then get the
+whole scenario, and the registration warns (DeprecationWarning); README, "Parts", shows
+the one-line change.
 """
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import Any
@@ -43,7 +51,7 @@ __all__ = [
 
 _LAWS: dict[str, ControlLaw] = {}
 _BUILTIN_SECTIONS = {"controller", "vehicle", "tyre", "brakes", "abs", "comm", "platoon",
-                     "danger", "sim", "analysis", "traffic", "lead"}  # fmt: skip
+                     "danger", "sim", "analysis", "traffic", "lead", "contact"}  # fmt: skip
 
 
 def _add(law: ControlLaw, replace: bool) -> ControlLaw:
@@ -60,15 +68,27 @@ for _m in (consensus, acc, cacc, aeb):
     _add(_m.LAW, replace=False)
 
 
-def _default_pack(params: type | None) -> Callable[[Any], np.ndarray]:
-    def pack(scenario: Any) -> np.ndarray:
-        if params is None:
-            return np.zeros(1)
-        sec = scenario.section_params(params.section)
-        vals = [float(getattr(sec, f.name)) for f in fields(sec) if f.metadata]
-        return np.array(vals if vals else [0.0], dtype=float)
+def _default_pack(sec: Any, ctx: Any = None) -> np.ndarray:
+    """The numeric fields of the law's section in declaration order ([0.0] without one)."""
+    if sec is None:
+        return np.zeros(1)
+    vals = [float(getattr(sec, f.name)) for f in fields(sec) if f.metadata]
+    return np.array(vals if vals else [0.0], dtype=float)
 
-    return pack
+
+def _positional_arity(fn: Callable[..., Any]) -> int | None:
+    """Positional parameters of ``fn`` (None: it takes ``*args`` or has no signature)."""
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return None
+    kinds = [p.kind for p in sig.parameters.values()]
+    if inspect.Parameter.VAR_POSITIONAL in kinds:
+        return None
+    return sum(
+        k in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for k in kinds
+    )
 
 
 def register_law(
@@ -85,6 +105,8 @@ def register_law(
     linearization: Callable[..., Any] | str | None = None,
     spacing: Callable[[Any], Any] | None = None,
     warning_response: Callable[[Any], str | None] | None = None,
+    events: Sequence[str] = (),
+    event_times: Any = None,
 ) -> ControlLaw:
     """Register a control law so that ``controller.law = name`` selects it.
 
@@ -97,9 +119,13 @@ def register_law(
         follower ``i`` [m/s^2], compiled with ``numba.njit`` (contract:
         :mod:`v2xsafety.control.laws.base`).
     pack : callable, optional
-        ``pack(scenario) -> row`` of floats (the law's parameters, SI).  Default: the
-        numeric fields of the ``params`` section in declaration order (an empty row
-        without ``params``).
+        ``pack(params, ctx) -> row`` of floats (the law's parameters, SI) from the law's
+        own section ``params`` (None without one) and the engine context ``ctx``
+        (:class:`v2xsafety.context.EngineContext`).  Default: the numeric fields of the
+        ``params`` section in declaration order (``[0.0]`` without ``params``).  A
+        one-argument ``pack(scenario)`` is the interface before issue 22: still accepted,
+        with a DeprecationWarning, and then ``spacing`` and ``warning_response`` get the
+        scenario too.
     params : Params subclass, optional
         The law's own scenario section; its ``section`` class attribute names the TOML
         table (and the ``--set`` prefix).  It must not clash with a built-in section.
@@ -119,11 +145,16 @@ def register_law(
         or ``"numeric"``: central differences of the kernel about the cruise (exact for a
         law affine in its observations).  Without one ``stability`` refuses the law.
     spacing : callable, optional
-        ``spacing(scenario) -> SpacingPolicy``, the gap the law holds at rest (needed by
+        ``spacing(params) -> SpacingPolicy``, the gap the law holds at rest (needed by
         ``platoon.start = "equilibrium"``).
     warning_response : callable, optional
-        ``warning_response(scenario) -> str | None``: what a received warning does to the
+        ``warning_response(params) -> str | None``: what a received warning does to the
         law, in one line (None: nothing); see :func:`warning_response_of`.
+    events : sequence of str, optional
+        Names of the events the law publishes, in the order ``event_times`` writes them.
+    event_times : numba dispatcher, optional
+        ``event_times(obs, i, out)``: the time [s] of each event of vehicle ``i`` so far
+        (NaN: not yet), read from the law's memory cells (needed with ``events``).
 
     Returns
     -------
@@ -149,15 +180,26 @@ def register_law(
             f"control law {name!r}: linearization = {linearization!r} is not allowed: "
             "a function or 'numeric'"
         )
-    user_pack = pack or _default_pack(params)
-
-    def packed(scenario: Any) -> np.ndarray:
-        return np.ascontiguousarray(user_pack(scenario), dtype=float).reshape(-1)
-
+    events = tuple(str(e) for e in events)
+    if events and not hasattr(event_times, "py_func"):
+        raise InputError(
+            f"control law {name!r}: events {events} need an event_times(obs, i, out) "
+            "compiled with numba.njit"
+        )
+    legacy = pack is not None and _positional_arity(pack) == 1
+    if legacy:
+        warnings.warn(
+            f"control law {name!r}: pack(scenario) is deprecated (issue 22): give "
+            "pack(params, ctx), which receives the law's own section and the engine "
+            "context; spacing and warning_response then receive the section (README, "
+            "'Parts')",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     law = ControlLaw(
         name=name,
         kernel=kernel,
-        pack=packed,
+        pack=pack or _default_pack,
         params=params,
         acts_before_informed=bool(acts_before_informed),
         uses_trigger=bool(uses_trigger),
@@ -167,6 +209,9 @@ def register_law(
         linearization=linearization,
         spacing=spacing,
         warning_response=warning_response,
+        events=events,
+        event_times=event_times,
+        legacy=legacy,
     )
     return _add(law, replace)
 
@@ -190,9 +235,9 @@ def warning_response_of(scenario: Any) -> str | None:
     """
     law = get_law(scenario.controller.law)
     if law.warning_response is not None:
-        return law.warning_response(scenario)
+        return law.warning_response(scenario if law.legacy else law.own_params(scenario))
     if law.params is not None:
-        sec = scenario.section_params(law.params.section)
+        sec = law.own_params(scenario)
         meta = {f.name: f.metadata for f in fields(sec)}.get("warning_response")
         if meta is not None:
             value = sec.warning_response
@@ -206,8 +251,7 @@ def warning_response_of(scenario: Any) -> str | None:
 
 def spacing_policy_of(scenario: Any):
     """The spacing policy of the scenario's law, or None when it has none (aeb)."""
-    law = get_law(scenario.controller.law)
-    return None if law.spacing is None else law.spacing(scenario)
+    return get_law(scenario.controller.law).spacing_policy(scenario)
 
 
 def get_law(name: str) -> ControlLaw:
@@ -226,14 +270,19 @@ def law_names() -> tuple[str, ...]:
 
 
 def law_sections() -> dict[str, type]:
-    """Scenario sections owned by registered laws: section name -> Params class."""
-    return {law.params.section: law.params for law in _LAWS.values() if law.params is not None}
+    """Scenario sections owned by registered laws: section name -> Params class (a law
+    reading a fixed section, consensus's ``[controller]``, owns none)."""
+    return {
+        law.params.section: law.params
+        for law in _LAWS.values()
+        if law.params is not None and law.params.section not in _BUILTIN_SECTIONS
+    }
 
 
 def pack_law_row(scenario: Any) -> np.ndarray:
     """The packed parameter row of the scenario's law (``controller.law``)."""
     law = get_law(scenario.controller.law)
-    row = law.pack(scenario)
+    row = law.row(scenario)
     if row.ndim != 1 or row.size < 1 or not np.all(np.isfinite(row)):
         raise InputError(
             f"controller.law = {law.name!r}: its pack() must give a non-empty row of finite "

@@ -106,10 +106,9 @@ def acc_law(i, obs, W, theta_i, row):
     return u
 
 
-def pack(scenario) -> np.ndarray:
+def pack(p: AccParams, ctx=None) -> np.ndarray:
     """The row (code, time_gap_s, standstill_gap_m, gain_per_s, response,
-    warning_extra_time_gap_s) of ``[acc]``."""
-    p = scenario.section_params("acc")
+    warning_extra_time_gap_s) of ``[acc]`` (the engine context is not used)."""
     resp = float(RESPONSES.index(p.warning_response))
     return np.array(
         [CODE, p.time_gap_s, p.standstill_gap_m, p.gain_per_s, resp, p.warning_extra_time_gap_s],
@@ -117,15 +116,13 @@ def pack(scenario) -> np.ndarray:
     )
 
 
-def spacing(scenario) -> SpacingPolicy:
+def spacing(p: AccParams) -> SpacingPolicy:
     """The spacing policy of eq. (A.1): ``s_0 + h v`` bumper to bumper."""
-    p = scenario.section_params("acc")
     return SpacingPolicy(p.standstill_gap_m, p.time_gap_s, "bumper")
 
 
-def warning_response(scenario) -> str | None:
+def warning_response(p: AccParams) -> str | None:
     """What a received road-side warning does to the ACC (None: nothing)."""
-    p = scenario.section_params("acc")
     if p.warning_response == "none":
         return None
     if p.warning_response == "brake_only":

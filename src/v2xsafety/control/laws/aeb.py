@@ -57,8 +57,11 @@ releases the throttle at the intervention.  The law is sensor-based
 
 State: the law keeps its sensor buffer and latches in its memory cells
 ``obs[i, O_MEM:]`` (:mod:`v2xsafety.control.laws.base`), which the engine starts at 0 and
-never touches; column offsets ``K_*`` below.  :func:`v2xsafety.experiments.ncap` reads
-the FCW and braking times back by replaying the law over a run's trace.
+never touches; column offsets ``K_*`` below, private to this module.  The law publishes
+two events, :data:`EVENTS` = ``("fcw", "brake")``: the time of the first FCW (or the
+warning shown as one) and of the first braking request (function or driver), read with
+:func:`event_times`; :mod:`v2xsafety.experiments.ncap` replays the law over a run's
+trace and reads them so.
 
 Defaults (cited in docs/assumptions.md, "AEB function")
     * staging (warning, then partial braking, then full braking when the collision is
@@ -98,6 +101,8 @@ __all__ = [
     "LAW",
     "AebParams",
     "aeb_law",
+    "event_times",
+    "EVENTS",
     "pack",
     "CODE",
     "RESPONSES",
@@ -109,7 +114,10 @@ CODE = 3  #: index of the law in the package's cached dispatch
 RESPONSES = ("ignore", "alert", "brake")  #: warning_response, packed as 0, 1, 2
 BRAKE_LIGHT_MPS2 = 0.1  #: [m/s^2] a predecessor requesting more deceleration shows brake lights
 
-# memory cells, offsets from O_MEM
+#: the events the law publishes, in the order :func:`event_times` writes them
+EVENTS = ("fcw", "brake")
+
+# memory cells, offsets from O_MEM (private: read the events with event_times)
 K_NEXT = 0  #: time of the sensor's next sample [s]
 K_PEND = 1  #: 1 while a sample waits for delivery
 K_DUE = 2  #: delivery time of the pending sample [s]
@@ -307,9 +315,22 @@ def aeb_law(i, obs, W, theta_i, row):
     return u
 
 
-def pack(scenario) -> np.ndarray:
-    """The row of ``[aeb]`` in the layout of :func:`aeb_law` (code first)."""
-    p = scenario.section_params("aeb")
+@njit(cache=True)
+def event_times(obs, i, out):
+    """The times of the events :data:`EVENTS` of vehicle ``i`` so far [s].
+
+    ``out[0]``: the first FCW (or the V2X warning shown as one); ``out[1]``: the first
+    braking request (function or driver); NaN for an event that has not happened.  Read
+    from the law's memory cells ``obs[i, O_MEM:]`` after :func:`aeb_law`'s call.
+    """
+    m = O_MEM
+    out[0] = obs[i, m + K_TFCW] if obs[i, m + K_FCW] != 0.0 else np.nan
+    out[1] = obs[i, m + K_TBRAKE] if obs[i, m + K_BRAKED] != 0.0 else np.nan
+
+
+def pack(p: AebParams, ctx=None) -> np.ndarray:
+    """The row of ``[aeb]`` in the layout of :func:`aeb_law` (code first; the engine
+    context is not used)."""
     return np.array(
         [
             CODE,
@@ -344,4 +365,6 @@ LAW = ControlLaw(
     "V2X warning; parameters in [aeb]",
     reference="Bosch AEB description; Euro NCAP AEB C2C v4.3.1; UN R152 (docs/assumptions.md)",
     builtin_code=CODE,
+    events=EVENTS,
+    event_times=event_times,
 )

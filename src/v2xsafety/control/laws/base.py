@@ -4,9 +4,13 @@ acceleration it requests (docs/model.md, section "Control laws as parts").
 A law is one module with
 
 * its frozen parameters: a :class:`~v2xsafety.params.Params` section of the scenario
-  (its TOML table is named after the law, e.g. ``[acc]``), or none (the paper's consensus
-  law reads ``[controller]``);
-* ``pack(scenario) -> row``: those parameters as one float64 row (SI units);
+  (its TOML table is named after the law, e.g. ``[acc]``; the paper's consensus law reads
+  ``[controller]``), or none;
+* ``pack(params, ctx) -> row``: those parameters as one float64 row (SI units), from the
+  law's own section ``params`` (None without one) and what the engine hands it, ``ctx``
+  (:class:`~v2xsafety.context.EngineContext`: sample time, number of vehicles, seed).
+  A law never sees the whole scenario; nor do its ``spacing(params)`` and
+  ``warning_response(params)``;
 * one small numba kernel ``kernel(i, obs, W, theta_i, row) -> u`` [m/s^2] computing the
   requested acceleration of follower ``i`` from
 
@@ -26,6 +30,10 @@ A law is one module with
   engine applies the vehicle's limits to its output in one place
   (:func:`v2xsafety.experiments.engine.limit_request`).
 
+A law publishes what it decided and when as named *events* (``events``, e.g. aeb's
+``("fcw", "brake")``) and the module's ``event_times(obs, i, out)`` reads them from its
+memory cells: nothing outside the law's module reads its memory layout.
+
 ``acts_before_informed`` says when the law drives the follower.  False (the paper's
 reading, docs/assumptions.md): the law runs before the danger and from the moment the
 follower is informed of it (the warning, or its reaction to the brake lights); in between
@@ -41,9 +49,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from v2xsafety.errors import InputError
+
 if TYPE_CHECKING:
+    from v2xsafety.context import EngineContext
     from v2xsafety.params import Params
-    from v2xsafety.scenario.schema import Scenario
 
 __all__ = [
     "ControlLaw",
@@ -121,9 +131,11 @@ class ControlLaw:
     kernel : numba dispatcher
         ``kernel(i, obs, W, theta_i, row) -> float``, the requested acceleration [m/s^2].
     pack : callable
-        ``pack(scenario) -> ndarray`` of float64, the law's parameter row.
+        ``pack(params, ctx) -> ndarray`` of float64, the law's parameter row from its own
+        section (``params``, None without one) and the engine context (``legacy``:
+        ``pack(scenario)``).
     params : type of Params or None
-        Its scenario section (TOML table ``[name]``), or None.
+        Its scenario section (TOML table ``[name]``; consensus: ``[controller]``), or None.
     acts_before_informed : bool
         True for sensor-based laws that run at every step (module docstring).
     uses_trigger : bool
@@ -142,21 +154,31 @@ class ControlLaw:
         differences of the kernel about the cruise; None: none declared (the built-ins'
         closed forms live in :data:`v2xsafety.control.linear.BUILTIN`).
     spacing : callable or None
-        ``spacing(scenario) -> SpacingPolicy``: the gap the law holds at rest (used by
+        ``spacing(params) -> SpacingPolicy``: the gap the law holds at rest (used by
         ``platoon.start = "equilibrium"``); None for a law without one (aeb).
     warning_response : callable or None
-        ``warning_response(scenario) -> str | None``: one line saying what a received
+        ``warning_response(params) -> str | None``: one line saying what a received
         road-side warning (theta = 1) does to the law, None when it does nothing.  When
         not given it is read from the law's section (a ``warning_response`` field, "none"
         or "ignore" meaning nothing): :func:`v2xsafety.control.laws.warning_response_of`.
     run_column : int
         Column of the packed row that the engine fills with each run's Monte Carlo index
         (a law drawing its own random numbers keys them with it); -1: none.
+    events : tuple of str
+        Names of the events the law publishes (aeb: ``("fcw", "brake")``), in the order
+        ``event_times`` writes them.
+    event_times : numba dispatcher or None
+        ``event_times(obs, i, out)``: writes into ``out[k]`` the time [s] of event
+        ``events[k]`` of vehicle ``i`` so far (NaN: not yet), read from the law's own
+        memory cells; njit-compiled, callable from a kernel.
+    legacy : bool
+        True for a law registered with the interface before issue 22: ``pack``,
+        ``spacing`` and ``warning_response`` then take the whole scenario (deprecated).
     """
 
     name: str
     kernel: Any
-    pack: Callable[[Scenario], np.ndarray]
+    pack: Callable[..., np.ndarray]
     params: type[Params] | None = None
     acts_before_informed: bool = False
     uses_trigger: bool = False
@@ -164,6 +186,50 @@ class ControlLaw:
     reference: str = ""
     builtin_code: int = -1
     linearization: Any = None
-    spacing: Callable[[Scenario], SpacingPolicy] | None = None
-    warning_response: Callable[[Scenario], str | None] | None = None
+    spacing: Callable[[Any], SpacingPolicy] | None = None
+    warning_response: Callable[[Any], str | None] | None = None
     run_column: int = -1
+    events: tuple[str, ...] = ()
+    event_times: Any = None
+    legacy: bool = False
+
+    # -- the law against one scenario: its own section and the engine context only ----
+    def own_params(self, scenario: Any) -> Params | None:
+        """The law's own section of ``scenario`` (None when it has none)."""
+        return None if self.params is None else scenario.section_params(self.params.section)
+
+    def row(self, scenario: Any) -> np.ndarray:
+        """The packed row for ``scenario``: ``pack(own section, engine context)``.
+
+        ``scenario`` is anything with ``section_params(name)`` and ``engine_context()``
+        (a :class:`v2xsafety.scenario.Scenario`); the law's ``pack`` sees neither.
+        """
+        if self.legacy:
+            out = self.pack(scenario)
+        else:
+            out = self.pack(self.own_params(scenario), scenario.engine_context())
+        return np.ascontiguousarray(out, dtype=float).reshape(-1)
+
+    def row_of(self, params: Params | None, ctx: EngineContext) -> np.ndarray:
+        """The packed row from the law's section and an engine context (no scenario)."""
+        if self.legacy:
+            raise InputError(
+                f"control law {self.name!r} was registered with pack(scenario) (the "
+                "interface before issue 22): it needs a scenario, use row(scenario)"
+            )
+        return np.ascontiguousarray(self.pack(params, ctx), dtype=float).reshape(-1)
+
+    def spacing_policy(self, scenario: Any) -> SpacingPolicy | None:
+        """The spacing policy for ``scenario``'s section (None: the law declares none)."""
+        if self.spacing is None:
+            return None
+        return self.spacing(scenario if self.legacy else self.own_params(scenario))
+
+    def event_index(self, name: str) -> int:
+        """Position of event ``name`` in :attr:`events` (InputError listing them)."""
+        if name not in self.events:
+            raise InputError(
+                f"control law {self.name!r} publishes no event {name!r}: it has "
+                f"{', '.join(self.events) or 'none'}"
+            )
+        return self.events.index(name)

@@ -50,6 +50,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
+from v2xsafety.context import EngineContext
 from v2xsafety.control.laws.base import O_A, O_GAP, O_MEM, O_T, O_U, O_V, ControlLaw, SpacingPolicy
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
@@ -177,31 +178,29 @@ def cacc_law(i, obs, W, theta_i, row):
     return u
 
 
-def pack(scenario) -> np.ndarray:
+def pack(p: CaccParams, ctx: EngineContext) -> np.ndarray:
     """The row of ``[cacc]`` (columns ``R_*``; the run column is filled by the engine).
 
-    The seed enters as ``sim.seed mod 2**53`` (exact in a float64).
+    From the engine context: the sample time T_s and the seed, which enters as
+    ``sim.seed mod 2**53`` (exact in a float64).
     """
-    p = scenario.section_params("cacc")
-    ts = scenario.controller.sample_time_s
+    ts = ctx.sample_time_s
     return np.array(
         [CODE, p.time_gap_s, p.standstill_gap_m, p.kp_per_s2, p.kd_per_s, ts,
          float(RESPONSES.index(p.warning_response)), p.warning_extra_time_gap_s,
          float(LINKS.index(p.v2v_link)), p.v2v_period_s, p.v2v_delay_s, p.v2v_loss_prob,
-         float(scenario.sim.seed % 2**53), 0.0],
+         float(ctx.seed % 2**53), 0.0],
         dtype=float,
     )  # fmt: skip
 
 
-def spacing(scenario) -> SpacingPolicy:
+def spacing(p: CaccParams) -> SpacingPolicy:
     """The spacing policy of (C.1): ``r + h v`` bumper to bumper."""
-    p = scenario.section_params("cacc")
     return SpacingPolicy(p.standstill_gap_m, p.time_gap_s, "bumper")
 
 
-def warning_response(scenario) -> str | None:
+def warning_response(p: CaccParams) -> str | None:
     """What a received road-side warning does to the CACC (None: nothing)."""
-    p = scenario.section_params("cacc")
     if p.warning_response == "none":
         return None
     if p.warning_response == "brake_only":

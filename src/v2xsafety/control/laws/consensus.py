@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.control.laws.base import O_P, O_VE, ControlLaw, SpacingPolicy
+from v2xsafety.control.params import ControllerParams
 
 __all__ = ["LAW", "consensus_law", "pack", "spacing", "CODE", "ROW"]
 
@@ -57,23 +58,18 @@ def consensus_law(i, obs, W, theta_i, row):
     return u
 
 
-def pack(scenario) -> np.ndarray:
-    """The row ``ROW`` of the scenario's ``[controller]`` gains, in SI."""
-    from v2xsafety.control.consensus import Gains
-
-    g = Gains.from_params(scenario.controller)
-    return np.array([CODE, g.cp, g.cv, g.cp0, g.cv0, g.delta_cp, g.delta_cv], dtype=float)
+def pack(c: ControllerParams, ctx=None) -> np.ndarray:
+    """The row ``ROW`` of the ``[controller]`` gains, in SI (:meth:`~ControllerParams.si_gains`)."""
+    return np.array([CODE, *c.si_gains()], dtype=float)
 
 
-def spacing(scenario) -> SpacingPolicy:
+def spacing(c: ControllerParams) -> SpacingPolicy:
     """The spacing policy of eq. (1): ``d + h v`` centre of gravity to centre of gravity."""
-    c = scenario.controller
     return SpacingPolicy(c.standstill_spacing_m, c.time_headway_s, "cg")
 
 
-def warning_response(scenario) -> str | None:
+def warning_response(c: ControllerParams) -> str | None:
     """The paper's add-on (eq. (4)); None when both add-on gains are 0."""
-    c = scenario.controller
     if c.delta_cp == 0.0 and c.delta_cv == 0.0:
         return None
     return (
@@ -86,7 +82,7 @@ LAW = ControlLaw(
     name="consensus",
     kernel=consensus_law,
     pack=pack,
-    params=None,
+    params=ControllerParams,
     acts_before_informed=False,
     uses_trigger=True,
     description="the paper's second-order consensus law with the event-triggered add-on, "

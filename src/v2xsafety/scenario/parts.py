@@ -1,0 +1,71 @@
+"""Where a scenario meets its parts: each part gets its own section and data, nothing more.
+
+The parts (control laws, delivery models, the lead's profile) live below the scenario
+layer and never import it.  What a part needs from the rest of the scenario is computed
+here, by the scenario layer, and handed in as data:
+
+* :func:`cell_load`: the traffic load a warning meets (a SUMO count or the transient
+  queue's law), computed by :mod:`v2xsafety.traffic` and handed to the delivery model as
+  a :class:`~v2xsafety.comm.models.base.CellLoad`; with ``traffic.source = "constant"``
+  the traffic layer is not entered;
+* :func:`expected_delay_s`: the model's closed-form first-follower delay from its
+  ``[comm]`` section and that load.
+"""
+
+from __future__ import annotations
+
+import inspect
+import warnings
+
+import numpy as np
+
+from v2xsafety.comm.models.base import CellLoad, DeliveryModel
+
+__all__ = ["cell_load", "expected_delay_s"]
+
+
+def cell_load(scenario) -> CellLoad | None:
+    """The traffic load of ``scenario``'s cell as data (None: ``traffic.source = "constant"``).
+
+    ``queue_dynamics = "transient"``: E[N(t)] of the M(t)/M/1 law (model.md (8.3)) over the
+    steps after ``traffic.warmup_steps``; else the per-step arrival rates of the SUMO count
+    (:func:`v2xsafety.traffic.coupling.trace_arrival_rates`).
+    """
+    tr = scenario.traffic
+    if tr.source == "constant":
+        return None
+    from v2xsafety.traffic.coupling import queue_draws, trace_arrival_rates
+
+    if tr.queue_dynamics == "transient":
+        law = queue_draws(scenario, np.arange(0)).law  # the law only, no runs
+        return CellLoad(mean_in_system=law.mean_in_system[tr.warmup_steps :])
+    return CellLoad(arrival_rate_hz=trace_arrival_rates(scenario))
+
+
+def expected_delay_s(scenario, model: DeliveryModel | str | None = None) -> float | None:
+    """Closed-form first-follower delay of ``model`` (default ``comm.scheme``) [s], or None.
+
+    Calls :meth:`DeliveryModel.expected_delay_s` with the ``[comm]`` section and, for a
+    model that meets the traffic load (``meets_traffic_load``), :func:`cell_load`.  A
+    user model overriding the method with the signature before issue 22,
+    ``expected_delay_s(scenario)``, gets the scenario, with a DeprecationWarning.
+    """
+    model = scenario.delivery_part(model)
+    method = model.expected_delay_s
+    try:
+        names = list(inspect.signature(method).parameters)
+    except (TypeError, ValueError):
+        names = ["comm", "load"]
+    if len(names) == 1 and names[0] != "comm":
+        warnings.warn(
+            f"delivery model {model.name!r}: expected_delay_s(scenario) is deprecated "
+            "(issue 22): define expected_delay_s(comm, load=None), which receives the "
+            "[comm] section and the traffic load as data",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return method(scenario)
+    load = cell_load(scenario) if model.meets_traffic_load else None
+    if len(names) == 1:
+        return method(scenario.comm)
+    return method(scenario.comm, load)
