@@ -110,7 +110,9 @@ def test_the_parts_do_not_import_the_scenario(graph):
         (a, b)
         for a, ts in graph.items()
         for b in ts
-        if a.split(".")[1:2] and a.split(".")[1] in parts and b.startswith(P + "scenario")
+        if a.split(".")[1:2]
+        and a.split(".")[1] in parts
+        and b.startswith(P + "scenario")
         and (a, b) not in KNOWN_UPWARD
     )
     assert not found, f"parts importing the scenario: {found}"

@@ -101,6 +101,7 @@ class QueueDelivery(DeliveryModel):
             return legs + float(np.mean(1.0 / (comm.service_rate_hz - lam)))
         return legs + comm.mean_queue_delay_s
 
+
 V2I = QueueDelivery(
     "V2I",
     colour="tab:orange",
