@@ -5,7 +5,9 @@ the registry's errors, and a user model (a plugin) through every command."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -21,6 +23,7 @@ from v2xsafety.comm.models import (
     unregister_delivery_model,
 )
 from v2xsafety.errors import InputError
+from v2xsafety.params import Params, param
 from v2xsafety.rng import STREAM_USER, uniforms
 from v2xsafety.scenario import scenario_from_dict
 
@@ -383,3 +386,91 @@ def test_plugin_model_in_help_bounds_sweep_tune(plugin, tmp_path):
     tu = _cli_json("--plugin", plugin, "tune", "scenarios/case2.toml", "--scheme", "FIXED50",
                    "--max-slip", "0.1", "--grid", "2", "--json")  # fmt: skip
     assert tu["scheme"] == "FIXED50"
+
+
+# --- a model owns its section and sees only it (issue 22, item 2) ----------------------
+@dataclass(frozen=True)
+class _FixedParams(Params):
+    section: ClassVar[str] = "fixedsec"
+
+    delay_s: float = param(0.05, "s", "the delay of every warning", ge=0.0, le=10.0)
+
+
+class _FixedSec(DeliveryModel):
+    def draw_warned(self, comm, seed, runs, n_followers, **load):
+        return np.full((runs.size, n_followers), self.own.delay_s)
+
+
+def test_a_delivery_model_owns_its_section():
+    """As [acc] is the ACC law's: a TOML table of its own, defaults where not given, in
+    the resolved scenario; the scenario binds it to the model (delivery_part)."""
+    model = register_delivery_model(_FixedSec("FIXEDSEC", params=_FixedParams))
+    try:
+        sc = scenario_from_dict({"comm": {"scheme": "fixedsec"}, "fixedsec": {"delay_s": 0.2}})
+        assert sc.comm.scheme == "FIXEDSEC" and sc.to_dict()["fixedsec"] == {"delay_s": 0.2}
+        assert scenario_from_dict({}).section_params("fixedsec") == _FixedParams()
+        bound = sc.delivery_part()
+        assert bound.own is sc.section_params("fixedsec") and bound.name == "FIXEDSEC"
+        runs = np.arange(3, dtype=np.int64)
+        load = {"arrival_rate_hz": np.zeros(3), "in_system": None}
+        np.testing.assert_array_equal(
+            bound.draw_warned(sc.comm, np.uint64(0), runs, 2, **load), np.full((3, 2), 0.2)
+        )
+        # unbound, the model refuses to draw: the table's values are never ignored silently
+        with pytest.raises(InputError, match=r"owns the section \[fixedsec\].*not bound"):
+            model.draw_warned(sc.comm, np.uint64(0), runs, 2, **load)
+        with pytest.raises(InputError, match="fixedsec.delay_s = -1.0 is out of range"):
+            scenario_from_dict({"fixedsec": {"delay_s": -1.0}})
+    finally:
+        unregister_delivery_model("FIXEDSEC")
+    with pytest.raises(InputError, match="unknown section 'fixedsec'"):
+        scenario_from_dict({"fixedsec": {"delay_s": 0.2}})
+
+
+def test_a_model_section_may_not_take_a_fixed_sections_name():
+    @dataclass(frozen=True)
+    class Clash(Params):
+        section: ClassVar[str] = "comm"
+
+    register_delivery_model(_FixedSec("CLASHSEC", params=Clash))
+    try:
+        with pytest.raises(InputError, match=r"section \[comm\] is taken"):
+            scenario_from_dict({})
+    finally:
+        unregister_delivery_model("CLASHSEC")
+
+
+def test_expected_delay_takes_the_comm_section_and_the_load_as_data():
+    """V2I's closed form from [comm] and a CellLoad computed beforehand (no traffic
+    import in the model): 1/(mu - lambda_k) averaged over the steps, or (E[N] + 1)/mu."""
+    from v2xsafety.comm.models.base import CellLoad
+
+    comm = CommParams()
+    v2i, legs = delivery_model("V2I"), comm.tau_ul_s + comm.tau_dl_s
+    assert v2i.expected_delay_s(comm) == pytest.approx(legs + 1.0 / (100.0 - 80.0))
+    lam = np.array([50.0, 90.0])
+    got = v2i.expected_delay_s(comm, CellLoad(arrival_rate_hz=lam))
+    assert got == pytest.approx(legs + 0.5 * (1.0 / 50.0 + 1.0 / 10.0))
+    got = v2i.expected_delay_s(comm, CellLoad(mean_in_system=np.array([1.0, 3.0])))
+    assert got == pytest.approx(legs + 3.0 / 100.0)
+    assert delivery_model("NC").expected_delay_s(comm) == comm.reaction_time_s
+
+
+def test_an_expected_delay_of_the_old_interface_warns_and_gets_the_scenario():
+    from v2xsafety.scenario.parts import expected_delay_s
+
+    class Old(DeliveryModel):
+        def draw_warned(self, comm, seed, runs, n_followers, **load):
+            return np.full((runs.size, n_followers), 0.05)
+
+        def expected_delay_s(self, scenario):
+            return 2.0 * scenario.comm.tau_ul_s
+
+    register_delivery_model(Old("OLDDELAY"))
+    try:
+        sc = scenario_from_dict({"comm": {"scheme": "OLDDELAY"}})
+        with pytest.warns(DeprecationWarning, match=r"expected_delay_s\(scenario\)"):
+            assert expected_delay_s(sc) == 2.0 * sc.comm.tau_ul_s
+        assert expected_delay_s(sc, "SV2I") == pytest.approx(0.015 + 0.01)
+    finally:
+        unregister_delivery_model("OLDDELAY")

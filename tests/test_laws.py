@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import textwrap
 import warnings
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -15,9 +17,19 @@ from hypothesis import strategies as st
 from numba import njit
 
 from tests.helpers import assert_input_error, run_cli
-from v2xsafety.control.laws import get_law, law_names, register_law
+from v2xsafety.context import EngineContext
+from v2xsafety.control.laws import (
+    get_law,
+    law_names,
+    pack_law_row,
+    register_law,
+    spacing_policy_of,
+    unregister_law,
+    warning_response_of,
+)
 from v2xsafety.control.laws.acc import acc_law
-from v2xsafety.control.laws.base import N_OBS, O_A, O_GAP, O_P, O_U, O_V, O_VE
+from v2xsafety.control.laws.aeb import aeb_law
+from v2xsafety.control.laws.base import N_OBS, O_A, O_GAP, O_P, O_T, O_U, O_V, O_VE, SpacingPolicy
 from v2xsafety.control.laws.cacc import cacc_law
 from v2xsafety.control.laws.consensus import consensus_law
 from v2xsafety.errors import InputError
@@ -25,6 +37,7 @@ from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario, reproduce
 from v2xsafety.experiments.platoon import EquilibriumWarning
 from v2xsafety.experiments.sweep import parse_axis, run_sweep
+from v2xsafety.params import Params, param
 from v2xsafety.scenario import load_scenario
 
 
@@ -151,9 +164,11 @@ def _proportional_gap(i, obs, W, theta_i, row):
 
 
 def test_user_law_end_to_end_through_the_public_api(tmp_path):
-    register_law(
-        "testfile_law", _proportional_gap, pack=lambda sc: [5.0, 0.5, 1.2], replace=True
-    )
+    # the interface before issue 22, pack(scenario): still runs, with a DeprecationWarning
+    with pytest.warns(DeprecationWarning, match=r"pack\(scenario\) is deprecated"):
+        register_law(
+            "testfile_law", _proportional_gap, pack=lambda sc: [5.0, 0.5, 1.2], replace=True
+        )
     # contact off: an impact would push the lead and so make it depend on the follower
     sc = case_scenario("case2", ["controller.law=testfile_law", "contact.enabled=false"])
     res = simulate_platoon(sc, scheme="SV2I", n_runs=4)
@@ -182,7 +197,7 @@ PLUGIN = textwrap.dedent(
     def gap_law(i, obs, W, theta_i, row):
         return row[0] * (obs[i, O_GAP] - 5.0) + row[1] * (obs[i - 1, O_V] - obs[i, O_V])
 
-    register_law("plugin_law", gap_law, pack=lambda sc: [0.5, 1.2], replace=True)
+    register_law("plugin_law", gap_law, pack=lambda params, ctx: [0.5, 1.2], replace=True)
     """
 )
 
@@ -294,3 +309,155 @@ def test_no_law_accelerates_a_vehicle_above_the_ceiling(law, gap, v_lead, dv, am
         res = simulate_platoon(sc, scheme="SV2I")
     a = res.vehicle_trace(1)["accel_mps2"]
     assert np.nanmax(a) <= amax + 1e-9
+
+
+@dataclass(frozen=True)
+class _GapParams(Params):
+    """The section of a user's law (a plugin's, defined outside the package)."""
+
+    section: ClassVar[str] = "gaplaw"
+
+    gap_m: float = param(5.0, "m", "bumper gap held", gt=0.0, le=100.0)
+    gain_per_s2: float = param(0.5, "1/s^2", "gain on the gap error", gt=0.0, le=10.0)
+
+
+def test_a_law_sees_only_its_own_section_and_the_engine_context():
+    """Issue 22, item 2: pack(params, ctx), spacing(params), warning_response(params)."""
+    seen = []
+
+    def pack(params, ctx):
+        seen.append((params, ctx))
+        return [params.gap_m, params.gain_per_s2, ctx.sample_time_s, ctx.n_vehicles]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the current interface: no deprecation
+        law = register_law(
+            "gaplaw", _proportional_gap, pack=pack, params=_GapParams, replace=True,
+            spacing=lambda p: SpacingPolicy(p.gap_m, 0.0, "bumper"),
+            warning_response=lambda p: f"holds {p.gap_m:g} m",
+        )  # fmt: skip
+    try:
+        _check_gaplaw(law, seen)
+    finally:
+        unregister_law("gaplaw")  # its [gaplaw] section must not reach other tests
+    assert "gaplaw" not in load_scenario(None).to_dict()
+    with pytest.raises(InputError, match="built-in"):
+        unregister_law("acc")
+
+
+def _check_gaplaw(law, seen):
+    assert not law.legacy
+    sc = load_scenario(None, ["controller.law=gaplaw", "gaplaw.gap_m=7",
+                              "controller.sample_time_s=0.02"])  # fmt: skip
+    assert pack_law_row(sc).tolist() == [7.0, 0.5, 0.02, 2.0]
+    params, ctx = seen[-1]
+    assert params == sc.section_params("gaplaw") and isinstance(params, _GapParams)
+    assert ctx == EngineContext(0.02, sc.sim.dt_s, 2, sc.sim.seed, sc.sim.horizon_s)
+    assert spacing_policy_of(sc) == SpacingPolicy(7.0, 0.0, "bumper")
+    assert warning_response_of(sc) == "holds 7 m"
+    # without any scenario: the section and a context of one's own
+    assert law.row_of(_GapParams(gap_m=3.0), EngineContext()).tolist() == [3.0, 0.5, 0.01, 2.0]
+    assert "gaplaw" in load_scenario(None).to_dict()  # the law owns its section
+
+
+def test_a_law_of_the_old_interface_still_runs_with_a_deprecation_warning():
+    """pack(scenario) (one argument): its callables get the scenario, as before."""
+    with pytest.warns(DeprecationWarning, match=r"pack\(scenario\) is deprecated"):
+        old = register_law(
+            "old_law", _proportional_gap, replace=True,
+            pack=lambda sc: [sc.controller.sample_time_s, 0.5, 1.2],
+            spacing=lambda sc: SpacingPolicy(sc.controller.standstill_spacing_m, 0.0),
+        )  # fmt: skip
+    try:
+        sc = load_scenario(None, ["controller.law=old_law"])
+        assert old.legacy and pack_law_row(sc).tolist() == [0.01, 0.5, 1.2]
+        assert spacing_policy_of(sc).standstill_m == sc.controller.standstill_spacing_m
+        with pytest.raises(InputError, match=r"pack\(scenario\)"):
+            old.row_of(None, EngineContext())
+    finally:
+        unregister_law("old_law")
+
+
+def test_the_builtin_laws_pack_from_their_section_alone():
+    """The built-ins' rows from their own sections and a context equal those the
+    scenario gives (and so the engine's): no law reads another section."""
+    sc = load_scenario(None, ["sim.seed=12345", "controller.sample_time_s=0.02"])
+    for name in ("consensus", "acc", "cacc", "aeb"):
+        law = get_law(name)
+        own = sc.controller if name == "consensus" else sc.section_params(name)
+        np.testing.assert_array_equal(
+            law.row_of(own, sc.engine_context()),
+            pack_law_row(sc.replace(controller=sc.controller.replace(law=name))),
+        )
+    cacc = get_law("cacc").row_of(sc.section_params("cacc"), sc.engine_context())
+    assert cacc[5] == 0.02 and cacc[12] == 12345.0  # T_s and the seed: from the context
+
+
+def test_parts_need_nothing_from_the_scenario_package():
+    """A plugin that registers a law and a delivery model imports no ``v2xsafety.scenario``
+    (issue 22, item 2), checked in a fresh interpreter."""
+    code = textwrap.dedent(
+        """
+        import sys
+        import numpy as np
+        from numba import njit
+        from v2xsafety.comm.models import DeliveryModel, register_delivery_model
+        from v2xsafety.context import EngineContext
+        from v2xsafety.control.laws import register_law
+
+        @njit
+        def law(i, obs, W, theta_i, row):
+            return row[0]
+
+        class Fixed(DeliveryModel):
+            def draw_warned(self, comm, seed, runs, n_followers, **load):
+                return np.full((runs.size, n_followers), 0.05)
+
+        lw = register_law("nosc_law", law, pack=lambda params, ctx: [ctx.sample_time_s])
+        register_delivery_model(Fixed("NOSC"))
+        assert lw.row_of(None, EngineContext()).tolist() == [0.01]
+        print(sorted(m for m in sys.modules if m.startswith("v2xsafety.scenario")))
+        """
+    )
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
+def test_aeb_publishes_its_events_by_name():
+    """The FCW and first-braking times are the law's named outputs (EVENTS, event_times):
+    a VUT closing at 10 m/s from 20 m (TTC 2 s < aeb.fcw_ttc_s = 2.6 s) issues its FCW
+    when the sensor's first sample (t = 0) is delivered, sensor_latency_s = 0.05 s later;
+    the human driver brakes driver_reaction_s = 1.2 s after it."""
+    law = get_law("aeb")
+    assert law.events == ("fcw", "brake") and law.event_index("brake") == 1
+    with pytest.raises(InputError, match="no event 'impact'"):
+        law.event_index("impact")
+    row = law.row(load_scenario(None, ["controller.law=aeb"]))
+    obs, W, out = np.zeros((2, N_OBS)), np.zeros((2, 2)), np.empty(2)
+    law.event_times(obs, 1, out)
+    assert np.isnan(out).all()  # nothing happened yet
+    obs[:, O_V] = [10.0, 20.0]
+    obs[:, O_GAP] = [np.inf, 20.0]
+    for k in range(130):  # 1.3 s at T_s = 0.01 s; the state is held (no dynamics)
+        obs[:, O_T] = k * 0.01
+        aeb_law(1, obs, W, 0.0, row)
+    law.event_times(obs, 1, out)
+    assert out[0] == pytest.approx(0.05)
+    assert out[1] == pytest.approx(0.05 + 1.2)
+
+
+def test_nothing_outside_the_aeb_module_reads_its_memory_layout():
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "v2xsafety"
+    readers = [
+        str(p.relative_to(src))
+        for p in src.rglob("*.py")
+        if p.name != "aeb.py" and any(k in p.read_text() for k in ("K_TFCW", "K_TBRAKE"))
+    ]
+    assert not readers, readers

@@ -40,6 +40,7 @@ __all__ = [
     "LeadParams",
     "LeadProgram",
     "lead_program",
+    "lead_program_of",
     "lead_request",
     "LEAD_STEP",
     "LEAD_LINEAR",
@@ -182,11 +183,28 @@ def _read_table(p: LeadParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lead_program(scenario) -> LeadProgram:
-    """The program of the scenario's lead (validated; tables are read here)."""
-    p: LeadParams = scenario.lead
+    """The program of the scenario's lead (validated; tables are read here).
+
+    The scenario's side of :func:`lead_program_of`: the ``[lead]`` section and the
+    danger's ``lead_decel_mps2``, nothing else.
+    """
+    return lead_program_of(scenario.lead, scenario.danger.lead_decel_mps2)
+
+
+def lead_program_of(p: LeadParams, lead_decel_mps2: float) -> LeadProgram:
+    """The program of a lead from its own section (validated; tables are read here).
+
+    Parameters
+    ----------
+    p : LeadParams
+        The ``[lead]`` section.
+    lead_decel_mps2 : float
+        Deceleration of ``behaviour = "constant_decel"`` [m/s^2] (``danger.lead_decel_mps2``,
+        what the lead's ADAS requests after the detection).
+    """
     start = p.time_origin == "start"
     if p.behaviour == "constant_decel":
-        a = -scenario.danger.lead_decel_mps2
+        a = -lead_decel_mps2
         return LeadProgram(LEAD_STEP, np.array([0.0]), np.array([a]), 0.0, 0.0, start)
     if p.behaviour == "phases":
         d = np.asarray(p.phase_durations_s, dtype=float)

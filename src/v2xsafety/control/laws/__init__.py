@@ -41,6 +41,7 @@ __all__ = [
     "ControlLaw",
     "N_OBS",
     "register_law",
+    "unregister_law",
     "get_law",
     "law_names",
     "law_sections",
@@ -252,6 +253,24 @@ def warning_response_of(scenario: Any) -> str | None:
 def spacing_policy_of(scenario: Any):
     """The spacing policy of the scenario's law, or None when it has none (aeb)."""
     return get_law(scenario.controller.law).spacing_policy(scenario)
+
+
+def unregister_law(name: str) -> None:
+    """Remove the user law registered as ``name`` (any letter case), and with it its
+    section.
+
+    Raises
+    ------
+    InputError
+        ``name`` is a built-in law (replace it instead) or not registered.
+    """
+    law = get_law(name)  # InputError naming controller.law when unknown
+    if law.builtin_code >= 0:
+        raise InputError(
+            f"controller.law = {name!r} is a built-in control law: it can be replaced "
+            "(replace=True), not removed"
+        )
+    del _LAWS[law.name.lower()]
 
 
 def get_law(name: str) -> ControlLaw:
