@@ -60,7 +60,6 @@ def test_defaults_are_the_papers_values():
         ({"arrival_rate_hz": 150.0}, "arrival_rate_hz"),
         ({"slice_latency_min_s": 0.02}, "slice_latency_min_s"),
         ({"queue_model": "slotted", "slot_s": 0.02}, "slot_s"),
-        ({"scheme": "5G"}, "scheme"),
         ({"handover_miss_prob": 1.5}, "handover_miss_prob"),
     ],
 )
@@ -75,8 +74,17 @@ def test_unstable_queue_rejected_through_scenario_overrides():
 
 
 def test_scheme_case_insensitive():
-    assert CommParams(scheme="sv2i").scheme == "SV2I"
-    assert CommParams(scheme="v2I").scheme == "V2I"
+    """The scenario asks the registry (the section itself imports none, issue 22)."""
+    from v2xsafety.scenario import Scenario
+
+    assert Scenario(comm=CommParams(scheme="sv2i")).comm.scheme == "SV2I"
+    assert Scenario(comm=CommParams(scheme="v2I")).comm.scheme == "V2I"
+    with pytest.raises(InputError, match=r"comm\.scheme = '5G' is not allowed: choose one of NC"):
+        Scenario(comm=CommParams(scheme="5G"))
+    with pytest.raises(InputError, match=r"comm\.scheme = '5G' is not allowed"):
+        load_scenario(None, ["comm.scheme=5G"])
+    with pytest.raises(InputError, match=r"comm\.scheme = '5G' is not allowed"):
+        sample_delivery(CommParams(scheme="5G"), 0, np.arange(2), 1)  # a bare section too
 
 
 # ------------------------------------------------------------------ (a) stationary M/M/1
