@@ -461,3 +461,12 @@ def test_nothing_outside_the_aeb_module_reads_its_memory_layout():
         if p.name != "aeb.py" and any(k in p.read_text() for k in ("K_TFCW", "K_TBRAKE"))
     ]
     assert not readers, readers
+
+
+def test_pack_law_row_takes_a_law_object_or_a_name():
+    """For callers handed a part rather than a name (``law=law_or_name``)."""
+    sc = load_scenario(None, ["controller.law=acc"])
+    np.testing.assert_array_equal(pack_law_row(sc, get_law("cacc")),
+                                  get_law("cacc").row(sc))  # fmt: skip
+    np.testing.assert_array_equal(pack_law_row(sc, "CACC"), get_law("cacc").row(sc))
+    np.testing.assert_array_equal(pack_law_row(sc), get_law("acc").row(sc))

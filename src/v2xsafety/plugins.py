@@ -2,7 +2,9 @@
 
 A plugin is any importable Python module that registers parts when it is imported,
 with :func:`v2xsafety.control.laws.register_law` or
-:func:`v2xsafety.comm.models.register_delivery_model`.  It is loaded
+:func:`v2xsafety.comm.models.register_delivery_model`.  A part sees only its own
+section and the engine context (:class:`v2xsafety.context.EngineContext`), so a plugin
+needs nothing from :mod:`v2xsafety.scenario`.  It is loaded
 
 * from Python: just import it before building the scenario;
 * on the command line: ``v2xsafety --plugin my_laws run ...`` (repeatable; a module name

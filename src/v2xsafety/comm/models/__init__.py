@@ -7,12 +7,15 @@ the drivers' reaction along the string).  Built-ins: NC (:mod:`.nc`, no
 infrastructure), V2I (:mod:`.v2i`, LTE through an M/M/1 FIFO queue) and SV2I
 (:mod:`.sv2i`, a 5G slice with uniform latency) and TRACE (:mod:`.trace`, measured
 end-to-end delays from a file).  Add one with
-:func:`register_delivery_model` (see docs/model.md, "Delivery models as parts").
+:func:`register_delivery_model` (see docs/model.md, "Delivery models as parts"); a
+model may own a scenario section (``DeliveryModel.params``) and sees only that and
+``[comm]``, never the whole scenario.
 """
 
-from v2xsafety.comm.models.base import DelayComponent, DeliveryModel
+from v2xsafety.comm.models.base import CellLoad, DelayComponent, DeliveryModel
 from v2xsafety.comm.models.registry import (
     delivery_model,
+    model_sections,
     private_delivery_model,
     register_delivery_model,
     scheme_colour,
@@ -21,9 +24,11 @@ from v2xsafety.comm.models.registry import (
 )
 
 __all__ = [
+    "CellLoad",
     "DelayComponent",
     "DeliveryModel",
     "delivery_model",
+    "model_sections",
     "private_delivery_model",
     "register_delivery_model",
     "scheme_colour",

@@ -298,9 +298,15 @@ def law_sections() -> dict[str, type]:
     }
 
 
-def pack_law_row(scenario: Any) -> np.ndarray:
-    """The packed parameter row of the scenario's law (``controller.law``)."""
-    law = get_law(scenario.controller.law)
+def pack_law_row(scenario: Any, law: ControlLaw | str | None = None) -> np.ndarray:
+    """The packed parameter row of ``law`` (default the scenario's, ``controller.law``).
+
+    ``law`` may be a name or a :class:`ControlLaw` object (registered or not); the row
+    comes from its own section of ``scenario`` and the engine context
+    (:meth:`ControlLaw.row`).
+    """
+    if not isinstance(law, ControlLaw):
+        law = get_law(scenario.controller.law if law is None else law)
     row = law.row(scenario)
     if row.ndim != 1 or row.size < 1 or not np.all(np.isfinite(row)):
         raise InputError(
