@@ -3,12 +3,10 @@
 A user law runs in an engine kernel compiled for it; the built-ins share this switch
 on the law code in ``row[0]`` so the package's engine stays in numba's on-disk cache.
 
-numba keys a cached kernel on its own file's text only: a change in an inlined law
-(acc.py, cacc.py, ...) does not invalidate this file's or the engine's cache entries.  Edit
-the revision below (and delete ``__pycache__/*.nbi``) whenever a built-in law's kernel changes.
+numba keys a cached kernel on its own file only, but v2xsafety's cache directory is keyed
+by a digest of every source file (:mod:`v2xsafety._cache`): a change in an inlined law
+(acc.py, cacc.py, ...) is a new cache, so this file needs no revision mark.
 """
-
-# built-in laws revision: 3 (issue 24: ACC/CACC warning responses, CACC's V2V link)
 
 from __future__ import annotations
 
