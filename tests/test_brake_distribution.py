@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from v2xsafety.errors import InputError
 from v2xsafety.scenario import load_scenario
 from v2xsafety.vehicle import kernels as k
 from v2xsafety.vehicle import pack_vehicle_params, simulate_braking
@@ -134,3 +135,22 @@ def test_wheel_speed_limit_on_ice_without_traction_control():
     assert free.max() > 100.0  # the trap the limit closes
     lower = _spin(*off, "vehicle.max_wheel_speed_mps=20")
     assert lower.max() <= 20.5
+
+
+def test_braking_takes_the_vehicles_own_sections():
+    """simulate_braking needs no scenario: a VehicleSections gives the same stop, and its
+    defaults are those of the ``[sim]`` section (so None brakes the default scenario)."""
+    from v2xsafety.scenario.schema import SimParams
+    from v2xsafety.vehicle.braking import DEFAULT_DT_S, DEFAULT_TRACE_EVERY
+
+    assert (DEFAULT_DT_S, DEFAULT_TRACE_EVERY) == (SimParams().dt_s, SimParams().trace_every)
+    sc = scen("tyre.surface=wet")
+    a = simulate_braking(sc, [60.0, 100.0], trace=True)
+    b = simulate_braking(sc.vehicle_sections(0), [60.0, 100.0], trace=True)
+    for name in a.metrics:
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name])
+    np.testing.assert_array_equal(a.trace["v_mps"], b.trace["v_mps"])
+    c, d = simulate_braking(None, 80.0), simulate_braking(scen(), 80.0)
+    assert c.metrics["stopping_distance_m"] == d.metrics["stopping_distance_m"]
+    with pytest.raises(InputError, match="VehicleSections"):
+        simulate_braking(object(), 80.0)

@@ -30,20 +30,15 @@ KNOWN_CIRCLES: list[frozenset[str]] = [
         "control.laws.base", "control.laws.cacc", "control.laws.consensus",
         "control.params", "cost", "scenario.schema",
     )),
-    frozenset(P + m for m in ("experiments.platoon", "experiments.summary")),
 ]  # fmt: skip
 
 #: the upward imports on main when this test was written
 KNOWN_UPWARD: set[tuple[str, str]] = {
     (P + a, P + b)
     for a, b in (
-        ("analysis.validation", "plots.figures"),
         ("comm.models.base", "scenario.schema"),
         ("control.laws.base", "scenario.schema"),
-        ("experiments.paper", "plots.figures"),
-        ("experiments.sweep", "plugins"),
         ("scenario.schema", "analysis.params"),
-        ("vehicle.braking", "scenario"),
     )
 }
 

@@ -232,3 +232,71 @@ def test_time_headway_spacing_policy_equilibrium():
     for i in (1, 2):
         assert np.allclose(cth.vehicle_trace(i)["requested_accel_mps2"][first], 0.0, atol=1e-2)
         assert np.all(const.vehicle_trace(i)["requested_accel_mps2"][first] > 1.0)
+
+
+# --- issue 22: a part is taken as itself as well as by its name ---------------------------
+def _same_metrics(a, b):
+    for m in a.metrics:
+        np.testing.assert_array_equal(a.metrics[m], b.metrics[m], err_msg=m)
+
+
+def test_scheme_and_law_as_the_part_itself(case2):
+    """``scheme=model`` and ``law=law`` run exactly what their names run; a part that is
+    not registered needs no registration (the registry is left as it was)."""
+    import dataclasses
+
+    from v2xsafety.comm.models import delivery_model, scheme_names
+    from v2xsafety.control.laws import get_law, law_names
+
+    sc = case2.replace(danger=case2.danger.replace(mode="bernoulli", rate_per_s=2.0))
+    kw = {"n_runs": 6, "n_trace": 1, "warn": False}
+    by_name = simulate_platoon(sc, scheme="V2I", **kw)
+    by_model = simulate_platoon(sc, scheme=delivery_model("V2I"), **kw)
+    _same_metrics(by_name, by_model)
+    assert by_model.scenario == by_name.scenario and by_model.scheme == "V2I"
+    names, laws = scheme_names(), law_names()
+    mine = dataclasses.replace(delivery_model("V2I"), name="MY-V2I")  # never registered
+    private = simulate_platoon(sc, scheme=mine, **kw)
+    _same_metrics(by_name, private)  # the draws are keyed by (seed, run), not by name
+    assert private.scheme == "MY-V2I" and private.scenario.comm.scheme == sc.comm.scheme
+    assert set(private.follower_table()["scheme"]) == {"MY-V2I"}
+    acc = simulate_platoon(sc, scheme="SV2I", law="acc", **kw)
+    assert acc.scenario.controller.law == "acc"
+    _same_metrics(acc, simulate_platoon(sc, scheme="SV2I", law=get_law("acc"), **kw))
+    my_acc = dataclasses.replace(get_law("acc"), name="my-acc")  # packs the [acc] section
+    _same_metrics(acc, simulate_platoon(sc, scheme="SV2I", law=my_acc, **kw))
+    assert scheme_names() == names and law_names() == laws
+    with pytest.raises(Exception, match="scheme"):
+        simulate_platoon(sc, scheme=3.5, **kw)
+
+
+def test_the_warning_way_asks_the_model_once_and_skips_traffic_without_it(case2, monkeypatch):
+    """One ``draw_warned`` per batch, and without traffic ``traffic/`` is not entered."""
+    import dataclasses
+
+    import v2xsafety.traffic.coupling as coupling
+    from v2xsafety.comm.models import delivery_model
+
+    def refuse(*a, **k):
+        raise AssertionError("traffic/ entered without traffic")
+
+    monkeypatch.setattr(coupling, "queue_draws", refuse)
+    monkeypatch.setattr(coupling, "arrival_rates", refuse)
+    v2i = delivery_model("V2I")
+    calls = []
+
+    @dataclasses.dataclass(frozen=True)
+    class Counting(type(v2i)):
+        def draw_warned(self, comm, seed, runs, n_followers, **load):
+            calls.append(len(runs))
+            return super().draw_warned(comm, seed, runs, n_followers, **load)
+
+    counting = Counting("COUNT-V2I", meets_traffic_load=True)
+    sc = case2.replace(danger=case2.danger.replace(mode="bernoulli", rate_per_s=2.0))
+    res = simulate_platoon(sc, scheme=counting, n_runs=7, n_trace=0, warn=False)
+    assert calls == [7]
+    ref = simulate_platoon(sc, scheme="V2I", n_runs=7, n_trace=0, warn=False)
+    _same_metrics(ref, res)
+    lam = res.extras["arrival_rate_hz"]
+    np.testing.assert_array_equal(lam, np.full(7, sc.comm.arrival_rate_hz))
+    assert res.extras["in_system"] is None

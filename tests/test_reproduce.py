@@ -17,6 +17,7 @@ import pytest
 from tests.helpers import assert_input_error, run_cli
 from v2xsafety.experiments.paper import reproduce
 from v2xsafety.experiments.platoon import simulate_platoon
+from v2xsafety.plots.figures import paper_figures
 from v2xsafety.scenario import load_scenario
 from v2xsafety.vehicle.kernels import ABS_RELEASE
 
@@ -24,7 +25,7 @@ from v2xsafety.vehicle.kernels import ABS_RELEASE
 @pytest.fixture(scope="module")
 def repro(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    return reproduce(out, seed=0, n_mc=100), out
+    return reproduce(out, seed=0, n_mc=100, figures=paper_figures), out
 
 
 def test_case1_no_collision_under_any_scheme(repro):
@@ -266,9 +267,9 @@ def test_traces_read_as_one_dataset_in_polars_and_duckdb(repro):
 def test_figures_are_byte_identical_across_runs(tmp_path):
     """No timestamps in PNG or PDF: the same study writes the same files."""
     a, b = tmp_path / "a", tmp_path / "b"
-    reproduce(a, seed=0, n_mc=5)
+    reproduce(a, seed=0, n_mc=5, figures=paper_figures)
     time.sleep(1.1)  # a creation date, if any were written, would differ now
-    reproduce(b, seed=0, n_mc=5)
+    reproduce(b, seed=0, n_mc=5, figures=paper_figures)
     figs = sorted(p.relative_to(a) for p in (a / "figures").iterdir())
     assert {p.suffix for p in figs} == {".png", ".pdf"} and len(figs) >= 16
     assert "case2_gap.png" in {p.name for p in figs}

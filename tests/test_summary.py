@@ -122,6 +122,30 @@ def test_result_summary_repr_and_pandas(nc_result):
     )
 
 
+def test_summary_takes_plain_arrays(nc_result):
+    """The summary knows no result type: the metrics dict gives what the result gives."""
+    from v2xsafety.experiments.summary import summarize
+
+    plain = {k: np.array(v) for k, v in nc_result.metrics.items()}
+    assert repr(summarize(plain)) == repr(nc_result.summary()) == repr(summarize(nc_result))
+
+
+def test_reproduce_takes_the_figure_drawer(tmp_path):
+    """The experiments never import the plots: the caller hands the drawer in."""
+    with pytest.raises(InputError, match="paper_figures"):
+        reproduce(tmp_path / "a", n_mc=1, figures=True)
+    seen = []
+
+    def draw(results, fig_dir):
+        seen.append((sorted(results), fig_dir))
+        return []
+
+    reproduce(tmp_path / "b", n_mc=2, figures=draw)
+    (keys, fig_dir), = seen
+    assert keys == sorted((c, s) for c in ("case1", "case2") for s in ("NC", "V2I", "SV2I"))
+    assert fig_dir == tmp_path / "b" / "figures"
+
+
 def test_summary_per_follower_of_a_platoon():
     res = simulate_platoon(case_scenario("case2"), scheme="SV2I", n_runs=4, n_trace=0)
     res5 = simulate_platoon(

@@ -104,11 +104,11 @@ def delay_summary(scenario: Scenario, scheme: str) -> dict[str, Any]:
     if d is not None:
         return {"delay_s": float(d), "delay_statistic": "closed form", "delay_p99_s": None}
     from v2xsafety.comm.delivery import first_delays
-    from v2xsafety.traffic.coupling import loaded_delivery
+    from v2xsafety.experiments.warning import warning_delivery
 
     sc = scenario.replace(comm=scenario.comm.replace(scheme=model.name))
     runs = np.arange(SAMPLED_DELAY_RUNS, dtype=np.int64)
-    x = first_delays(loaded_delivery(sc, runs, 1)[0])
+    x = first_delays(warning_delivery(sc, runs, 1, model)[0])
     p50, p99 = np.percentile(x, [50.0, 99.0])
     return {
         "delay_s": float(p50),

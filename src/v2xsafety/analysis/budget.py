@@ -3,14 +3,14 @@
 :func:`latency_budget` finds, per follower, the largest warning delay d (counted from
 the lead's detection of the danger) for which it still stops without collision, and
 with a slip limit K the largest for which its peak slip (front and rear axles) also
-stays at or below K.  It sets the delay directly: while it runs, a private delivery
-model (:class:`FixedDelays`, registered under :data:`BUDGET_SCHEME` for the duration
-of one batch and removed again, never a user-visible scheme) warns every follower of
-run b at exactly ``delays_s[b]``, so one :func:`~v2xsafety.experiments.simulate_platoon`
-batch evaluates many candidate delays at once.  The search is a batched bisection:
-a grid of ``n_grid`` delays over [0, ``max_delay_s``], then grids inside each
-follower's bracket (last safe, first unsafe), repeated until the bracket is within
-``tol_s``.
+stays at or below K.  It sets the delay directly: a delivery model of its own
+(:class:`FixedDelays`, named :data:`BUDGET_SCHEME`, handed to
+:func:`~v2xsafety.experiments.simulate_platoon` as the part itself and never registered,
+so never a user-visible scheme) warns every follower of run b at exactly
+``delays_s[b]``, so one batch evaluates many candidate delays at once.  The search is
+a batched bisection: a grid of ``n_grid`` delays over [0, ``max_delay_s``], then grids
+inside each follower's bracket (last safe, first unsafe), repeated until the bracket is
+within ``tol_s``.
 
 The controller acts on a warning at the step r = ceil(d / T_s) (Sec. 4), so the
 outcome is a step function of d, constant on ((r - 1) T_s, r T_s]: the budget is
@@ -34,12 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from v2xsafety.comm.models import (
-    DeliveryModel,
-    delivery_model,
-    private_delivery_model,
-    scheme_names,
-)
+from v2xsafety.comm.models import DeliveryModel, delivery_model, scheme_names
 from v2xsafety.comm.timing import reception_step
 from v2xsafety.errors import InputError
 
@@ -67,8 +62,8 @@ __all__ = [
     "warning_schemes",
 ]
 
-#: Name of the private delivery model while a budget batch runs (visible to that thread
-#: only, :func:`~v2xsafety.comm.models.private_delivery_model`; never registered).
+#: Name of the budget's own delivery model (handed to ``simulate_platoon`` as the model
+#: itself; never registered, so no ``comm.scheme`` takes it).
 BUDGET_SCHEME = "_budget-fixed-delay"
 #: Candidate delays per batch (the first grid; refinements share one batch per iteration).
 DEFAULT_GRID = 64
@@ -208,7 +203,7 @@ def simulate_delays(scenario: Scenario, delays_s) -> dict[str, np.ndarray]:
     ----------
     scenario : Scenario
         The scenario to simulate as given (see :func:`budget_scenario` for the one the
-        budget uses); its ``comm.scheme`` is replaced by the probe.
+        budget uses); the probe delivers its warnings instead of ``comm.scheme``.
     delays_s : array_like of float, shape (K,)
         Warning delays from the lead's detection [s], finite, >= 0.
 
@@ -224,8 +219,8 @@ def simulate_delays(scenario: Scenario, delays_s) -> dict[str, np.ndarray]:
     d = np.ascontiguousarray(delays_s, dtype=float).reshape(-1)
     if d.size == 0 or not (np.all(np.isfinite(d)) and np.all(d >= 0.0)):
         raise InputError("delays_s is out of range: allowed one or more finite delays >= 0 s")
-    with private_delivery_model(_probe(d)) as name:  # this thread only, never registered
-        res = simulate_platoon(scenario, scheme=name, n_runs=d.size, n_trace=0, warn=False)
+    # the probe is handed in as the part itself: no registry, no lock, any thread
+    res = simulate_platoon(scenario, scheme=_probe(d), n_runs=d.size, n_trace=0, warn=False)
     m = res.metrics
     slip = np.fmax(m["max_slip_front"][:, 1:], m["max_slip_rear"][:, 1:])
     return {
@@ -416,6 +411,61 @@ def _follower_budget(vehicle, criterion, steps, safe, ts) -> FollowerBudget:
     )
 
 
+class _Outcomes:
+    """The outcomes of the delays simulated so far, by controller step (each step once)."""
+
+    def __init__(self, sc: Scenario, ts: float, on_batch: Callable[[int], Any] | None):
+        self.sc, self.ts, self.on_batch = sc, ts, on_batch
+        self.done: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.batches = 0
+
+    def evaluate(self, steps) -> None:
+        """Simulate the steps not run yet, in one batch, warned at ``step * T_s``."""
+        new = np.array(sorted({int(s) for s in steps} - self.done.keys()), dtype=np.int64)
+        if new.size == 0:
+            return
+        out = simulate_delays(self.sc, new * self.ts)
+        self.batches += 1
+        if self.on_batch is not None:
+            self.on_batch(int(new.size))
+        for k, r in enumerate(new):
+            self.done[int(r)] = (out["collision"][k], out["min_gap_m"][k], out["peak_slip"][k])
+
+    def table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Steps (ascending) and their collision, min-gap and peak-slip rows."""
+        steps = np.array(sorted(self.done), dtype=np.int64)
+        coll = np.array([self.done[int(r)][0] for r in steps])
+        gap = np.array([self.done[int(r)][1] for r in steps])
+        slip = np.array([self.done[int(r)][2] for r in steps])
+        return steps, coll, gap, slip
+
+
+def _open_brackets(steps, coll, slip, criteria, n_f: int, ts: float, tol_s: float) -> list:
+    """Each (criterion, follower) bracket (last safe, first unsafe) still wider than the
+    tolerance, as (lo, hi) steps."""
+    open_ = []
+    for _, limit in criteria:
+        ok = _safe(coll, slip, limit)
+        for j in range(n_f):
+            lo, hi = _bracket(steps, ok[:, j])
+            if lo is not None and hi is not None and (hi - lo - 1) * ts > tol_s:
+                open_.append((lo, hi))
+    return open_
+
+
+def _monotonicity_notes(rows: dict[str, list[FollowerBudget]]) -> list[str]:
+    """One note per follower whose outcome is not monotone in the delay."""
+    return [
+        f"follower {b.vehicle}: the {name} outcome is not monotone in the delay "
+        f"(unsafe at {b.first_violation_s[0]:.4g} s, safe again at "
+        f"{b.first_violation_s[1]:.4g} s): the budget is the largest safe delay "
+        "below the first unsafe one"
+        for name, rr in rows.items()
+        for b in rr
+        if not b.monotone
+    ]
+
+
 def latency_budget(
     scenario: Scenario,
     *,
@@ -467,47 +517,22 @@ def latency_budget(
     _check_args(max_slip, tol_s, max_delay_s, n_grid, ts)
     n_f = sc.platoon.n_vehicles - 1
     r_max = reception_step(float(max_delay_s), ts)
-    done: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    batches = 0
-
-    def evaluate(steps) -> None:
-        nonlocal batches
-        new = np.array(sorted({int(s) for s in steps} - done.keys()), dtype=np.int64)
-        if new.size == 0:
-            return
-        out = simulate_delays(sc, new * ts)
-        batches += 1
-        if on_batch is not None:
-            on_batch(int(new.size))
-        for k, r in enumerate(new):
-            done[int(r)] = (out["collision"][k], out["min_gap_m"][k], out["peak_slip"][k])
-
-    def table():
-        steps = np.array(sorted(done), dtype=np.int64)
-        coll = np.array([done[int(r)][0] for r in steps])
-        gap = np.array([done[int(r)][1] for r in steps])
-        slip = np.array([done[int(r)][2] for r in steps])
-        return steps, coll, gap, slip
-
+    outcomes = _Outcomes(sc, ts, on_batch)
     criteria = [("collision", None)] + ([("slip", max_slip)] if max_slip is not None else [])
-    evaluate(np.rint(np.linspace(0, r_max, n_grid)))
+    outcomes.evaluate(np.rint(np.linspace(0, r_max, n_grid)))
     for _ in range(_MAX_ITER):
-        steps, coll, _, slip = table()
-        open_ = []
-        for _, limit in criteria:
-            ok = _safe(coll, slip, limit)
-            for j in range(n_f):
-                lo, hi = _bracket(steps, ok[:, j])
-                if lo is not None and hi is not None and (hi - lo - 1) * ts > tol_s:
-                    open_.append((lo, hi))
+        steps, coll, _, slip = outcomes.table()
+        open_ = _open_brackets(steps, coll, slip, criteria, n_f, ts, tol_s)
         if not open_:
             break
         per = max(4, n_grid // len(open_))
-        evaluate(np.concatenate([np.rint(np.linspace(lo, hi, per + 2))[1:-1] for lo, hi in open_]))
+        outcomes.evaluate(
+            np.concatenate([np.rint(np.linspace(lo, hi, per + 2))[1:-1] for lo, hi in open_])
+        )
     else:  # pragma: no cover - each iteration shrinks every open bracket
         notes.append(f"the bisection stopped after {_MAX_ITER} iterations")
     # a uniform look around the budgets: the figure's curve and the monotonicity check
-    steps, coll, _, slip = table()
+    steps, coll, _, slip = outcomes.table()
     his = [
         _bracket(steps, _safe(coll, slip, limit)[:, j])[1]
         for _, limit in criteria
@@ -515,8 +540,8 @@ def latency_budget(
     ]
     his = [h for h in his if h is not None]
     reach = min(r_max, 2 * max(his)) if his else r_max
-    evaluate(np.rint(np.linspace(0, max(reach, 1), n_grid)))
-    steps, coll, gap, slip = table()
+    outcomes.evaluate(np.rint(np.linspace(0, max(reach, 1), n_grid)))
+    steps, coll, gap, slip = outcomes.table()
     rows = {
         name: [
             _follower_budget(j + 1, name, steps, _safe(coll, slip, limit)[:, j], ts)
@@ -524,15 +549,7 @@ def latency_budget(
         ]
         for name, limit in criteria
     }
-    for name, rr in rows.items():
-        for b in rr:
-            if not b.monotone:
-                notes.append(
-                    f"follower {b.vehicle}: the {name} outcome is not monotone in the delay "
-                    f"(unsafe at {b.first_violation_s[0]:.4g} s, safe again at "
-                    f"{b.first_violation_s[1]:.4g} s): the budget is the largest safe delay "
-                    "below the first unsafe one"
-                )
+    notes += _monotonicity_notes(rows)
     return LatencyBudget(
         scenario=sc,
         followers=rows["collision"],
@@ -546,7 +563,7 @@ def latency_budget(
         collision=coll,
         min_gap_m=gap,
         peak_slip=slip,
-        batches=batches,
+        batches=outcomes.batches,
         notes=notes,
     )
 
@@ -733,7 +750,7 @@ def exceed_probability(
         lies in the 99.9 % Clopper-Pearson interval of the draws; None when empirical)
         and ``budget_s`` (the b used).
     """
-    from v2xsafety.traffic.coupling import loaded_delivery
+    from v2xsafety.experiments.warning import warning_delivery
 
     if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) or n_samples < 1:
         raise InputError(f"n_samples = {n_samples!r} is out of range: allowed an integer >= 1")
@@ -747,7 +764,7 @@ def exceed_probability(
     if len(budgets) != n_f:
         raise InputError(f"budgets_s has {len(budgets)} entries: one per follower ({n_f}) needed")
     runs = np.arange(int(n_samples), dtype=np.int64)
-    x = loaded_delivery(sc, runs, n_f)[0].warning_delay_s
+    x = warning_delivery(sc, runs, n_f, model)[0].warning_delay_s
     emp, ci = [], []
     for m, b in enumerate(budgets):
         k = int(n_samples) if b is None else int(np.count_nonzero(x[:, m] > b))

@@ -17,20 +17,19 @@ r is taken from each run's sampled warning delay.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from v2xsafety.analysis.bounds import scheme_bounds
-from v2xsafety.comm.models import delivery_model, scheme_names
+from v2xsafety.comm.models import delivery_model
 from v2xsafety.comm.params import PAPER_SCHEMES
 from v2xsafety.comm.timing import reception_step
 
 if TYPE_CHECKING:
     from v2xsafety.scenario.schema import Scenario
 
-__all__ = ["compare_runs", "random_scenarios", "bound_vs_simulation", "bound_figure"]
+__all__ = ["compare_runs", "random_scenarios", "bound_vs_simulation"]
 
 
 def compare_runs(scenario: Scenario, scheme: str, n_runs: int = 1) -> dict[str, np.ndarray]:
@@ -174,40 +173,3 @@ def bound_vs_simulation(
             "bound_abs_error_median_m": float(np.median(np.abs(err[sel]))),
         }
     return {"rows": arr, "summary": summary}
-
-
-def bound_figure(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
-    """Scatter of analytic vs simulated standstill gap (PNG + PDF) in ``out_dir``."""
-    from v2xsafety.comm.models import scheme_colour
-    from v2xsafety.plots.figures import plt, save_figure
-
-    r = result["rows"]
-    free = ~r["collision"].astype(bool)
-    if not free.any():
-        from v2xsafety.errors import InputError
-
-        raise InputError(
-            "bound-vs-simulation figure: no collision-free run with a danger inside "
-            "sim.horizon_s to plot (check danger.mode, danger.rate_per_s and the gaps)"
-        )
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
-    for ax, key, title in (
-        (axes[0], "envelope_m", "envelope at the simulated peak slip"),
-        (axes[1], "bound_m", "corrected eq. (final_relative_distance)"),
-    ):
-        is_random = r["random"].astype(bool)
-        for s in [s for s in scheme_names() if s in set(r["scheme"].tolist())]:
-            for src, member, mk in (("scenario", ~is_random, "o"), ("random", is_random, ".")):
-                sel = free & (r["scheme"] == s) & member
-                if sel.any():
-                    ax.scatter(r["final_gap_m"][sel], r[key][sel], s=18 if mk == "o" else 10,
-                               marker=mk, color=scheme_colour(s), label=f"{s} ({src})")  # fmt: skip
-        lo = float(min(r["final_gap_m"][free].min(), r[key][free].min(), 0.0))
-        hi = float(max(r["final_gap_m"][free].max(), r[key][free].max()))
-        ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="analytic = simulated")
-        ax.set_xlabel("simulated standstill gap [m]")
-        ax.set_ylabel("analytic standstill gap [m]")
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper left")
-    return save_figure(fig, Path(out_dir) / "bound_vs_simulation")

@@ -120,8 +120,9 @@ def run(args: argparse.Namespace) -> int:
     out["warnings"] = road_warnings(b)
     out.update(b)  # keys NC, V2I, SV2I (and any other scheme's) at the top level as well
     if args.figure is not None:
-        from v2xsafety.analysis.validation import bound_figure, bound_vs_simulation
+        from v2xsafety.analysis.validation import bound_vs_simulation
         from v2xsafety.io import write_table
+        from v2xsafety.plots.validation import bound_figure
 
         res = bound_vs_simulation(
             {sc.name: sc}, n_random=args.random, seed=args.seed, schemes=tuple(b)

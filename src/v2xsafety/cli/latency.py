@@ -246,10 +246,10 @@ def run(args: argparse.Namespace) -> int:
         check_traffic_steps(sc.traffic)
     idx = np.arange(args.samples, dtype=np.int64)
     if model.meets_traffic_load and sc.traffic.source != "constant":
-        from v2xsafety.traffic.coupling import loaded_delivery
+        from v2xsafety.experiments.warning import warning_delivery
 
         # each sample meets the SUMO load (and, if transient, the queue) at a random instant
-        delivery = loaded_delivery(sc, idx, 1)[0]
+        delivery = warning_delivery(sc, idx, 1, model)[0]
     else:
         delivery = _sample_in_chunks(sc.comm, seed, args.samples, json=args.json)
     d = first_delays(delivery)

@@ -94,6 +94,10 @@ def run(args: argparse.Namespace) -> int:
     from v2xsafety.outdir import open_output
     from v2xsafety.scenario import load_scenario
 
+    draw = None  # the figures' drawer is wired here, at the top (docs/model.md, layers)
+    if not args.no_figures:
+        from v2xsafety.plots.figures import paper_figures as draw
+
     load_scenario(None, args.overrides)  # validate the overrides before any work
     check_reproduce([case_scenario(c, args.overrides) for c in CASES], args.runs)
     txn = open_output(args.out, "--out", seed=args.seed)  # checked and locked before any work
@@ -103,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             n_mc=args.runs,
             overrides=args.overrides,
-            figures=not args.no_figures,
+            figures=draw,
             show_progress=False if args.json else None,
         )
         txn.seed = res.results[("case1", "NC")].scenario.sim.seed

@@ -102,7 +102,7 @@ def simulate_in_chunks(sc, n_runs: int, *, chunk: int = CHUNK_RUNS, json: bool =
     concatenated in run order; run 0's trace comes from the first chunk.  Keeps every
     run's arrays: ``run`` itself streams them (:func:`iter_chunks`).
     """
-    from v2xsafety.experiments.platoon import PlatoonResult
+    from v2xsafety.experiments.result import PlatoonResult
 
     parts = list(iter_chunks(sc, n_runs, chunk=chunk, json=json, enabled=enabled))
     if len(parts) == 1:
@@ -119,6 +119,7 @@ def simulate_in_chunks(sc, n_runs: int, *, chunk: int = CHUNK_RUNS, json: bool =
         time_s=head.time_s,
         traces=head.traces,
         extras={k: cat(k, [p.extras.get(k) for p in parts]) for k in head.extras},
+        model_name=head.model_name,
     )
 
 

@@ -139,8 +139,10 @@ def run(args: argparse.Namespace) -> int:
         specs = [str(Path(p).resolve()) if p.endswith(".py") else p for p in args.plugin]
         os.environ[ENV_VAR] = ",".join(filter(None, [os.environ.get(ENV_VAR, ""), *specs]))
     parts = txn.persistent_dir("parts") if txn is not None else None
+    from v2xsafety.plugins import load_plugins  # each worker loads the user's parts
+
     res = run_sweep(base, axes, schemes=schemes, n_runs=args.runs, dask_address=args.dask,
-                    progress=bar, parts_dir=parts)  # fmt: skip
+                    progress=bar, parts_dir=parts, worker_setup=load_plugins)  # fmt: skip
     if res.stale_parts:
         print(
             f"note: {len(res.stale_parts)} part(s) in {parts} belong to other configurations "

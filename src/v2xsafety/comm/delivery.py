@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.comm.loss import apply_loss, apply_penetration
-from v2xsafety.comm.models import delivery_model
+from v2xsafety.comm.models import DeliveryModel, delivery_model
 from v2xsafety.comm.params import CommParams
 from v2xsafety.comm.queueing import _scenarios, _seed
 from v2xsafety.errors import InputError
@@ -160,6 +160,7 @@ def sample_delivery(
     n_followers: int,
     arrival_rate_hz: np.ndarray | None = None,
     in_system: np.ndarray | None = None,
+    model: DeliveryModel | None = None,
 ) -> WarningDelivery:
     """Sample the warning's delivery to every follower of every scenario.
 
@@ -183,6 +184,9 @@ def sample_delivery(
         :func:`v2xsafety.traffic.coupling.queue_draws`); replaces the stationary draw of
         N (V2I with ``comm.queue_model = "stationary"`` only), and then
         ``arrival_rate_hz`` is not used.
+    model : DeliveryModel, optional
+        The delivery model to ask (registered or not); default the registry's
+        ``comm.scheme``.  It is asked once, for every run and follower.
 
     Returns
     -------
@@ -198,27 +202,13 @@ def sample_delivery(
     sc = _scenarios(scenario_indices)
     s = _seed(seed)
     n, n_f = sc.shape[0], int(n_followers)
-    if in_system is not None:
-        in_system = np.ascontiguousarray(in_system, dtype=np.int64)
-        if in_system.shape != (n,) or np.any(in_system < 0):
-            raise InputError(
-                f"in_system has shape {in_system.shape}: one count >= 0 per scenario, ({n},), "
-                "needed"
-            )
-    if arrival_rate_hz is None or in_system is not None:
-        lam = np.full(n, comm.arrival_rate_hz)
-    else:
-        lam = np.ascontiguousarray(arrival_rate_hz, dtype=float)
-        if lam.shape != (n,):
-            raise InputError(
-                f"arrival_rate_hz has shape {lam.shape}: one rate per scenario, ({n},), needed"
-            )
-        if not np.all((lam >= 0) & (lam < comm.service_rate_hz)):
-            raise InputError(
-                f"arrival_rate_hz = {lam.max()!r} is out of range: allowed "
-                f"[0, comm.service_rate_hz = {comm.service_rate_hz!r}) 1/s (rate stability)"
-            )
-    model = delivery_model(comm.scheme)
+    lam, in_system = _checked_load(comm, n, arrival_rate_hz, in_system)
+    if model is None:
+        model = delivery_model(comm.scheme)
+    elif not isinstance(model, DeliveryModel):
+        raise InputError(
+            f"delivery model {model!r} is not a DeliveryModel (v2xsafety.comm.models.base)"
+        )
     if model.has_warning and comm.base_station_in_range:
         model_s = _model_warned(model, comm, s, sc, n_f, lam, in_system)
         warned = model_s
@@ -239,7 +229,35 @@ def sample_delivery(
     )  # fmt: skip
     if not comm.perfect_handover:
         attempts[~np.isfinite(warned)] = 0  # missed in the handover: never received
-    return WarningDelivery(start, warned, comm.scheme, attempts, model_s)
+    return WarningDelivery(start, warned, model.name, attempts, model_s)
+
+
+def _checked_load(
+    comm: CommParams, n: int, arrival_rate_hz, in_system
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The load each of ``n`` runs' warnings meets, checked: lambda per run [1/s] (the
+    constant ``comm.arrival_rate_hz`` unless given, and not used with ``in_system``) and
+    the packets in the system, or None."""
+    if in_system is not None:
+        in_system = np.ascontiguousarray(in_system, dtype=np.int64)
+        if in_system.shape != (n,) or np.any(in_system < 0):
+            raise InputError(
+                f"in_system has shape {in_system.shape}: one count >= 0 per scenario, ({n},), "
+                "needed"
+            )
+    if arrival_rate_hz is None or in_system is not None:
+        return np.full(n, comm.arrival_rate_hz), in_system
+    lam = np.ascontiguousarray(arrival_rate_hz, dtype=float)
+    if lam.shape != (n,):
+        raise InputError(
+            f"arrival_rate_hz has shape {lam.shape}: one rate per scenario, ({n},), needed"
+        )
+    if not np.all((lam >= 0) & (lam < comm.service_rate_hz)):
+        raise InputError(
+            f"arrival_rate_hz = {lam.max()!r} is out of range: allowed "
+            f"[0, comm.service_rate_hz = {comm.service_rate_hz!r}) 1/s (rate stability)"
+        )
+    return lam, None
 
 
 def _model_warned(model, comm, seed, runs, n_f, lam, in_system) -> np.ndarray:

@@ -9,7 +9,8 @@ __getattr__, __dir__, __all__ = attach(
     __name__,
     {
         "engine": ["METRICS", "TRACE_CHANNELS"],
-        "platoon": ["PlatoonResult", "danger_times", "simulate_platoon"],
+        "platoon": ["danger_times", "simulate_platoon"],
+        "result": ["PlatoonResult"],
         "metrics": ["follower_metrics"],
         "paper": ["CASES", "case_scenario", "reproduce"],
         "summary": ["FollowerSummary"],

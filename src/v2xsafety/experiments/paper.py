@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib.resources
 import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,8 +21,10 @@ from typing import Any
 import numpy as np
 
 from v2xsafety.comm.params import PAPER_SCHEMES as SCHEMES  # the paper's three, by definition
+from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import METRICS
-from v2xsafety.experiments.platoon import EquilibriumWarning, PlatoonResult, simulate_platoon
+from v2xsafety.experiments.platoon import EquilibriumWarning, simulate_platoon
+from v2xsafety.experiments.result import PlatoonResult
 from v2xsafety.experiments.summary import clopper_pearson
 from v2xsafety.io import write_json, write_table
 from v2xsafety.progress import progress
@@ -37,6 +40,10 @@ __all__ = [
 ]
 
 CASES = ("case1", "case2")
+
+#: ``figures(results, fig_dir) -> files``: draws the paper's figures of a reproduction
+#: (:func:`v2xsafety.plots.figures.paper_figures`), handed to :func:`reproduce`.
+FigureDrawer = Callable[[Mapping[tuple[str, str], PlatoonResult], Path], list[Path]]
 SUMMARY_COLUMNS = (
     "warning_delay_s",
     "collision",
@@ -122,7 +129,7 @@ def reproduce(
     seed: int | None = 0,
     n_mc: int = 200,
     overrides: list[str] | tuple[str, ...] = (),
-    figures: bool = True,
+    figures: FigureDrawer | bool | None = None,
     show_progress: bool | None = None,
 ) -> ReproduceResult:
     """Run both cases under every scheme; write metrics, traces, figures and scenarios.
@@ -138,11 +145,23 @@ def reproduce(
         Monte Carlo runs per case and scheme (run 0 is the representative run).
     overrides : sequence of str
         ``section.key=value`` applied to both cases.
-    figures : bool
-        Draw the paper's figures.
+    figures : callable, optional
+        Draws the paper's figures: ``figures(results, out_dir / "figures")`` returns the
+        files it wrote, ``results`` mapping (case, scheme) to its :class:`PlatoonResult`;
+        pass :func:`v2xsafety.plots.figures.paper_figures` (what ``v2xsafety reproduce``
+        does).  None or False: no figures.  Handed in by the caller, so that the
+        experiments never import the plots above them (docs/model.md, layers).
     show_progress : bool, optional
         Draw a bar per case and scheme on stderr (default: iff stderr is a terminal).
     """
+    if figures is True:
+        raise InputError(
+            "figures = True is out of range: pass the drawer, "
+            "figures=v2xsafety.plots.figures.paper_figures (or None for no figures)"
+        )
+    draw = figures or None
+    if draw is not None and not callable(draw):
+        raise InputError(f"figures = {figures!r} is out of range: allowed a callable or None")
     out = Path(out_dir) if out_dir is not None else None
     seed_ov = [] if seed is None else [f"sim.seed={seed}"]
     scenarios = {c: case_scenario(c, [*overrides, *seed_ov]) for c in CASES}
@@ -154,42 +173,54 @@ def reproduce(
     files: list[Path] = []
     jobs = [(c, s) for c in CASES for s in SCHEMES]
     for case, scheme in progress(jobs, label="reproduce", unit="case", enabled=show_progress):
-        with warnings.catch_warnings():
-            # both cases start off the spacing equilibrium by the paper's design (20 m gap,
-            # 10 m standstill spacing): documented in docs/assumptions.md, not news here
-            warnings.simplefilter("ignore", EquilibriumWarning)
-            res = simulate_platoon(scenarios[case], scheme=scheme, n_runs=n_mc, n_trace=1)
+        res = _run_case(scenarios[case], scheme, n_mc)
         results[(case, scheme)] = res
-        rows["case"].append(case)
-        rows["scheme"].append(scheme)
-        for m in METRICS:
-            v = res.metrics[m][0, 1]
-            rows[m].append(bool(v) if m == "collision" else float(v))
-        summ = _summary(res)
-        mc_rows["case"].append(case)
-        mc_rows["scheme"].append(scheme)
-        for k, v in summ.items():
-            mc_rows.setdefault(k, []).append(v)
+        _add_rows(rows, mc_rows, case, scheme, res)
         if out is not None:
             meta = {"scenario": dump_scenario(res.scenario)}
             files.append(write_table(trace_path(out, case, scheme), res.trace_table(0), meta))
             files.append(write_scenario(res.scenario, out / "scenarios" / f"{case}_{scheme}.toml"))
     if out is not None:
-        meta = {f"scenario.{c}_{s}": dump_scenario(r.scenario) for (c, s), r in results.items()}
-        files.append(write_table(out / "metrics.csv", rows))
-        files.append(write_table(out / "metrics.parquet", rows, meta))
-        files.append(write_table(out / "montecarlo.csv", mc_rows))
-        files.append(write_table(out / "montecarlo.parquet", mc_rows, meta))
-        used_seed = scenarios[CASES[0]].sim.seed
-        files.append(
-            write_json(
-                out / "run.json", {"seed": used_seed, "n_mc": n_mc, "overrides": list(overrides)}
-            )
-        )
-        if figures:
-            from v2xsafety.plots.figures import case1_figures, case2_figures
-
-            fig_dir = out / "figures"
-            files += case1_figures({s: results[("case1", s)] for s in SCHEMES}, fig_dir)
-            files += case2_figures({s: results[("case2", s)] for s in SCHEMES}, fig_dir)
+        run = {"seed": scenarios[CASES[0]].sim.seed, "n_mc": n_mc, "overrides": list(overrides)}
+        files += _write_tables(out, results, rows, mc_rows, run)
+        if draw is not None:
+            files += list(draw(results, out / "figures"))
     return ReproduceResult(rows=rows, mc_rows=mc_rows, results=results, files=files)
+
+
+def _run_case(sc: Scenario, scheme: str, n_mc: int) -> PlatoonResult:
+    """One case under one scheme: ``n_mc`` runs, run 0 traced."""
+    with warnings.catch_warnings():
+        # both cases start off the spacing equilibrium by the paper's design (20 m gap,
+        # 10 m standstill spacing): documented in docs/assumptions.md, not news here
+        warnings.simplefilter("ignore", EquilibriumWarning)
+        return simulate_platoon(sc, scheme=scheme, n_runs=n_mc, n_trace=1)
+
+
+def _add_rows(rows: dict, mc_rows: dict, case: str, scheme: str, res: PlatoonResult) -> None:
+    """Append run 0's follower metrics to ``rows`` and the Monte Carlo summary to
+    ``mc_rows`` (in place)."""
+    rows["case"].append(case)
+    rows["scheme"].append(scheme)
+    for m in METRICS:
+        v = res.metrics[m][0, 1]
+        rows[m].append(bool(v) if m == "collision" else float(v))
+    mc_rows["case"].append(case)
+    mc_rows["scheme"].append(scheme)
+    for k, v in _summary(res).items():
+        mc_rows.setdefault(k, []).append(v)
+
+
+def _write_tables(
+    out: Path, results: dict, rows: dict, mc_rows: dict, run: dict[str, Any]
+) -> list[Path]:
+    """metrics.csv/.parquet, montecarlo.csv/.parquet (every scenario in the Parquet
+    metadata) and run.json, in that order."""
+    meta = {f"scenario.{c}_{s}": dump_scenario(r.scenario) for (c, s), r in results.items()}
+    return [
+        write_table(out / "metrics.csv", rows),
+        write_table(out / "metrics.parquet", rows, meta),
+        write_table(out / "montecarlo.csv", mc_rows),
+        write_table(out / "montecarlo.parquet", mc_rows, meta),
+        write_json(out / "run.json", run),
+    ]

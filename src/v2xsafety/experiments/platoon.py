@@ -1,5 +1,11 @@
 """Python shell of the scenario engine: validate, draw randomness, build arrays, run, wrap.
 
+:func:`simulate_platoon` orchestrates one batch, top down: the parts (``_with_scheme``,
+``_with_law``, ``_law_batch``), the warning's way (:mod:`v2xsafety.experiments.warning`),
+the engine's arrays and run (``_run_engine``: ``_initial_state``, ``_engine_config``,
+:func:`~v2xsafety.experiments.engine.run_kernel`), the derived metrics, and the result
+(:class:`~v2xsafety.experiments.result.PlatoonResult`).
+
 >>> from v2xsafety.scenario import load_scenario
 >>> from v2xsafety.experiments import simulate_platoon
 >>> res = simulate_platoon(load_scenario("scenarios/case2.toml"), scheme="SV2I")  # doctest: +SKIP
@@ -9,16 +15,14 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from v2xsafety.comm.models import delivery_model
-from v2xsafety.comm.timing import reception_steps
+from v2xsafety.comm.models import DeliveryModel, delivery_model
 from v2xsafety.constants import KPH
 from v2xsafety.control.consensus import adjacency, require_stable
 from v2xsafety.control.laws import get_law, pack_law_row
+from v2xsafety.control.laws.base import ControlLaw
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import (
     C_ALWAYS,
@@ -39,24 +43,26 @@ from v2xsafety.experiments.engine import (
     C_REST,
     C_SUB,
     KERNEL_METRICS,
-    METRICS,
     NCFG,
-    TRACE_CHANNELS,
     init_rows,
     run_kernel,
+)
+from v2xsafety.experiments.result import PlatoonResult
+from v2xsafety.experiments.warning import (
+    EventSteps,
+    event_steps,
+    resolve_model,
+    warning_delivery,
 )
 from v2xsafety.rng import STREAM_DANGER, uniforms
 from v2xsafety.scenario.lead import lead_program
 from v2xsafety.scenario.schema import Scenario
-from v2xsafety.tables import nullable
-from v2xsafety.traffic.coupling import loaded_delivery
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.braking import (
     pack_platoon_vehicles,
     vehicle_lateral_reserve,
     vehicle_lengths,
 )
-from v2xsafety.vehicle.injury import platoon_injury_risk
 
 __all__ = [
     "PlatoonResult",
@@ -66,140 +72,6 @@ __all__ = [
     "HorizonWarning",
     "initial_requests",
 ]
-
-NEVER = np.iinfo(np.int64).max // 4  # controller step of an event that never happens
-
-
-@dataclass
-class PlatoonResult:
-    """Output of :func:`simulate_platoon`.
-
-    Attributes
-    ----------
-    scenario : Scenario
-        The resolved scenario (scheme applied).
-    run_ids : ndarray, shape (B,)
-        Monte Carlo scenario indices of the runs.
-    metrics : dict of str -> ndarray, shape (B, N)
-        Per-vehicle metrics (see :data:`v2xsafety.experiments.engine.METRICS`);
-        follower metrics are measured against the predecessor.
-    time_s : ndarray, shape (S,)
-        Sample times of the traces [s].
-    traces : ndarray, shape (n_trace, N, S, len(TRACE_CHANNELS))
-        Traces of the first ``n_trace`` runs.
-    """
-
-    scenario: Scenario
-    run_ids: np.ndarray
-    metrics: dict[str, np.ndarray]
-    time_s: np.ndarray
-    traces: np.ndarray
-    extras: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def scheme(self) -> str:
-        return self.scenario.comm.scheme
-
-    def follower_table(self) -> dict[str, np.ndarray]:
-        """One row per (run, follower): columns run, vehicle, scheme, then the metrics.
-
-        Then ``injury_risk_mais3``: P(MAIS 3+) of an occupant from the follower's largest
-        impact delta-v (:mod:`v2xsafety.vehicle.injury`, NHTSA DOT HS 813 219), 0 without
-        an impact, NaN with ``contact.enabled = false``.  Then, when known,
-        ``arrival_rate_hz`` and ``queue_in_system`` (the LTE load) and
-        ``warning_attempts``: the transmission attempts the received warning took (1 = the
-        first, j + 1 after j DENM repetitions), 0 when the follower never received it.
-
-        Float columns are NaN where a value did not happen or does not apply (each column's
-        meaning in ``docs/outputs.md``); Parquet and CSV files store those as null
-        (:func:`v2xsafety.tables.nullable`).
-        """
-        nb, n = self.metrics["collision"].shape
-        runs = np.repeat(self.run_ids, n - 1)
-        veh = np.tile(np.arange(1, n), nb)
-        cols: dict[str, Any] = {"run": runs, "vehicle": veh, "scheme": [self.scheme] * len(veh)}
-        for m in METRICS:
-            col = self.metrics[m][:, 1:].reshape(-1)
-            cols[m] = col.astype(bool) if m in ("collision", "stopped") else nullable(col)
-        mt = self.metrics
-        risk = platoon_injury_risk(mt["collision"], mt["impacts"], mt["max_impact_delta_v_mps"])
-        cols["injury_risk_mais3"] = nullable(
-            risk[:, 1:].reshape(-1) if self.scenario.contact.enabled else np.full(len(veh), np.nan)
-        )
-        lam = self.extras.get("arrival_rate_hz")
-        if lam is not None and self.scenario.traffic.source != "constant":
-            cols["arrival_rate_hz"] = np.repeat(lam, n - 1)  # the load the warning met
-        n_q = self.extras.get("in_system")
-        if n_q is not None:
-            cols["queue_in_system"] = np.repeat(n_q, n - 1)  # packets it queued behind
-        att = self.extras.get("warning_attempts")
-        if att is not None:  # attempts the received warning took; 0 = never received
-            cols["warning_attempts"] = np.asarray(att).reshape(-1)
-        return cols
-
-    def summary(self):
-        """Statistics per follower with 95 % intervals (:mod:`v2xsafety.experiments.summary`).
-
-        Returns
-        -------
-        tuple of FollowerSummary
-            One per follower (vehicles 1..N-1): ``n_runs``, ``n_collisions``,
-            ``p_collision`` with its Clopper-Pearson ``p_collision_ci95``, and the
-            distributions (mean, Student-t ``ci95``, p05/p50/p95) of ``impact_speed_mps``
-            (collided runs) [m/s], ``min_gap_m`` [m], ``peak_slip`` and
-            ``lateral_reserve`` [-]; ``.to_dict()`` gives a plain dict.
-        """
-        from v2xsafety.experiments.summary import summarize
-
-        return summarize(self)
-
-    def to_pandas(self):
-        """:meth:`follower_table` as a pandas DataFrame, one row per (run, follower)."""
-        from v2xsafety.experiments.summary import to_pandas
-
-        return to_pandas(self)
-
-    def __repr__(self) -> str:
-        from v2xsafety.experiments.summary import result_repr
-
-        return result_repr(self)
-
-    def trace_table(self, run: int = 0) -> dict[str, np.ndarray]:
-        """Long-format trace of one traced run: time_s, vehicle, then every channel.
-
-        ``full_braking`` (bool) marks the samples where the vehicle requests full braking
-        (whatever the brakes, ABS and tyres give); ``requested_accel_mps2`` is null there
-        and only there, a finite request [m/s^2] elsewhere.  ``abs_front``/``abs_rear`` are
-        the ABS phase codes; ``fz_front_n``/``fz_rear_n`` the axle loads [N] and
-        ``pitch_rad`` the body's pitch angle [rad, nose down], eq. (1.3)/(1.3b).  Every
-        column in ``docs/outputs.md``.
-        """
-        if not 0 <= run < self.traces.shape[0] or not np.isfinite(self.traces[run]).any():
-            raise InputError(
-                f"run {run} has no trace: traced runs are 0..{self.traces.shape[0] - 1}"
-            )
-        _, n, s, _ = self.traces.shape
-        cols: dict[str, Any] = {
-            "time_s": np.tile(self.time_s, n),
-            "vehicle": np.repeat(np.arange(n), s),
-        }
-        for c, name in enumerate(TRACE_CHANNELS):
-            cols[name] = _channel(name, self.traces[run, :, :, c].reshape(-1))
-        return cols
-
-    def vehicle_trace(self, vehicle: int, run: int = 0) -> dict[str, np.ndarray]:
-        """Trace of one vehicle of one traced run, channel name -> array over ``time_s``."""
-        return {
-            name: _channel(name, self.traces[run, vehicle, :, c])
-            for c, name in enumerate(TRACE_CHANNELS)
-        }
-
-
-def _channel(name: str, values: np.ndarray) -> np.ndarray:
-    """A trace channel as output: ``full_braking`` as bool, the others nullable floats."""
-    if name == "full_braking":
-        return values == 1.0
-    return nullable(values)
 
 
 def _law_rows(law_row: np.ndarray, n_runs: int, rows: np.ndarray | None, name: str) -> np.ndarray:
@@ -328,7 +200,8 @@ def danger_times(scenario: Scenario, run_ids: np.ndarray) -> np.ndarray:
 def simulate_platoon(
     scenario: Scenario,
     *,
-    scheme: str | None = None,
+    scheme: str | DeliveryModel | None = None,
+    law: str | ControlLaw | None = None,
     n_runs: int = 1,
     first_run: int = 0,
     n_trace: int = 1,
@@ -338,12 +211,23 @@ def simulate_platoon(
 ) -> PlatoonResult:
     """Simulate the platoon of ``scenario`` for ``n_runs`` Monte Carlo runs.
 
+    The warning's way (danger, cell load, delivery model, reception steps) is that of
+    :mod:`v2xsafety.experiments.warning`; the model is asked once per batch.
+
     Parameters
     ----------
     scenario : Scenario
         Validated scenario; ``sim.seed`` seeds every draw.
-    scheme : {"NC", "V2I", "SV2I"}, optional
-        Overrides ``comm.scheme`` (any letter case).
+    scheme : str or DeliveryModel, optional
+        Overrides ``comm.scheme``: a registered name (any letter case) or the model
+        itself (as :func:`scipy.integrate.solve_ivp` takes a method's name or class).
+        A model not registered under its name needs no registration: the result's
+        ``scenario`` keeps its ``comm.scheme`` and :attr:`PlatoonResult.scheme` names
+        the model.
+    law : str or ControlLaw, optional
+        Overrides ``controller.law`` likewise: a registered name or the law itself
+        (:class:`v2xsafety.control.laws.base.ControlLaw`); an unregistered law packs
+        its row from the scenario with its own ``pack``.
     n_runs : int
         Number of runs B.  Run ``first_run + b`` depends only on the seed and its
         index, never on ``n_runs`` or on the thread count.
@@ -363,23 +247,108 @@ def simulate_platoon(
         equilibrium, vehicles still moving at the horizon); searches that run many
         candidate scenarios (tuning, budget) pass False.
     """
-    if scheme is not None:
-        name = delivery_model(str(scheme)).name  # any registered model, any letter case
-        scenario = scenario.replace(comm=scenario.comm.replace(scheme=name))
+    sc, model, private = _with_scheme(scenario, scheme)
+    sc, law = _with_law(sc, law)
+    run_ids = _run_ids(sc, n_runs, first_run)
+    n = sc.platoon.n_vehicles
+    W = adjacency(n, sc.controller.topology)
+    if law.name == "consensus":  # the closed loop (2) is the consensus law's
+        require_stable(sc.controller, n)
+    law_row = _packed_row(law, sc)
+    law_batch = _law_batch(law, law_row, run_ids, gain_rows, law_rows)
+    if warn:
+        _equilibrium_warning(sc, law, law_row, W)
+    # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
+    t_danger = danger_times(sc, run_ids)
+    delivery, lam, n_q = warning_delivery(sc, run_ids, n - 1, model)
+    steps = event_steps(t_danger, delivery, sc.controller.sample_time_s)
+    n_trace = int(min(max(n_trace, 0), n_runs))
+    metrics, trace = _run_engine(sc, law, law_batch, W, steps, run_ids, n_trace)
+    if warn:
+        _moving_warning(metrics["stopped"], sc.sim.horizon_s)
+    _add_derived_metrics(sc, metrics, steps.has_danger, delivery)
+    return PlatoonResult(
+        scenario=sc,
+        run_ids=run_ids,
+        metrics=metrics,
+        time_s=np.arange(trace.shape[2]) * sc.sim.dt_s * sc.sim.trace_every,
+        traces=trace[:n_trace],
+        extras={
+            "danger_time_s": t_danger,
+            "warned": delivery.warned,
+            "warning_attempts": delivery.attempts,
+            "arrival_rate_hz": lam,  # the load the warnings met (None: not a queue's)
+            "in_system": n_q,
+        },
+        model_name=model.name if private else None,
+    )
+
+
+def _with_scheme(
+    scenario: Scenario, scheme: str | DeliveryModel | None
+) -> tuple[Scenario, DeliveryModel, bool]:
+    """The scenario with ``scheme`` applied, its delivery model, and whether that model
+    is private (not registered under its name: ``comm.scheme`` is then left as it is)."""
+    if scheme is None:
+        return scenario, delivery_model(scenario.comm.scheme), False
+    model, registered = resolve_model(scheme)
+    if not registered:
+        return scenario, model, True
+    return scenario.replace(comm=scenario.comm.replace(scheme=model.name)), model, False
+
+
+def _with_law(scenario: Scenario, law: str | ControlLaw | None) -> tuple[Scenario, ControlLaw]:
+    """The scenario with ``law`` applied (a registered one) and the law itself."""
+    if law is None:
+        return scenario, get_law(scenario.controller.law)
+    if isinstance(law, ControlLaw):
+        try:
+            registered = get_law(law.name) is law
+        except InputError:
+            registered = False
+        if not registered:
+            return scenario, law
+    else:
+        law = get_law(law)
+    if law.name == scenario.controller.law:
+        return scenario, law
+    return scenario.replace(controller=scenario.controller.replace(law=law.name)), law
+
+
+def _run_ids(sc: Scenario, n_runs: int, first_run: int) -> np.ndarray:
+    """The batch's run indices, ``first_run`` .. ``first_run + n_runs - 1``."""
     if n_runs < 1:
         raise InputError(f"n_runs = {n_runs} is out of range: allowed [1, inf)")
     if first_run < 0:
         raise InputError(f"first_run = {first_run} is out of range: allowed [0, inf)")
-    sc = scenario
-    n = sc.platoon.n_vehicles
-    if n < 2:
+    if sc.platoon.n_vehicles < 2:
         raise InputError("platoon.initial_speeds_kph has 1 entry: at least 2 vehicles needed")
-    run_ids = np.arange(first_run, first_run + n_runs, dtype=np.int64)
-    law = get_law(sc.controller.law)
-    W = adjacency(n, sc.controller.topology)
-    if law.name == "consensus":  # the closed loop (2) is the consensus law's
-        require_stable(sc.controller, n)
-    law_row = pack_law_row(sc)
+    return np.arange(first_run, first_run + n_runs, dtype=np.int64)
+
+
+def _packed_row(law: ControlLaw, sc: Scenario) -> np.ndarray:
+    """The law's packed parameter row for ``sc`` (:func:`pack_law_row` for a registered
+    law that ``controller.law`` names; the law's own ``pack`` otherwise, checked alike)."""
+    if get_law(sc.controller.law) is law:
+        return pack_law_row(sc)
+    row = np.asarray(law.pack(sc), dtype=np.float64)
+    if row.ndim != 1 or row.size < 1 or not np.all(np.isfinite(row)):
+        raise InputError(
+            f"law {law.name!r}: its pack() must give a non-empty row of finite numbers, "
+            f"got shape {row.shape}"
+        )
+    return row
+
+
+def _law_batch(
+    law: ControlLaw,
+    law_row: np.ndarray,
+    run_ids: np.ndarray,
+    gain_rows: np.ndarray | None,
+    law_rows: np.ndarray | None,
+) -> np.ndarray:
+    """One packed law row per run: the scenario's, ``law_rows``, or consensus gains."""
+    n_runs = run_ids.shape[0]
     if gain_rows is not None:
         if law.name != "consensus" or law_rows is not None:
             raise InputError("gain_rows is for controller.law = 'consensus' without law_rows")
@@ -387,58 +356,38 @@ def simulate_platoon(
         if g.shape != (n_runs, 6) or not np.all(np.isfinite(g)):
             raise InputError(f"gain_rows has shape {g.shape}: expected ({n_runs}, 6) finite gains")
         law_rows = np.column_stack([np.full(n_runs, law_row[0]), g])
-    law_batch = _law_rows(law_row, n_runs, law_rows, "law_rows")
-    if 0 <= law.run_column < law_batch.shape[1]:  # a law keying its own random draws
-        law_batch = law_batch.copy()
-        law_batch[:, law.run_column] = run_ids
-    if warn:
-        _equilibrium_warning(sc, law, law_row, W)
+    batch = _law_rows(law_row, n_runs, law_rows, "law_rows")
+    if 0 <= law.run_column < batch.shape[1]:  # a law keying its own random draws
+        batch = batch.copy()
+        batch[:, law.run_column] = run_ids
+    return batch
 
-    # randomness: danger times and warning delays, keyed by (seed, run, vehicle)
-    ts = sc.controller.sample_time_s
-    t_danger = danger_times(sc, run_ids)
-    delivery, queue = loaded_delivery(sc, run_ids, n - 1)
-    # integer controller steps (Sec. 4): the danger acts at the first step at or after it,
-    # follower i at k_danger + r_i with r_i = ceil(delay_i / T_s); NEVER if no danger
-    has_danger = np.isfinite(t_danger)
-    k_danger = np.full(n_runs, NEVER, dtype=np.int64)
-    k_danger[has_danger] = reception_steps(t_danger[has_danger], ts)
-    inform_k = np.full((n_runs, n), NEVER, dtype=np.int64)
-    inform_k[has_danger, 0] = k_danger[has_danger]
-    inform_k[has_danger, 1:] = k_danger[has_danger, None] + reception_steps(
-        delivery.informed_s[has_danger], ts
-    )
-    # the add-on switches on at the warning's reception step (which may come after the
-    # follower has reacted to the brake lights, over an overloaded queue); never under NC
-    addon_k = np.full((n_runs, n), NEVER, dtype=np.int64)
-    if sc.comm.scheme != "NC":
-        got = has_danger[:, None] & delivery.warned
-        warned_k = np.full((n_runs, n - 1), NEVER, dtype=np.int64)
-        rows, cols = np.nonzero(got)
-        warned_k[rows, cols] = k_danger[rows] + reception_steps(delivery.warned_s[rows, cols], ts)
-        addon_k[:, 1:] = warned_k
 
-    timing = np.stack([inform_k, addon_k], axis=-1)
-
-    # arrays: one row per vehicle, scenario-major; one parameter row per distinct vehicle
+def _initial_state(sc: Scenario, n_runs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State rows (one per vehicle, run-major), parameter rows and each vehicle's row."""
+    n = sc.platoon.n_vehicles
     vp, vrow = _vehicle_rows(sc)
     state = np.zeros((n_runs * n, vk.NS))
     speeds = np.asarray(sc.platoon.initial_speeds_kph) * KPH
     gaps = np.asarray(sc.cg_gaps_m())  # CG to CG, whatever platoon.initial_gap_reference
     x0 = np.concatenate([[0.0], -np.cumsum(gaps)])
     init_rows(state, np.tile(speeds, n_runs), np.tile(x0, n_runs), vp, vrow)
+    return state, vp, vrow
 
-    lead = lead_program(sc)
+
+def _engine_config(sc: Scenario, law: ControlLaw, lead) -> np.ndarray:
+    """The engine's settings row (``C_*`` of :mod:`v2xsafety.experiments.engine`)."""
+    ctrl = sc.controller
     cfg = np.zeros(NCFG)
     cfg[C_DT] = sc.sim.dt_s
     cfg[C_SUB] = sc.control_substeps
-    cfg[C_NCTRL] = int(np.ceil(sc.sim.horizon_s / sc.controller.sample_time_s - 1e-9))
-    cfg[C_NOISE] = float(np.sqrt(sc.controller.noise_variance_m2ps4))
+    cfg[C_NCTRL] = int(np.ceil(sc.sim.horizon_s / ctrl.sample_time_s - 1e-9))
+    cfg[C_NOISE] = float(np.sqrt(ctrl.noise_variance_m2ps4))
     cfg[C_EVERY] = sc.sim.trace_every
-    cfg[C_D] = sc.controller.standstill_spacing_m
-    cfg[C_H] = sc.controller.time_headway_s
-    cfg[C_AMAX] = sc.controller.max_accel_mps2
-    cfg[C_BONLY] = float(sc.controller.brake_only_after_warning)
+    cfg[C_D] = ctrl.standstill_spacing_m
+    cfg[C_H] = ctrl.time_headway_s
+    cfg[C_AMAX] = ctrl.max_accel_mps2
+    cfg[C_BONLY] = float(ctrl.brake_only_after_warning)
     cfg[C_ALWAYS] = float(law.acts_before_informed)
     cfg[C_LKIND] = lead.kind
     cfg[C_LGAIN] = lead.gain
@@ -447,17 +396,31 @@ def simulate_platoon(
     cfg[C_CONTACT] = float(sc.contact.enabled)
     cfg[C_REST] = sc.contact.restitution
     cfg[C_IMPV] = sc.contact.count_speed_mps
-    n_trace = int(min(max(n_trace, 0), n_runs))
+    return cfg
+
+
+def _run_engine(
+    sc: Scenario,
+    law: ControlLaw,
+    law_batch: np.ndarray,
+    W: np.ndarray,
+    steps: EventSteps,
+    run_ids: np.ndarray,
+    n_trace: int,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Build the arrays, run the kernel; the per-vehicle metrics by name and the traces."""
+    state, vp, vrow = _initial_state(sc, run_ids.shape[0])
+    lead = lead_program(sc)
     metrics_arr, trace = run_kernel(
         state,
         vp,
         vrow,
         vehicle_lengths(sc),
-        timing,
-        k_danger,
+        steps.timing,
+        steps.danger,
         W,
         law_batch,
-        cfg,
+        _engine_config(sc, law, lead),
         lead.t_s,
         lead.values,
         sc.sim.seed,
@@ -465,9 +428,13 @@ def simulate_platoon(
         n_trace,
         law_kernel=None if law.builtin_code >= 0 else law.kernel,
     )
-    metrics = {m: metrics_arr[:, :, c] for c, m in enumerate(KERNEL_METRICS)}
-    if warn:
-        _moving_warning(metrics["stopped"], sc.sim.horizon_s)
+    return {m: metrics_arr[:, :, c] for c, m in enumerate(KERNEL_METRICS)}, trace
+
+
+def _add_derived_metrics(
+    sc: Scenario, metrics: dict[str, np.ndarray], has_danger: np.ndarray, delivery
+) -> None:
+    """In place: each axle's lateral reserve (eq. 1.13) and the warning's own delay."""
     for axle in ("front", "rear"):  # each vehicle with its own tyre, eq. (1.13)
         slip = metrics[f"max_slip_{axle}"]
         metrics[f"lateral_reserve_{axle}"] = vehicle_lateral_reserve(sc, slip)
@@ -475,18 +442,3 @@ def simulate_platoon(
     delay[:, 0] = np.where(has_danger, 0.0, np.nan)
     # braking_start_s has when the follower acted; this the warning's own delay
     delay[:, 1:] = np.where(has_danger[:, None], delivery.warning_delay_s, np.nan)
-    time_s = np.arange(trace.shape[2]) * sc.sim.dt_s * sc.sim.trace_every
-    return PlatoonResult(
-        scenario=sc,
-        run_ids=run_ids,
-        metrics=metrics,
-        time_s=time_s,
-        traces=trace[:n_trace],
-        extras={
-            "danger_time_s": t_danger,
-            "warned": delivery.warned,
-            "warning_attempts": delivery.attempts,
-            "arrival_rate_hz": None if queue is None else queue.arrival_rate_hz,
-            "in_system": None if queue is None else queue.in_system,
-        },
-    )

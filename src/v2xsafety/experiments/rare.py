@@ -241,17 +241,21 @@ def _check_importance(sc: Scenario) -> float:
 
 def _run_given(sc: Scenario, runs: np.ndarray, tau_q: np.ndarray, n_trace: int) -> PlatoonResult:
     """Simulate ``runs`` with the warning received at tau_ul + tau_q + tau_dl."""
-    from v2xsafety.comm.models.given import given_delivery
+    from v2xsafety.comm.models.given import GivenDelivery
 
     legs = sc.comm.tau_ul_s + sc.comm.tau_dl_s
     n_f = sc.platoon.n_vehicles - 1
     warned = np.repeat((legs + tau_q)[:, None], n_f, axis=1)  # one broadcast for all
-    with given_delivery(runs, warned) as name:
-        res = simulate_platoon(
-            sc, scheme=name, n_runs=runs.size, first_run=int(runs[0]), n_trace=n_trace,
-            warn=False,
-        )
-    return dataclasses.replace(res, scenario=sc)
+    given = GivenDelivery(
+        "GIVEN", description="warning times given per run (internal)",
+        runs=np.ascontiguousarray(runs, dtype=np.int64), warned_s=warned,
+    )  # fmt: skip
+    # the model is handed in as the part itself: nothing is registered
+    res = simulate_platoon(
+        sc, scheme=given, n_runs=runs.size, first_run=int(runs[0]), n_trace=n_trace,
+        warn=False,
+    )  # fmt: skip
+    return dataclasses.replace(res, scenario=sc, model_name=None)  # reported as comm.scheme
 
 
 def critical_delay(scenario: Scenario, *, n_grid: int = N_PILOT) -> float:
@@ -338,18 +342,30 @@ def estimate_collision_probability(
         raise InputError(f"n_runs = {n_runs!r} is out of range: allowed [1, inf)")
     n_runs = int(n_runs)
     if estimator == "mc":
-        res = simulate_platoon(sc, n_runs=n_runs, first_run=first_run, n_trace=n_trace)
-        hits = res.metrics["collision"][:, 1:] > 0
-        k = [int(v) for v in np.count_nonzero(hits, axis=0)]
-        p = [kk / n_runs for kk in k]
-        return CollisionEstimate(
-            estimator="mc", scheme=sc.comm.scheme, n_runs=n_runs,
-            vehicles=tuple(range(1, hits.shape[1] + 1)), n_collisions=tuple(k),
-            p_collision=tuple(p),
-            p_collision_se=tuple(float(np.sqrt(q * (1.0 - q) / n_runs)) for q in p),
-            p_collision_ci95=tuple(clopper_pearson(kk, n_runs) for kk in k),
-            ess=float(n_runs), proposal={}, result=res, weights=np.ones(n_runs),
-        )  # fmt: skip
+        return _mc_estimate(sc, n_runs, first_run, n_trace)
+    return _importance_estimate(sc, n_runs, first_run, proposal_rate_hz, n_trace)
+
+
+def _mc_estimate(sc: Scenario, n_runs: int, first_run: int, n_trace: int) -> CollisionEstimate:
+    """Plain Monte Carlo: the share of colliding runs, Clopper-Pearson 95 % interval."""
+    res = simulate_platoon(sc, n_runs=n_runs, first_run=first_run, n_trace=n_trace)
+    hits = res.metrics["collision"][:, 1:] > 0
+    k = [int(v) for v in np.count_nonzero(hits, axis=0)]
+    p = [kk / n_runs for kk in k]
+    return CollisionEstimate(
+        estimator="mc", scheme=sc.comm.scheme, n_runs=n_runs,
+        vehicles=tuple(range(1, hits.shape[1] + 1)), n_collisions=tuple(k),
+        p_collision=tuple(p),
+        p_collision_se=tuple(float(np.sqrt(q * (1.0 - q) / n_runs)) for q in p),
+        p_collision_ci95=tuple(clopper_pearson(kk, n_runs) for kk in k),
+        ess=float(n_runs), proposal={}, result=res, weights=np.ones(n_runs),
+    )  # fmt: skip
+
+
+def _importance_estimate(
+    sc: Scenario, n_runs: int, first_run: int, proposal_rate_hz: float | None, n_trace: int
+) -> CollisionEstimate:
+    """Importance sampling: tau_q from the tilted proposal, weighted mean, normal 95 %."""
     r = _check_importance(sc)
     if n_runs < 2:
         raise InputError(f"n_runs = {n_runs} is out of range: allowed [2, inf) for importance")

@@ -1,6 +1,8 @@
 """Statistics of a batch of platoon runs, per follower, with 95 % intervals.
 
-For every follower (vehicles 1..N-1) of a :class:`~v2xsafety.experiments.platoon.PlatoonResult`:
+For every follower (vehicles 1..N-1) of a batch's per-run metrics (arrays of shape
+(runs, vehicles), as in :attr:`~v2xsafety.experiments.result.PlatoonResult.metrics`; the
+functions here take plain arrays and know no result type):
 
 * ``p_collision`` = k / n, the share of the n runs in which the follower hit its
   predecessor, with the **Clopper-Pearson** (exact) 95 % interval
@@ -23,15 +25,13 @@ For every follower (vehicles 1..N-1) of a :class:`~v2xsafety.experiments.platoon
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from v2xsafety.errors import InputError
-
-if TYPE_CHECKING:
-    from v2xsafety.experiments.platoon import PlatoonResult
 
 __all__ = [
     "Distribution",
@@ -44,8 +44,7 @@ __all__ = [
     "SummaryAccumulator",
     "SUMMARY_METRICS",
     "format_summary",
-    "result_repr",
-    "to_pandas",
+    "fmt_p",
     "P_COLLISION_INTERVAL",
     "MEAN_INTERVAL",
 ]
@@ -217,10 +216,15 @@ def summarize_metrics(metrics: dict[str, np.ndarray], vehicle: int) -> FollowerS
     )
 
 
-def summarize(result: PlatoonResult) -> tuple[FollowerSummary, ...]:
-    """One :class:`FollowerSummary` per follower (vehicles 1..N-1), in order."""
-    n = result.metrics["collision"].shape[1]
-    return tuple(summarize_metrics(result.metrics, v) for v in range(1, n))
+def summarize(metrics: Mapping[str, np.ndarray] | Any) -> tuple[FollowerSummary, ...]:
+    """One :class:`FollowerSummary` per follower (vehicles 1..N-1), in order.
+
+    ``metrics``: name -> (B, N) array (:data:`SUMMARY_METRICS` at least), or any object
+    with such a ``metrics`` attribute (a ``PlatoonResult``).
+    """
+    m = metrics if isinstance(metrics, Mapping) else metrics.metrics
+    n = np.asarray(m["collision"]).shape[1]
+    return tuple(summarize_metrics(m, v) for v in range(1, n))
 
 
 #: The per-run metrics a :class:`FollowerSummary` is computed from.
@@ -265,7 +269,8 @@ class SummaryAccumulator:
         return tuple(summarize_metrics(m, v) for v in range(1, n))
 
 
-def _fmt_p(p: float) -> str:
+def fmt_p(p: float) -> str:
+    """A probability for a table: 4 decimals, or 3 significant digits below 1e-3."""
     return f"{p:.4f}" if p == 0 or p >= 1e-3 else f"{p:.2e}"
 
 
@@ -279,7 +284,7 @@ def format_summary(summaries: tuple[FollowerSummary, ...]) -> str:
     lines = [head, "-" * len(head)]
     for s in summaries:
         lo, hi = s.p_collision_ci95
-        p = f"{_fmt_p(s.p_collision)} [{_fmt_p(lo)}, {_fmt_p(hi)}]"
+        p = f"{fmt_p(s.p_collision)} [{fmt_p(lo)}, {fmt_p(hi)}]"
         g = s.min_gap_m
         gap = f"{g.mean:.2f} [{g.ci95[0]:.2f}, {g.ci95[1]:.2f}]"
         imp = s.impact_speed_mps.mean
@@ -295,25 +300,3 @@ def format_summary(summaries: tuple[FollowerSummary, ...]) -> str:
         "front/rear, mean and p95; lat: lateral grip left on the weaker axle, mean and p05"
     )
     return "\n".join(lines)
-
-
-def result_repr(result: PlatoonResult) -> str:
-    """Two lines: scenario, scheme, runs, vehicles; follower 1's P(coll) with its interval."""
-    nb, n = result.metrics["collision"].shape
-    s = summarize_metrics(result.metrics, 1)
-    lo, hi = s.p_collision_ci95
-    return (
-        f"PlatoonResult(scenario={result.scenario.name!r}, scheme={result.scheme!r}, "
-        f"runs={nb}, vehicles={n})\n"
-        f"  follower 1: P(coll) = {_fmt_p(s.p_collision)} ({s.n_collisions} of {nb}), "
-        f"95 % CI [{_fmt_p(lo)}, {_fmt_p(hi)}] (Clopper-Pearson)"
-    )
-
-
-def to_pandas(result: PlatoonResult):
-    """:meth:`PlatoonResult.follower_table` as a pandas DataFrame (pandas imported here)."""
-    try:
-        import pandas as pd
-    except ImportError:  # pragma: no cover - pandas is an optional dependency
-        raise ImportError("PlatoonResult.to_pandas needs pandas: pip install pandas") from None
-    return pd.DataFrame(result.follower_table())

@@ -216,13 +216,17 @@ class SweepResult:
 
 
 def _point_stats(
-    base: dict[str, Any], overrides: list[str], scheme: str, n_runs: int
+    base: dict[str, Any],
+    overrides: list[str],
+    scheme: str,
+    n_runs: int,
+    setup: Callable[[], Any] | None = None,
 ) -> dict[str, float]:
     from v2xsafety.experiments.platoon import simulate_platoon
     from v2xsafety.experiments.summary import clopper_pearson
-    from v2xsafety.plugins import load_plugins
 
-    load_plugins()  # on a Dask worker: the parts of V2XSAFETY_PLUGINS and entry points
+    if setup is not None:  # on a Dask worker: e.g. load the user's plugins
+        setup()
     sc = scenario_from_dict(base, overrides)
     # no per-point warnings (a grid repeats them, a Dask worker prints them in full): the
     # rows carry stopped_share, the share of runs in which every vehicle stood still
@@ -402,6 +406,7 @@ def run_sweep(
     dask_address: str | None = None,
     progress: Callable[..., Any] | None = None,
     parts_dir: str | Path | None = None,
+    worker_setup: Callable[[], Any] | None = None,
 ) -> SweepResult:
     """Run the grid spanned by ``axes`` under every scheme.
 
@@ -433,6 +438,11 @@ def run_sweep(
         of run again, so rerunning an interrupted sweep finishes only the rest and gives
         the same table as an uninterrupted one.  Parts of other configurations are
         never read; they are listed in :attr:`SweepResult.stale_parts`.
+    worker_setup : callable, optional
+        Called with no arguments before every point (on a Dask worker: in its process),
+        e.g. :func:`v2xsafety.plugins.load_plugins` so that the workers know the user's
+        parts (``v2xsafety sweep`` passes it).  Handed in by the caller: the experiments
+        never import the layer above them (docs/model.md, layers).
 
     Returns
     -------
@@ -445,7 +455,6 @@ def run_sweep(
     if n_runs < 1:
         raise InputError(f"n_runs = {n_runs} is out of range: allowed [1, inf)")
     from v2xsafety.comm.models import delivery_model
-    from v2xsafety.scenario import dump_scenario
 
     schemes = list(dict.fromkeys(delivery_model(s).name for s in schemes))
     if not schemes:
@@ -458,6 +467,44 @@ def run_sweep(
     # the grid's size, memory and queue warm-up before the job list is built
     check_sweep_jobs([len(a.values) for a in axes], len(schemes), n_runs, base)
     base_dict = base.to_dict()
+    jobs, far, n_points = _grid_jobs(base_dict, axes, keys, schemes, n_runs)
+    parts = Path(parts_dir) if parts_dir is not None else None
+    stats, stale = _finished_parts(parts, jobs)
+    pending = [i for i, st in enumerate(stats) if st is None]
+    reused = len(jobs) - len(pending)
+
+    def finished(i: int, st: dict[str, Any]) -> None:
+        stats[i] = st
+        if parts is not None:
+            _write_part(parts / f"{jobs[i].key}.parquet", keys, jobs[i], st)
+
+    wrap = progress if progress is not None else (lambda it, **_: it)
+    if dask_address is not None and pending:
+        _run_dask(dask_address, base_dict, jobs, pending, n_runs, finished, wrap, reused,
+                  setup=worker_setup)  # fmt: skip
+    else:
+        for i in wrap(pending, total=len(pending), initial=reused):
+            job = jobs[i]
+            finished(i, _point_stats(base_dict, job.overrides, job.scheme, n_runs, worker_setup))
+    columns, followers = _tables(keys, schemes, jobs, stats)
+    return SweepResult(
+        axes=tuple(axes), columns=columns, reused=reused, computed=len(pending),
+        stale_parts=stale, followers=followers,
+        equilibrium_warning=equilibrium_note(far, n_points) if far else None,
+    )  # fmt: skip
+
+
+def _grid_jobs(
+    base_dict: dict[str, Any],
+    axes: Sequence[Axis],
+    keys: list[str],
+    schemes: list[str],
+    n_runs: int,
+) -> tuple[list[_Job], list[tuple[str, str]], int]:
+    """One job per (grid point, scheme), every point validated before any work; the
+    points far from their law's equilibrium (overrides, reason) and the point count."""
+    from v2xsafety.scenario import dump_scenario
+
     jobs: list[_Job] = []
     far: list[tuple[str, str]] = []
     n_points = 0
@@ -480,29 +527,30 @@ def run_sweep(
         for s in schemes:
             text = dump_scenario(sc.replace(comm=sc.comm.replace(scheme=s)))
             jobs.append(_Job(values, ov, s, part_key(text, s, n_runs, sc.sim.seed), text))
+    return jobs, far, n_points
+
+
+def _finished_parts(
+    parts: Path | None, jobs: list[_Job]
+) -> tuple[list[dict[str, Any] | None], list[Path]]:
+    """Each job's statistics read from its finished part (None: to run), and the parts of
+    other configurations (left alone)."""
     stats: list[dict[str, Any] | None] = [None] * len(jobs)
-    parts = Path(parts_dir) if parts_dir is not None else None
-    stale: list[Path] = []
-    if parts is not None:
-        parts.mkdir(parents=True, exist_ok=True)
-        wanted = {j.key for j in jobs}
-        stale = sorted(p for p in parts.glob("*.parquet") if p.stem not in wanted)
-        for i, job in enumerate(jobs):
-            stats[i] = _read_part(parts / f"{job.key}.parquet", job)
-    pending = [i for i, st in enumerate(stats) if st is None]
-    reused = len(jobs) - len(pending)
+    if parts is None:
+        return stats, []
+    parts.mkdir(parents=True, exist_ok=True)
+    wanted = {j.key for j in jobs}
+    stale = sorted(p for p in parts.glob("*.parquet") if p.stem not in wanted)
+    for i, job in enumerate(jobs):
+        stats[i] = _read_part(parts / f"{job.key}.parquet", job)
+    return stats, stale
 
-    def finished(i: int, st: dict[str, Any]) -> None:
-        stats[i] = st
-        if parts is not None:
-            _write_part(parts / f"{jobs[i].key}.parquet", keys, jobs[i], st)
 
-    wrap = progress if progress is not None else (lambda it, **_: it)
-    if dask_address is not None and pending:
-        _run_dask(dask_address, base_dict, jobs, pending, n_runs, finished, wrap, reused)
-    else:
-        for i in wrap(pending, total=len(pending), initial=reused):
-            finished(i, _point_stats(base_dict, jobs[i].overrides, jobs[i].scheme, n_runs))
+def _tables(
+    keys: list[str], schemes: list[str], jobs: list[_Job], stats: list[dict[str, Any] | None]
+) -> tuple[dict[str, list[Any]], dict[str, list[Any]]]:
+    """The sweep's two tables, rows by scheme then grid order: per point (its worst
+    follower) and per (point, follower); NaN as None."""
     columns: dict[str, list[Any]] = {k: [] for k in keys}
     columns["scheme"] = []
     for st in SWEEP_STATS:
@@ -530,11 +578,7 @@ def run_sweep(
     for table, names in ((columns, SWEEP_STATS), (followers, FOLLOWER_STATS)):
         for st in names[1:]:  # None where not applicable: null in the files, and rows
             table[st] = [None if v is None or math.isnan(v) else v for v in table[st]]
-    return SweepResult(
-        axes=tuple(axes), columns=columns, reused=reused, computed=len(pending),
-        stale_parts=stale, followers=followers,
-        equilibrium_warning=equilibrium_note(far, n_points) if far else None,
-    )  # fmt: skip
+    return columns, followers
 
 
 def _write_part(path: Path, keys: list[str], job: _Job, st: dict[str, Any]) -> None:
@@ -637,6 +681,7 @@ def _run_dask(
     finished: Callable[[int, dict[str, Any]], None],
     wrap: Callable[..., Any],
     reused: int,
+    setup: Callable[[], Any] | None = None,
 ) -> None:
     try:
         from dask.distributed import Client, LocalCluster
@@ -649,7 +694,7 @@ def _run_dask(
             LocalCluster(processes=True, threads_per_worker=1) as cluster,
             Client(cluster) as client,
         ):
-            _submit(client, base, jobs, pending, n_runs, finished, wrap, reused)
+            _submit(client, base, jobs, pending, n_runs, finished, wrap, reused, setup)
         return
     check_dask_address(address)
     try:
@@ -662,7 +707,7 @@ def _run_dask(
     except ValueError as exc:
         raise InputError(f"--dask {address!r} is not a scheduler address: {exc}") from None
     with client:
-        _submit(client, base, jobs, pending, n_runs, finished, wrap, reused)
+        _submit(client, base, jobs, pending, n_runs, finished, wrap, reused, setup)
 
 
 def _submit(
@@ -674,6 +719,7 @@ def _submit(
     finished: Callable[[int, dict[str, Any]], None],
     wrap: Callable[..., Any],
     reused: int,
+    setup: Callable[[], Any] | None = None,
 ) -> None:
     """Submit the pending points; write each as it completes, in whatever order."""
     from dask.distributed import as_completed
@@ -682,7 +728,7 @@ def _submit(
     for i in pending:
         job = jobs[i]
         fut = client.submit(
-            _point_stats, base, job.overrides, job.scheme, n_runs,
+            _point_stats, base, job.overrides, job.scheme, n_runs, setup,
             key=f"v2xsafety-point-{job.key}", retries=2, pure=False,
         )  # fmt: skip
         futures[fut] = i

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from v2xsafety.comm.models import scheme_colour, scheme_names  # noqa: E402
 from v2xsafety.experiments.engine import SLIP_MIN_SPEED  # noqa: E402
-from v2xsafety.experiments.platoon import PlatoonResult  # noqa: E402
+from v2xsafety.experiments.result import PlatoonResult  # noqa: E402
 from v2xsafety.io import atomic_path  # noqa: E402
 from v2xsafety.vehicle.combined_slip import lateral_reduction  # noqa: E402
 
@@ -29,6 +29,7 @@ __all__ = [
     "gap_figure",
     "case1_figures",
     "case2_figures",
+    "paper_figures",
     "lateral_reserve_figure",
 ]
 
@@ -362,3 +363,15 @@ def gap_figure(results: Mapping[str, PlatoonResult], out_dir: Path, tag: str) ->
     fig.suptitle(f"{tag}: bumper-to-bumper gap (0 = contact)")
     run0_note(fig, results, tag)
     return save_figure(fig, out_dir / f"{tag}_gap")
+
+
+def paper_figures(results: Mapping[tuple[str, str], PlatoonResult], out_dir: Path) -> list[Path]:
+    """Figs. 2-5 of a reproduction: case 1's and case 2's figures under the paper's schemes.
+
+    ``results`` maps (case, scheme) to its result (:attr:`ReproduceResult.results`);
+    the drawer :func:`v2xsafety.experiments.paper.reproduce` is handed by the CLI.
+    """
+    from v2xsafety.comm.params import PAPER_SCHEMES
+
+    files = case1_figures({s: results[("case1", s)] for s in PAPER_SCHEMES}, out_dir)
+    return files + case2_figures({s: results[("case2", s)] for s in PAPER_SCHEMES}, out_dir)

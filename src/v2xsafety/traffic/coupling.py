@@ -16,7 +16,6 @@ if TYPE_CHECKING:
 __all__ = [
     "QueueDraws",
     "arrival_rates",
-    "loaded_delivery",
     "queue_draws",
     "trace_arrival_rates",
 ]
@@ -165,30 +164,3 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
         uniforms=uq,
     )  # fmt: skip
     return QueueDraws(lam_all[steps], tq.in_system, tq)
-
-
-def loaded_delivery(scenario, run_ids: np.ndarray, n_followers: int):
-    """:func:`~v2xsafety.comm.delivery.sample_delivery` under the scenario's queue load.
-
-    A model that meets the traffic load (V2I: ``meets_traffic_load``) with
-    ``traffic.source = "sumo"``: each run's warning meets the SUMO load of its
-    instant, stationary (8.2) or transient (8.3) by ``traffic.queue_dynamics``; otherwise
-    the constant ``comm.arrival_rate_hz``.
-
-    Returns
-    -------
-    (WarningDelivery, QueueDraws or None)
-        The delivery, and what the warnings met (None unless the model meets the load).
-    """
-    from v2xsafety.comm.delivery import sample_delivery
-    from v2xsafety.comm.models import delivery_model
-
-    comm = scenario.comm
-    if not delivery_model(comm.scheme).meets_traffic_load:
-        return sample_delivery(comm, scenario.sim.seed, run_ids, n_followers), None
-    q = queue_draws(scenario, run_ids)
-    d = sample_delivery(
-        comm, scenario.sim.seed, run_ids, n_followers, arrival_rate_hz=q.arrival_rate_hz,
-        in_system=q.in_system,
-    )  # fmt: skip
-    return d, q

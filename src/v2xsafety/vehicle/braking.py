@@ -20,11 +20,14 @@ from v2xsafety.vehicle.params import (
     BrakeParams,
     TyreParams,
     VehicleParams,
+    VehicleSections,
     read_tir,
 )
 
 __all__ = [
     "BrakingResult",
+    "DEFAULT_DT_S",
+    "DEFAULT_TRACE_EVERY",
     "pack_platoon_vehicles",
     "pack_vehicle_params",
     "peak_slip",
@@ -133,10 +136,18 @@ def pack_vehicle_params(
         A section holds per-vehicle lists (use :func:`pack_platoon_vehicles`).
     """
     veh, tyr, brk, ab = _sections(source, vehicle, tyre, brakes, abs)
-    b, c, d, e = tyr.coefficients
-    kp = peak_slip(b, c, d, e)
-    r = veh.wheel_radius_m
     row = np.zeros(k.NP)
+    kp = _pack_tyre(row, tyr, veh)
+    _pack_body(row, veh)
+    _pack_brakes(row, brk, ab, kp)
+    row[k.P_WHEEL_V_MAX] = veh.max_wheel_speed_mps
+    row[k.P_H_MAX] = internal_step(veh, brk, ab, tyr)
+    return row
+
+
+def _pack_body(row: np.ndarray, veh: VehicleParams) -> None:
+    """The body, wheels, powertrain and pitch mode (eqs. (1.1)-(1.3b)) into ``row``."""
+    r = veh.wheel_radius_m
     row[k.P_MASS] = veh.mass_kg
     j_sum = veh.wheel_inertia_front_kgm2 + veh.wheel_inertia_rear_kgm2
     row[k.P_MEFF] = veh.mass_kg + j_sum / r**2
@@ -150,46 +161,16 @@ def pack_vehicle_params(
     row[k.P_ROLL] = veh.rolling_resistance
     row[k.P_TD_MAX] = veh.mass_kg * veh.max_drive_accel_mps2 * r
     row[k.P_TAU_D] = veh.powertrain_tau_s
-    row[k.P_MF_B], row[k.P_MF_C], row[k.P_MF_D], row[k.P_MF_E] = b, c, d, e
-    row[k.P_KAPPA_PEAK] = kp
-    row[k.P_TAU_P] = brk.tau_p_s
-    row[k.P_TB_MAX_F] = brk.max_torque_front_nm
-    row[k.P_TB_MAX_R] = brk.max_torque_rear_nm
-    row[k.P_TB_RATE] = brk.max_torque_rate_nmps
-    row[k.P_SHARE_F] = brk.front_share
-    row[k.P_ABS_ON] = 1.0 if ab.enabled else 0.0
-    row[k.P_SLIP_REL] = ab.release_slip_factor * kp
-    row[k.P_SLIP_REAPPLY] = ab.reapply_slip_factor * kp
-    # the ABS's own gradients, executed by the actuator up to its largest rate (eq. 1.10):
-    # a faster actuator does not make the controller dump or build faster than tuned
-    row[k.P_REAPPLY_RATE] = min(ab.reapply_rate_nmps, brk.max_torque_rate_nmps)
-    row[k.P_ABS_REL_RATE] = min(ab.release_rate_nmps, brk.max_torque_rate_nmps)
-    # (1.10) an actuator that builds faster than the ABS releases can lock the wheel deep
-    # past the slip threshold before a release acts; the slip cycle's release then also
-    # ends on the wheel's re-acceleration +A (inf: an actuator no faster, the default)
-    faster = brk.max_torque_rate_nmps > ab.release_rate_nmps
-    row[k.P_ABS_A_END] = ab.accel_threshold_high_mps2 if faster else np.inf
-    row[k.P_ABS_CUTOFF] = ab.cutoff_speed_mps
     row[k.P_INV_M] = 1.0 / veh.mass_kg
     row[k.P_INV_JF] = 1.0 / veh.wheel_inertia_front_kgm2
     row[k.P_INV_JR] = 1.0 / veh.wheel_inertia_rear_kgm2
     lw, lf = veh.wheelbase_m, veh.cg_to_front_axle_m
     row[k.P_FZ0_F] = veh.mass_kg * k.G * (lw - lf) / lw
     row[k.P_MH_L] = veh.mass_kg * veh.cg_height_m / lw
-    row[k.P_INV_TAU_P] = 1.0 / brk.tau_p_s
     row[k.P_INV_TAU_D] = 1.0 / veh.powertrain_tau_s
     row[k.P_ACCEL_CAP] = np.inf  # no automatic-acceleration ceiling (the engine sets it)
     row[k.P_POWER] = veh.max_power_w
     row[k.P_TC_ON] = 1.0 if veh.traction_control else 0.0
-    fz0, p_dx2, p_kx2, p_kx3 = tyr.load_params
-    row[k.P_FZ_NOM] = 2.0 * fz0  # two wheels per axle
-    p_kx1 = b * c * d / tyr.friction_scale  # PAC2002 p_Kx1 = B C D at the nominal load
-    row[k.P_PDX2] = p_dx2
-    row[k.P_PKX2R] = p_kx2 / p_kx1
-    row[k.P_PKX3] = p_kx3
-    row[k.P_LOAD_DEP] = 1.0 if tyr.load_dependent else 0.0
-    if tyr.load_dependent:
-        check_load_dependence(tyr, veh)
     i_y, k_p, c_p = pitch_mode(veh)
     eps = veh.anti_dive
     row[k.P_PITCH_ON] = 1.0 if veh.load_transfer == "pitch" else 0.0
@@ -200,20 +181,24 @@ def pack_vehicle_params(
     row[k.P_MH_PITCH] = (1.0 - eps) * veh.mass_kg * veh.cg_height_m
     row[k.P_AD_MH_L] = eps * veh.mass_kg * veh.cg_height_m / lw
     row[k.P_INV_L] = 1.0 / lw
-    # (1.10b) the Bosch control cycle (thresholds and pulses; unused by the slip cycle)
-    row[k.P_ABS_BOSCH] = 1.0 if ab.cycle == "bosch" else 0.0
-    row[k.P_AW_MINUS] = ab.decel_threshold_mps2
-    row[k.P_AW_PLUS] = ab.accel_threshold_mps2
-    row[k.P_AW_PLUS_HI] = ab.accel_threshold_high_mps2
-    row[k.P_SLIP_L1] = ab.lambda1_slip_factor * kp
-    row[k.P_STEP_RATE] = min(ab.step_rate_nmps, brk.max_torque_rate_nmps)
-    row[k.P_STEP_ON] = ab.step_on_s
-    row[k.P_STEP_PERIOD] = ab.step_on_s + ab.step_hold_s
-    row[k.P_HOLD_LOW] = ab.hold_s
-    # (1.9b) brake-force distribution, (1.8d) wheel-speed limit
-    row[k.P_EBD_ON] = 1.0 if brk.distribution == "ebd" else 0.0
-    row[k.P_EBD_KEEP] = 1.0 - brk.ebd_margin
-    row[k.P_WHEEL_V_MAX] = veh.max_wheel_speed_mps
+
+
+def _pack_tyre(row: np.ndarray, tyr: TyreParams, veh: VehicleParams) -> float:
+    """The tyre (Magic Formula, load dependence, a .tir file's PAC2002 and the friction
+    table) into ``row``; returns its peak slip."""
+    b, c, d, e = tyr.coefficients
+    kp = peak_slip(b, c, d, e)
+    row[k.P_MF_B], row[k.P_MF_C], row[k.P_MF_D], row[k.P_MF_E] = b, c, d, e
+    row[k.P_KAPPA_PEAK] = kp
+    fz0, p_dx2, p_kx2, p_kx3 = tyr.load_params
+    row[k.P_FZ_NOM] = 2.0 * fz0  # two wheels per axle
+    p_kx1 = b * c * d / tyr.friction_scale  # PAC2002 p_Kx1 = B C D at the nominal load
+    row[k.P_PDX2] = p_dx2
+    row[k.P_PKX2R] = p_kx2 / p_kx1
+    row[k.P_PKX3] = p_kx3
+    row[k.P_LOAD_DEP] = 1.0 if tyr.load_dependent else 0.0
+    if tyr.load_dependent:
+        check_load_dependence(tyr, veh)
     # (1.6c) the full PAC2002 pure-slip force of a .tir file (friction_scale acts as LMUX)
     if tyr.tir_file:
         t = read_tir(tyr.tir_file)
@@ -229,12 +214,47 @@ def pack_vehicle_params(
             (k.P_PHX2, "pac_phx2", 1.0), (k.P_PVX1, "pac_pvx1", fs), (k.P_PVX2, "pac_pvx2", fs),
         ):  # fmt: skip
             row[col] = t[key] * scale
-    row[k.P_H_MAX] = internal_step(veh, brk, ab, tyr)
     nodes = np.linspace(0.0, 1.0, k.N_TAB + 1)
     mu, dmu = magic_formula_np(nodes, b, c, d, e)
     row[k.P_TAB : k.P_TAB + 2 * (k.N_TAB + 1) : 2] = mu
     row[k.P_TAB + 1 : k.P_TAB + 2 * (k.N_TAB + 1) : 2] = dmu
-    return row
+    return kp
+
+
+def _pack_brakes(row: np.ndarray, brk: BrakeParams, ab: AbsParams, kp: float) -> None:
+    """The brake actuator, its distribution and the ABS (eqs. (1.8d)-(1.10b)) into ``row``."""
+    row[k.P_TAU_P] = brk.tau_p_s
+    row[k.P_TB_MAX_F] = brk.max_torque_front_nm
+    row[k.P_TB_MAX_R] = brk.max_torque_rear_nm
+    row[k.P_TB_RATE] = brk.max_torque_rate_nmps
+    row[k.P_SHARE_F] = brk.front_share
+    row[k.P_INV_TAU_P] = 1.0 / brk.tau_p_s
+    row[k.P_ABS_ON] = 1.0 if ab.enabled else 0.0
+    row[k.P_SLIP_REL] = ab.release_slip_factor * kp
+    row[k.P_SLIP_REAPPLY] = ab.reapply_slip_factor * kp
+    # the ABS's own gradients, executed by the actuator up to its largest rate (eq. 1.10):
+    # a faster actuator does not make the controller dump or build faster than tuned
+    row[k.P_REAPPLY_RATE] = min(ab.reapply_rate_nmps, brk.max_torque_rate_nmps)
+    row[k.P_ABS_REL_RATE] = min(ab.release_rate_nmps, brk.max_torque_rate_nmps)
+    # (1.10) an actuator that builds faster than the ABS releases can lock the wheel deep
+    # past the slip threshold before a release acts; the slip cycle's release then also
+    # ends on the wheel's re-acceleration +A (inf: an actuator no faster, the default)
+    faster = brk.max_torque_rate_nmps > ab.release_rate_nmps
+    row[k.P_ABS_A_END] = ab.accel_threshold_high_mps2 if faster else np.inf
+    row[k.P_ABS_CUTOFF] = ab.cutoff_speed_mps
+    # (1.10b) the Bosch control cycle (thresholds and pulses; unused by the slip cycle)
+    row[k.P_ABS_BOSCH] = 1.0 if ab.cycle == "bosch" else 0.0
+    row[k.P_AW_MINUS] = ab.decel_threshold_mps2
+    row[k.P_AW_PLUS] = ab.accel_threshold_mps2
+    row[k.P_AW_PLUS_HI] = ab.accel_threshold_high_mps2
+    row[k.P_SLIP_L1] = ab.lambda1_slip_factor * kp
+    row[k.P_STEP_RATE] = min(ab.step_rate_nmps, brk.max_torque_rate_nmps)
+    row[k.P_STEP_ON] = ab.step_on_s
+    row[k.P_STEP_PERIOD] = ab.step_on_s + ab.step_hold_s
+    row[k.P_HOLD_LOW] = ab.hold_s
+    # (1.9b) brake-force distribution
+    row[k.P_EBD_ON] = 1.0 if brk.distribution == "ebd" else 0.0
+    row[k.P_EBD_KEEP] = 1.0 - brk.ebd_margin
 
 
 def pitch_mode(veh: VehicleParams) -> tuple[float, float, float]:
@@ -484,6 +504,27 @@ def run_braking_batch(
     return out
 
 
+#: Time step and trace thinning of :func:`simulate_braking` without a scenario: the
+#: defaults of ``sim.dt_s`` [s] and ``sim.trace_every`` (a test pins them together).
+DEFAULT_DT_S = 1e-3
+DEFAULT_TRACE_EVERY = 10
+
+
+def _braking_source(source: Any, vehicle: int) -> tuple[VehicleSections, float, int]:
+    """The vehicle's own sections and the default dt [s] and thinning of ``source``."""
+    if source is None:
+        return VehicleSections(VehicleParams(), TyreParams(), BrakeParams(), AbsParams()), (
+            DEFAULT_DT_S
+        ), DEFAULT_TRACE_EVERY  # fmt: skip
+    if isinstance(source, VehicleSections):
+        return source, DEFAULT_DT_S, DEFAULT_TRACE_EVERY
+    if not hasattr(source, "vehicle_sections"):
+        raise InputError(
+            f"simulate_braking takes a Scenario or VehicleSections, not {type(source).__name__}"
+        )
+    return source.vehicle_sections(vehicle), source.sim.dt_s, source.sim.trace_every
+
+
 def simulate_braking(
     scenario: Any = None,
     speeds_kph: float | Sequence[float] | np.ndarray = 100.0,
@@ -497,29 +538,29 @@ def simulate_braking(
 
     Parameters
     ----------
-    scenario : Scenario, optional
-        Vehicle, tyre, brakes, ABS and sim sections (defaults when None).
+    scenario : Scenario or VehicleSections, optional
+        The vehicle's own sections (:class:`~v2xsafety.vehicle.params.VehicleSections`:
+        vehicle, tyre, brakes, ABS), or a scenario to take them (and ``sim.dt_s``,
+        ``sim.trace_every``) from; the defaults when None.
     speeds_kph : float or sequence of float
         Initial speeds [km/h], one run each, in [0, 300].
     decel_request : float, optional
         Requested deceleration [m/s^2], > 0; None is full braking.
     dt : float, optional
-        Time step [s]; default ``scenario.sim.dt_s``.
+        Time step [s]; default ``scenario.sim.dt_s`` (:data:`DEFAULT_DT_S` without one).
     trace : bool
         Record the time series of the first run.
     trace_every : int, optional
-        Keep every n-th step in the trace (default ``scenario.sim.trace_every``).
+        Keep every n-th step in the trace (default ``scenario.sim.trace_every``, or
+        :data:`DEFAULT_TRACE_EVERY`).
     vehicle : int
-        Which vehicle of the platoon brakes (0 = lead): its parameters when the
-        sections hold one value per vehicle.
+        Which vehicle of the scenario's platoon brakes (0 = lead): its parameters when
+        the sections hold one value per vehicle (not used with VehicleSections).
 
     Returns
     -------
     BrakingResult
     """
-    from v2xsafety.scenario import Scenario
-
-    sc = scenario if scenario is not None else Scenario()
     speeds = np.atleast_1d(np.asarray(speeds_kph, dtype=float))
     if speeds.ndim != 1 or speeds.size == 0:
         raise InputError("speeds_kph must be a number or a non-empty list of numbers")
@@ -533,8 +574,8 @@ def simulate_braking(
                 f"decel_request = {decel_request!r} is out of range: allowed (0, 50] m/s^2"
             )
         a_req = -float(decel_request)
-    secs = sc.vehicle_sections(vehicle)
-    dt = float(sc.sim.dt_s if dt is None else dt)
+    secs, default_dt, default_every = _braking_source(scenario, vehicle)
+    dt = float(default_dt if dt is None else dt)
     fastest = min(secs.brakes.tau_p_s, secs.vehicle.powertrain_tau_s)
     if not (math.isfinite(dt) and 0.0 < dt <= fastest):
         raise InputError(
@@ -555,7 +596,7 @@ def simulate_braking(
     metrics["mean_decel_mps2"] = metrics["mfdd_mps2"]
     tr = None
     if trace:
-        every = int(sc.sim.trace_every if trace_every is None else trace_every)
+        every = int(default_every if trace_every is None else trace_every)
         n_keep = max_steps // every + 2
         buf = np.zeros((n_keep, k.NS + 1))
         out1 = np.zeros((1, k.NM))
