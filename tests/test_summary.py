@@ -257,6 +257,22 @@ def test_given_delivery_runs_the_engine_with_given_delays():
         simulate_platoon(sc, scheme=name, n_runs=4, n_trace=0)
 
 
+def test_estimate_takes_the_model_itself():
+    """A model handed in as itself: plain Monte Carlo runs it, importance refuses it."""
+    import dataclasses
+
+    from v2xsafety.comm.models import delivery_model
+
+    sc = case_scenario("case2")
+    mine = dataclasses.replace(delivery_model("SV2I"), name="MY-SV2I")  # not registered
+    e = estimate_collision_probability(sc, mine, 20)
+    ref = estimate_collision_probability(sc, "SV2I", 20)
+    assert e.scheme == "MY-SV2I" and e.n_collisions == ref.n_collisions
+    assert e.p_collision_ci95 == ref.p_collision_ci95
+    with pytest.raises(InputError, match="unregistered"):
+        estimate_collision_probability(sc, mine, 20, "importance")
+
+
 def test_untilted_importance_is_plain_counting():
     """theta = mu - lambda: every weight is 1, the estimate is the share of collisions."""
     sc = case_scenario("case2", ["comm.arrival_rate_hz=95"])

@@ -34,9 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from v2xsafety.comm.models import DeliveryModel
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.platoon import PlatoonResult, simulate_platoon
 from v2xsafety.experiments.summary import clopper_pearson
+from v2xsafety.experiments.warning import resolve_model
 from v2xsafety.rng import STREAM_IMPORTANCE, uniforms
 from v2xsafety.scenario.schema import Scenario
 
@@ -292,7 +294,7 @@ def critical_delay(scenario: Scenario, *, n_grid: int = N_PILOT) -> float:
 
 def estimate_collision_probability(
     scenario: Scenario,
-    scheme: str | None = None,
+    scheme: str | DeliveryModel | None = None,
     n_runs: int = 1000,
     estimator: str = "mc",
     *,
@@ -306,9 +308,11 @@ def estimate_collision_probability(
     ----------
     scenario : Scenario
         Validated scenario; ``sim.seed`` seeds every draw.
-    scheme : str, optional
-        Overrides ``comm.scheme``.  ``estimator = "importance"`` needs V2I with
-        ``comm.queue_model = "stationary"`` and ``traffic.source = "constant"``.
+    scheme : str or DeliveryModel, optional
+        Overrides ``comm.scheme``: a registered name or the model itself (unregistered:
+        plain Monte Carlo only, as :func:`simulate_platoon` takes it).
+        ``estimator = "importance"`` needs V2I with ``comm.queue_model = "stationary"``
+        and ``traffic.source = "constant"``.
     n_runs : int
         Runs of the estimate, >= 2 under importance (the pilot scan adds
         ``2 * N_PILOT`` runs when ``proposal_rate_hz`` is not given).
@@ -332,28 +336,37 @@ def estimate_collision_probability(
         raise InputError(
             f"estimator = {estimator!r} is not allowed: choose one of {', '.join(ESTIMATORS)}"
         )
+    private = None  # a model handed in that the registry does not know by its name
     if scheme is not None:
-        from v2xsafety.comm.models import delivery_model
-
-        name = delivery_model(str(scheme)).name
-        scenario = scenario.replace(comm=scenario.comm.replace(scheme=name))
+        model, registered = resolve_model(scheme)
+        if registered:
+            scenario = scenario.replace(comm=scenario.comm.replace(scheme=model.name))
+        elif estimator == "importance":
+            raise InputError(
+                f"scheme = {model.name!r} (an unregistered model) is not allowed with "
+                "estimator = 'importance': V2I only"
+            )
+        else:
+            private = model
     sc = scenario
     if isinstance(n_runs, bool) or not isinstance(n_runs, int | np.integer) or n_runs < 1:
         raise InputError(f"n_runs = {n_runs!r} is out of range: allowed [1, inf)")
     n_runs = int(n_runs)
     if estimator == "mc":
-        return _mc_estimate(sc, n_runs, first_run, n_trace)
+        return _mc_estimate(sc, n_runs, first_run, n_trace, private)
     return _importance_estimate(sc, n_runs, first_run, proposal_rate_hz, n_trace)
 
 
-def _mc_estimate(sc: Scenario, n_runs: int, first_run: int, n_trace: int) -> CollisionEstimate:
+def _mc_estimate(
+    sc: Scenario, n_runs: int, first_run: int, n_trace: int, model: DeliveryModel | None
+) -> CollisionEstimate:
     """Plain Monte Carlo: the share of colliding runs, Clopper-Pearson 95 % interval."""
-    res = simulate_platoon(sc, n_runs=n_runs, first_run=first_run, n_trace=n_trace)
+    res = simulate_platoon(sc, scheme=model, n_runs=n_runs, first_run=first_run, n_trace=n_trace)
     hits = res.metrics["collision"][:, 1:] > 0
     k = [int(v) for v in np.count_nonzero(hits, axis=0)]
     p = [kk / n_runs for kk in k]
     return CollisionEstimate(
-        estimator="mc", scheme=sc.comm.scheme, n_runs=n_runs,
+        estimator="mc", scheme=res.scheme, n_runs=n_runs,
         vehicles=tuple(range(1, hits.shape[1] + 1)), n_collisions=tuple(k),
         p_collision=tuple(p),
         p_collision_se=tuple(float(np.sqrt(q * (1.0 - q) / n_runs)) for q in p),
