@@ -105,84 +105,99 @@ def _schema_label(path: str) -> str | None:
 
 def sweep_figures(res: SweepResult, out_dir: Path) -> list[Path]:
     """Heat maps (two swept keys) or curves (one key) of the main statistics."""
+    if len(res.axes) not in (1, 2):
+        return []
     schemes = list(dict.fromkeys(res.columns["scheme"]))
     runs = sorted(set(res.columns["n_runs"]))
     runs_text = ", ".join(f"{r:,}" for r in runs)
     paths: list[Path] = []
     for stat, (label, scale) in STATS.items():
-        if len(res.axes) == 1:
-            fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
-            x = np.asarray(res.axes[0].values)
-            for s in schemes:
-                style = scheme_style(s)
-                ax.plot(x, scale * res.grid(stat, s), lw=1.2, **style)
-                if stat == "collision_probability":
-                    lo = res.grid("collision_probability_ci95_low", s)
-                    hi = res.grid("collision_probability_ci95_high", s)
-                    ax.fill_between(x, lo, hi, color=style["color"], alpha=0.15, lw=0)
-            if stat == "min_gap_m_mean":
-                ax.axhline(0.0, color="k", lw=0.8)
-            ax.set_xlabel(axis_label(res.axes[0].key))
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-            ax.legend()
-            title = f"sweep: {label}, {runs_text} runs per point"
-            if stat == "collision_probability":
-                title += " (band: Clopper-Pearson 95 %)"
-        elif len(res.axes) == 2:
-            fig, axes = plt.subplots(
-                1, len(schemes), figsize=(4.4 * len(schemes), 4.2), sharey=True, squeeze=False,
-                layout="constrained",
-            )
-            axes = axes[0]
-            grids = {s: scale * res.grid(stat, s) for s in schemes}
-            vals = np.concatenate([g.ravel() for g in grids.values()])
-            vmin, vmax = float(np.nanmin(vals)), float(np.nanmax(vals))
-            cbar_label, extend = label, "neither"
-            if stat == "collision_probability":
-                vmin, vmax = 0.0, max(vmax, 1e-3)
-            if stat == "min_gap_m_mean" and vmin < GAP_CLIP_M:
-                # a deep overlap after contact would stretch the scale over the safe cells
-                vmin, extend = GAP_CLIP_M, "min"
-                cbar_label = f"{label}\n(below {GAP_CLIP_M:g} m, after contact: clipped)"
-            x, y = np.asarray(res.axes[1].values), np.asarray(res.axes[0].values)
-            unresolved = False
-            for ax, s in zip(axes, schemes, strict=True):
-                im = ax.pcolormesh(x, y, grids[s], shading="nearest", vmin=vmin, vmax=vmax,
-                                   cmap="viridis")  # fmt: skip
-                if stat == "collision_probability":
-                    lo = res.grid("collision_probability_ci95_low", s)
-                    hi = res.grid("collision_probability_ci95_high", s)
-                    mask = np.zeros(lo.shape, dtype=bool)
-                    for p in P_THRESHOLDS:
-                        mask |= (lo < p) & (hi > p)
-                    if mask.any():  # hatched: not resolved (not a collision mark)
-                        unresolved = True
-                        xe, ye = _edges(x), _edges(y)
-                        for yi, xi in zip(*np.nonzero(mask), strict=True):
-                            ax.add_patch(Rectangle(
-                                (xe[xi], ye[yi]), xe[xi + 1] - xe[xi], ye[yi + 1] - ye[yi],
-                                fill=False, hatch="///", edgecolor="0.8", lw=0.0))  # fmt: skip
-                    if mask.size <= MAX_LABELLED_CELLS:
-                        n_r = res.grid("n_runs", s)
-                        k = np.rint(grids[s] * n_r).astype(int)
-                        for (yi, xi), kk in np.ndenumerate(k):
-                            ax.text(x[xi], y[yi], f"{kk}/{int(n_r[yi, xi])}", ha="center",
-                                    va="center", fontsize=7, color="white",
-                                    path_effects=[pe.withStroke(linewidth=1.5,
-                                                                foreground="k")])  # fmt: skip
-                ax.set_title(s)
-                ax.set_xlabel(axis_label(res.axes[1].key))
-            axes[0].set_ylabel(axis_label(res.axes[0].key))
-            fig.colorbar(im, ax=list(axes), label=cbar_label, extend=extend)
-            title = f"sweep: {label}, {runs_text} runs per cell"
-            if stat == "collision_probability":
-                th = " or ".join(f"{p:g}" for p in P_THRESHOLDS)
-                title += (f"\nhatched: 95 % Clopper-Pearson interval straddles {th} (too few "
-                          "runs to tell); numbers: collided runs / runs" if unresolved
-                          else f"\nevery cell's 95 % interval clear of {th}")  # fmt: skip
-        else:
-            return paths
+        draw = _curves if len(res.axes) == 1 else _heat_maps
+        fig, title = draw(res, stat, label, scale, schemes, runs_text)
         fig.suptitle(title)
         paths += save_figure(fig, out_dir / f"sweep_{stat}")
     return paths
+
+
+def _curves(res: SweepResult, stat: str, label: str, scale: float, schemes, runs_text: str):
+    """One swept key: ``stat`` against it, a curve per scheme; the figure and its title."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
+    x = np.asarray(res.axes[0].values)
+    for s in schemes:
+        style = scheme_style(s)
+        ax.plot(x, scale * res.grid(stat, s), lw=1.2, **style)
+        if stat == "collision_probability":
+            lo = res.grid("collision_probability_ci95_low", s)
+            hi = res.grid("collision_probability_ci95_high", s)
+            ax.fill_between(x, lo, hi, color=style["color"], alpha=0.15, lw=0)
+    if stat == "min_gap_m_mean":
+        ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel(axis_label(res.axes[0].key))
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    title = f"sweep: {label}, {runs_text} runs per point"
+    if stat == "collision_probability":
+        title += " (band: Clopper-Pearson 95 %)"
+    return fig, title
+
+
+def _heat_maps(res: SweepResult, stat: str, label: str, scale: float, schemes, runs_text: str):
+    """Two swept keys: a heat map of ``stat`` per scheme; the figure and its title."""
+    fig, axes = plt.subplots(
+        1, len(schemes), figsize=(4.4 * len(schemes), 4.2), sharey=True, squeeze=False,
+        layout="constrained",
+    )  # fmt: skip
+    axes = axes[0]
+    grids = {s: scale * res.grid(stat, s) for s in schemes}
+    vals = np.concatenate([g.ravel() for g in grids.values()])
+    vmin, vmax = float(np.nanmin(vals)), float(np.nanmax(vals))
+    cbar_label, extend = label, "neither"
+    if stat == "collision_probability":
+        vmin, vmax = 0.0, max(vmax, 1e-3)
+    if stat == "min_gap_m_mean" and vmin < GAP_CLIP_M:
+        # a deep overlap after contact would stretch the scale over the safe cells
+        vmin, extend = GAP_CLIP_M, "min"
+        cbar_label = f"{label}\n(below {GAP_CLIP_M:g} m, after contact: clipped)"
+    x, y = np.asarray(res.axes[1].values), np.asarray(res.axes[0].values)
+    unresolved = False
+    for ax, s in zip(axes, schemes, strict=True):
+        im = ax.pcolormesh(x, y, grids[s], shading="nearest", vmin=vmin, vmax=vmax,
+                           cmap="viridis")  # fmt: skip
+        if stat == "collision_probability":
+            unresolved |= _mark_collision_cells(ax, res, s, x, y, grids[s])
+        ax.set_title(s)
+        ax.set_xlabel(axis_label(res.axes[1].key))
+    axes[0].set_ylabel(axis_label(res.axes[0].key))
+    fig.colorbar(im, ax=list(axes), label=cbar_label, extend=extend)
+    title = f"sweep: {label}, {runs_text} runs per cell"
+    if stat == "collision_probability":
+        th = " or ".join(f"{p:g}" for p in P_THRESHOLDS)
+        title += (f"\nhatched: 95 % Clopper-Pearson interval straddles {th} (too few "
+                  "runs to tell); numbers: collided runs / runs" if unresolved
+                  else f"\nevery cell's 95 % interval clear of {th}")  # fmt: skip
+    return fig, title
+
+
+def _mark_collision_cells(ax, res: SweepResult, s: str, x, y, grid) -> bool:
+    """Hatch the cells whose 95 % interval straddles a threshold and, on small grids,
+    write collided runs / runs in each; whether any cell is hatched (unresolved)."""
+    lo = res.grid("collision_probability_ci95_low", s)
+    hi = res.grid("collision_probability_ci95_high", s)
+    mask = np.zeros(lo.shape, dtype=bool)
+    for p in P_THRESHOLDS:
+        mask |= (lo < p) & (hi > p)
+    if mask.any():  # hatched: not resolved (not a collision mark)
+        xe, ye = _edges(x), _edges(y)
+        for yi, xi in zip(*np.nonzero(mask), strict=True):
+            ax.add_patch(Rectangle(
+                (xe[xi], ye[yi]), xe[xi + 1] - xe[xi], ye[yi + 1] - ye[yi],
+                fill=False, hatch="///", edgecolor="0.8", lw=0.0))  # fmt: skip
+    if mask.size <= MAX_LABELLED_CELLS:
+        n_r = res.grid("n_runs", s)
+        k = np.rint(grid * n_r).astype(int)
+        for (yi, xi), kk in np.ndenumerate(k):
+            ax.text(x[xi], y[yi], f"{kk}/{int(n_r[yi, xi])}", ha="center",
+                    va="center", fontsize=7, color="white",
+                    path_effects=[pe.withStroke(linewidth=1.5, foreground="k")])  # fmt: skip
+    return bool(mask.any())
