@@ -54,31 +54,11 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
     delay = res.metrics["warning_delay_s"][0]
 
     fig, (ax_gap, ax_v, ax_a) = plt.subplots(3, 1, figsize=(9.5, 9.0), sharex=True)
-    for i in range(n):
-        name = "lead" if i == 0 else f"follower {i}"
-        tr = traces[i]
-        ax_v.plot(t, 3.6 * tr["speed_mps"], color=colours[i], lw=1.2, label=name)
-        ax_a.plot(t, tr["accel_mps2"], color=colours[i], lw=1.0, label=name)
-        if i > 0:
-            x_pred = traces[i - 1]["position_m"]
-            gap = x_pred - tr["position_m"] - 0.5 * (lengths[i - 1] + lengths[i])
-            ax_gap.plot(t, gap, color=colours[i], lw=1.2, label=f"{name} to its predecessor")
+    _plot_vehicles((ax_gap, ax_v, ax_a), t, traces, lengths, colours)
     unwarned = []
     if np.isfinite(t_danger):
-        for ax in (ax_gap, ax_v, ax_a):
-            ax.axvline(t_danger, color="0.5", lw=1.0, ls=":")
-        for m in range(1, n):
-            if not warned[m - 1] or not np.isfinite(delay[m]):
-                unwarned.append(m)
-                continue
-            ta = t_danger + float(delay[m])
-            k = min(int(np.searchsorted(t, ta)), t.size - 1)
-            x_pred = traces[m - 1]["position_m"][k]
-            gap_k = x_pred - traces[m]["position_m"][k] - 0.5 * (lengths[m - 1] + lengths[m])
-            for ax, y in ((ax_gap, gap_k), (ax_v, 3.6 * traces[m]["speed_mps"][k]),
-                          (ax_a, traces[m]["accel_mps2"][k])):  # fmt: skip
-                ax.plot([ta], [y], marker="v", ms=8, color=colours[m], mec="k", mew=0.6,
-                        ls="none", zorder=5)  # fmt: skip
+        unwarned = _mark_warnings((ax_gap, ax_v, ax_a), t, traces, lengths, colours,
+                                  t_danger, warned, delay)  # fmt: skip
     ax_gap.axhline(0.0, color="tab:red", lw=1.0)
     ax_gap.plot([], [], color="0.5", ls=":", label="danger detected by the lead")
     ax_gap.plot([], [], marker="v", ms=8, color="0.7", mec="k", mew=0.6, ls="none",
@@ -96,7 +76,7 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     runs = int(res.run_ids.shape[0]) if n_runs is None else int(n_runs)
     fig.suptitle(
-        f"{sc.name} [{sc.comm.scheme}], controller.law = {sc.controller.law!r}: "
+        f"{sc.name} [{res.scheme}], controller.law = {sc.controller.law!r}: "
         f"every vehicle over time"
     )
     note = f"run {int(res.run_ids[0])} (seed {sc.sim.seed})"
@@ -104,3 +84,38 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
         note += f", one of {runs} runs: the summary covers them all"
     fig.text(0.01, 0.0, note, fontsize=8, ha="left", va="top", color="0.3")
     return save_figure(fig, out / "run")
+
+
+def _plot_vehicles(axes, t, traces, lengths, colours) -> None:
+    """Each vehicle's speed and acceleration, and each follower's gap, over time."""
+    ax_gap, ax_v, ax_a = axes
+    for i, tr in enumerate(traces):
+        name = "lead" if i == 0 else f"follower {i}"
+        ax_v.plot(t, 3.6 * tr["speed_mps"], color=colours[i], lw=1.2, label=name)
+        ax_a.plot(t, tr["accel_mps2"], color=colours[i], lw=1.0, label=name)
+        if i > 0:
+            x_pred = traces[i - 1]["position_m"]
+            gap = x_pred - tr["position_m"] - 0.5 * (lengths[i - 1] + lengths[i])
+            ax_gap.plot(t, gap, color=colours[i], lw=1.2, label=f"{name} to its predecessor")
+
+
+def _mark_warnings(axes, t, traces, lengths, colours, t_danger, warned, delay) -> list[int]:
+    """The danger's instant on every panel and a mark where each follower received the
+    warning; the followers never warned."""
+    ax_gap, ax_v, ax_a = axes
+    for ax in axes:
+        ax.axvline(t_danger, color="0.5", lw=1.0, ls=":")
+    unwarned = []
+    for m in range(1, len(traces)):
+        if not warned[m - 1] or not np.isfinite(delay[m]):
+            unwarned.append(m)
+            continue
+        ta = t_danger + float(delay[m])
+        k = min(int(np.searchsorted(t, ta)), t.size - 1)
+        x_pred = traces[m - 1]["position_m"][k]
+        gap_k = x_pred - traces[m]["position_m"][k] - 0.5 * (lengths[m - 1] + lengths[m])
+        for ax, y in ((ax_gap, gap_k), (ax_v, 3.6 * traces[m]["speed_mps"][k]),
+                      (ax_a, traces[m]["accel_mps2"][k])):  # fmt: skip
+            ax.plot([ta], [y], marker="v", ms=8, color=colours[m], mec="k", mew=0.6,
+                    ls="none", zorder=5)  # fmt: skip
+    return unwarned
