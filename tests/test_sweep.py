@@ -81,3 +81,15 @@ def test_sweep_on_dask_equals_serial():
     serial = run_sweep(base, axes, schemes=("V2I",), n_runs=3)
     dist = run_sweep(base, axes, schemes=("V2I",), n_runs=3, dask_address="local")
     assert serial.columns == dist.columns
+
+
+def test_worker_setup_runs_before_every_point():
+    """The layer above hands the setup down (the CLI: load_plugins); the sweep calls it
+    once per point and scheme, before the point runs, and it changes no statistic."""
+    base = case_scenario("case1")
+    axes = [parse_axis("danger.lead_decel_mps2=3,5")]
+    calls = []
+    with_setup = run_sweep(base, axes, schemes=("NC", "V2I"), n_runs=2,
+                           worker_setup=lambda: calls.append(1))  # fmt: skip
+    assert len(calls) == 4
+    assert with_setup.columns == run_sweep(base, axes, schemes=("NC", "V2I"), n_runs=2).columns
