@@ -93,3 +93,27 @@ def test_worker_setup_runs_before_every_point():
                            worker_setup=lambda: calls.append(1))  # fmt: skip
     assert len(calls) == 4
     assert with_setup.columns == run_sweep(base, axes, schemes=("NC", "V2I"), n_runs=2).columns
+
+
+def test_dask_workers_load_the_plugin_the_command_hands_down(tmp_path):
+    """``--plugin`` reaches a local cluster's worker processes through the setup the
+    command hands to ``run_sweep`` (the experiments never import ``plugins``)."""
+    pytest.importorskip("dask.distributed")
+    plugin = tmp_path / "fixed_delivery.py"
+    plugin.write_text(
+        "import numpy as np\n"
+        "from v2xsafety.comm.models import DeliveryModel, register_delivery_model\n"
+        "class Fixed(DeliveryModel):\n"
+        "    def draw_warned(self, comm, seed, runs, n_followers, **load):\n"
+        "        return np.full((runs.size, n_followers), 0.05)\n"
+        "register_delivery_model(Fixed('FIXED50'), replace=True)\n"
+    )
+    proc = run_cli(
+        "--plugin", str(plugin), "sweep", "scenarios/case1.toml", "--scheme", "FIXED50",
+        "--param", "danger.lead_decel_mps2=3,5", "--runs", "2", "--dask", "local", "--json",
+        cwd=None,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)["points"]
+    assert {r["scheme"] for r in rows} == {"FIXED50"} and len(rows) == 2
+    assert all(r["warning_delay_s_mean"] == pytest.approx(0.05) for r in rows)
