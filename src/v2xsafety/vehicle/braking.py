@@ -525,6 +525,27 @@ def _braking_source(source: Any, vehicle: int) -> tuple[VehicleSections, float, 
     return source.vehicle_sections(vehicle), source.sim.dt_s, source.sim.trace_every
 
 
+def _stop_trace(
+    vp: np.ndarray, v0: float, a_req: float, dt: float, max_steps: int, every: int
+) -> dict[str, np.ndarray]:
+    """The time series of one stop (the first of the batch), every ``every`` steps."""
+    n_keep = max_steps // every + 2
+    buf = np.zeros((n_keep, k.NS + 1))
+    out1 = np.zeros((1, k.NM))
+    vp1 = vp[:1].copy()
+    n = k.brake_trace(vp1, v0, a_req, dt, max_steps, every, out1, buf)
+    tr = {"time_s": buf[:n, 0].copy()}
+    for c, name in enumerate(k.STATE_NAMES):
+        tr[name] = buf[:n, c + 1].copy()
+    tr["abs_front"] = tr["abs_front"].astype(np.int8)
+    tr["abs_rear"] = tr["abs_rear"].astype(np.int8)
+    # the request, as in platoon traces: null exactly where full braking is requested
+    full = not a_req > k.FULL_BRAKE_MPS2
+    tr["requested_accel_mps2"] = nullable(np.full(n, np.nan if full else float(a_req)))
+    tr["full_braking"] = np.full(n, full)
+    return tr
+
+
 def simulate_braking(
     scenario: Any = None,
     speeds_kph: float | Sequence[float] | np.ndarray = 100.0,
@@ -597,20 +618,7 @@ def simulate_braking(
     tr = None
     if trace:
         every = int(default_every if trace_every is None else trace_every)
-        n_keep = max_steps // every + 2
-        buf = np.zeros((n_keep, k.NS + 1))
-        out1 = np.zeros((1, k.NM))
-        vp1 = vp[:1].copy()
-        n = k.brake_trace(vp1, float(v0[0]), float(a_req), dt, max_steps, every, out1, buf)
-        tr = {"time_s": buf[:n, 0].copy()}
-        for c, name in enumerate(k.STATE_NAMES):
-            tr[name] = buf[:n, c + 1].copy()
-        tr["abs_front"] = tr["abs_front"].astype(np.int8)
-        tr["abs_rear"] = tr["abs_rear"].astype(np.int8)
-        # the request, as in platoon traces: null exactly where full braking is requested
-        full = not a_req > k.FULL_BRAKE_MPS2
-        tr["requested_accel_mps2"] = nullable(np.full(n, np.nan if full else float(a_req)))
-        tr["full_braking"] = np.full(n, full)
+        tr = _stop_trace(vp, float(v0[0]), float(a_req), dt, max_steps, every)
     return BrakingResult(
         speeds_kph=speeds,
         metrics=metrics,
