@@ -141,7 +141,7 @@ def test_reproduce_takes_the_figure_drawer(tmp_path):
         return []
 
     reproduce(tmp_path / "b", n_mc=2, figures=draw)
-    (keys, fig_dir), = seen
+    ((keys, fig_dir),) = seen
     assert keys == sorted((c, s) for c in ("case1", "case2") for s in ("NC", "V2I", "SV2I"))
     assert fig_dir == tmp_path / "b" / "figures"
 
