@@ -22,24 +22,13 @@ _spec.loader.exec_module(layers)
 
 P = "v2xsafety."
 
-#: the circles on main when this test was written (issue 22 describes both); the
-#: 14-module circle of the parts (comm.models, comm.params, control.laws, control.params,
-#: control.consensus, cost, scenario.schema) is paid off: the sections no longer import
-#: the registries, the parts no longer import the scenario
-KNOWN_CIRCLES: list[frozenset[str]] = [
-    frozenset(P + m for m in ("experiments.platoon", "experiments.summary")),
-]  # fmt: skip
+#: Circles and upward imports still allowed: none.  Issue 22 found two circles (the
+#: 14-module one of the parts through comm.models, comm.params, control.laws,
+#: control.params, control.consensus, cost and scenario.schema; experiments.platoon <->
+#: experiments.summary) and seven upward imports; all are paid off.  Keep these empty.
+KNOWN_CIRCLES: list[frozenset[str]] = []
 
-#: the upward imports on main when this test was written
-KNOWN_UPWARD: set[tuple[str, str]] = {
-    (P + a, P + b)
-    for a, b in (
-        ("analysis.validation", "plots.figures"),
-        ("experiments.paper", "plots.figures"),
-        ("experiments.sweep", "plugins"),
-        ("vehicle.braking", "scenario"),
-    )
-}
+KNOWN_UPWARD: set[tuple[str, str]] = set()
 
 
 @pytest.fixture(scope="module")

@@ -122,6 +122,30 @@ def test_result_summary_repr_and_pandas(nc_result):
     )
 
 
+def test_summary_takes_plain_arrays(nc_result):
+    """The summary knows no result type: the metrics dict gives what the result gives."""
+    from v2xsafety.experiments.summary import summarize
+
+    plain = {k: np.array(v) for k, v in nc_result.metrics.items()}
+    assert repr(summarize(plain)) == repr(nc_result.summary()) == repr(summarize(nc_result))
+
+
+def test_reproduce_takes_the_figure_drawer(tmp_path):
+    """The experiments never import the plots: the caller hands the drawer in."""
+    with pytest.raises(InputError, match="paper_figures"):
+        reproduce(tmp_path / "a", n_mc=1, figures=True)
+    seen = []
+
+    def draw(results, fig_dir):
+        seen.append((sorted(results), fig_dir))
+        return []
+
+    reproduce(tmp_path / "b", n_mc=2, figures=draw)
+    ((keys, fig_dir),) = seen
+    assert keys == sorted((c, s) for c in ("case1", "case2") for s in ("NC", "V2I", "SV2I"))
+    assert fig_dir == tmp_path / "b" / "figures"
+
+
 def test_summary_per_follower_of_a_platoon():
     res = simulate_platoon(case_scenario("case2"), scheme="SV2I", n_runs=4, n_trace=0)
     res5 = simulate_platoon(
@@ -231,6 +255,22 @@ def test_given_delivery_runs_the_engine_with_given_delays():
     assert d[2] == pytest.approx(sc.comm.reaction_time_s)  # never warned: brake lights
     with given_delivery(runs, np.zeros(3)) as name, pytest.raises(InputError, match="given"):
         simulate_platoon(sc, scheme=name, n_runs=4, n_trace=0)
+
+
+def test_estimate_takes_the_model_itself():
+    """A model handed in as itself: plain Monte Carlo runs it, importance refuses it."""
+    import dataclasses
+
+    from v2xsafety.comm.models import delivery_model
+
+    sc = case_scenario("case2")
+    mine = dataclasses.replace(delivery_model("SV2I"), name="MY-SV2I")  # not registered
+    e = estimate_collision_probability(sc, mine, 20)
+    ref = estimate_collision_probability(sc, "SV2I", 20)
+    assert e.scheme == "MY-SV2I" and e.n_collisions == ref.n_collisions
+    assert e.p_collision_ci95 == ref.p_collision_ci95
+    with pytest.raises(InputError, match="unregistered"):
+        estimate_collision_probability(sc, mine, 20, "importance")
 
 
 def test_untilted_importance_is_plain_counting():

@@ -81,3 +81,39 @@ def test_sweep_on_dask_equals_serial():
     serial = run_sweep(base, axes, schemes=("V2I",), n_runs=3)
     dist = run_sweep(base, axes, schemes=("V2I",), n_runs=3, dask_address="local")
     assert serial.columns == dist.columns
+
+
+def test_worker_setup_runs_before_every_point():
+    """The layer above hands the setup down (the CLI: load_plugins); the sweep calls it
+    once per point and scheme, before the point runs, and it changes no statistic."""
+    base = case_scenario("case1")
+    axes = [parse_axis("danger.lead_decel_mps2=3,5")]
+    calls = []
+    with_setup = run_sweep(base, axes, schemes=("NC", "V2I"), n_runs=2,
+                           worker_setup=lambda: calls.append(1))  # fmt: skip
+    assert len(calls) == 4
+    assert with_setup.columns == run_sweep(base, axes, schemes=("NC", "V2I"), n_runs=2).columns
+
+
+def test_dask_workers_load_the_plugin_the_command_hands_down(tmp_path):
+    """``--plugin`` reaches a local cluster's worker processes through the setup the
+    command hands to ``run_sweep`` (the experiments never import ``plugins``)."""
+    pytest.importorskip("dask.distributed")
+    plugin = tmp_path / "fixed_delivery.py"
+    plugin.write_text(
+        "import numpy as np\n"
+        "from v2xsafety.comm.models import DeliveryModel, register_delivery_model\n"
+        "class Fixed(DeliveryModel):\n"
+        "    def draw_warned(self, comm, seed, runs, n_followers, **load):\n"
+        "        return np.full((runs.size, n_followers), 0.05)\n"
+        "register_delivery_model(Fixed('FIXED50'), replace=True)\n"
+    )
+    proc = run_cli(
+        "--plugin", str(plugin), "sweep", "scenarios/case1.toml", "--scheme", "FIXED50",
+        "--param", "danger.lead_decel_mps2=3,5", "--runs", "2", "--dask", "local", "--json",
+        cwd=None,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)["points"]
+    assert {r["scheme"] for r in rows} == {"FIXED50"} and len(rows) == 2
+    assert all(r["warning_delay_s_mean"] == pytest.approx(0.05) for r in rows)
