@@ -416,6 +416,11 @@ def test_a_delivery_model_owns_its_section():
         np.testing.assert_array_equal(
             bound.draw_warned(sc.comm, np.uint64(0), runs, 2, **load), np.full((3, 2), 0.2)
         )
+        # through the engine, bound the same way
+        from v2xsafety.experiments import simulate_platoon
+
+        res = simulate_platoon(sc, n_runs=3, n_trace=0, warn=False)
+        np.testing.assert_array_equal(res.metrics["warning_delay_s"][:, 1], np.full(3, 0.2))
         # unbound, the model refuses to draw: the table's values are never ignored silently
         with pytest.raises(InputError, match=r"owns the section \[fixedsec\].*not bound"):
             model.draw_warned(sc.comm, np.uint64(0), runs, 2, **load)

@@ -104,7 +104,8 @@ CHUNK_SAMPLES = 1_000_000
 
 
 def _sample_in_chunks(comm, seed: int, n: int, *, chunk: int = CHUNK_SAMPLES,
-                      json: bool = False, enabled: bool | None = None):  # fmt: skip
+                      json: bool = False, enabled: bool | None = None,
+                      model=None):  # fmt: skip
     """``sample_delivery`` of samples 0..n-1 in chunks, with a progress bar.
 
     Every draw is keyed by (seed, sample index), so the chunks concatenated are
@@ -120,7 +121,7 @@ def _sample_in_chunks(comm, seed: int, n: int, *, chunk: int = CHUNK_SAMPLES,
     with progress_bar(n, "latency", unit="sample", json=json, enabled=enabled) as bar:
         for first in range(0, n, chunk):
             idx = np.arange(first, min(first + chunk, n), dtype=np.int64)
-            parts.append(sample_delivery(comm, seed, idx, 1))
+            parts.append(sample_delivery(comm, seed, idx, 1, model=model))
             bar.update(idx.size)
     if len(parts) == 1:
         return parts[0]
@@ -251,7 +252,9 @@ def run(args: argparse.Namespace) -> int:
         # each sample meets the SUMO load (and, if transient, the queue) at a random instant
         delivery = warning_delivery(sc, idx, 1, model)[0]
     else:
-        delivery = _sample_in_chunks(sc.comm, seed, args.samples, json=args.json)
+        delivery = _sample_in_chunks(
+            sc.comm, seed, args.samples, json=args.json, model=sc.delivery_part()
+        )
     d = first_delays(delivery)
     p50, p95, p99 = np.percentile(d, [50.0, 95.0, 99.0])
     result = {

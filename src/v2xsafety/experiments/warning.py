@@ -64,6 +64,7 @@ def warning_delivery(
         The packets in the system it joined (the transient queue), or None.
     """
     comm, seed = scenario.comm, scenario.sim.seed
+    model = scenario.delivery_part(model)  # a model that owns a section gets the scenario's
     if not model.meets_traffic_load:
         return sample_delivery(comm, seed, run_ids, n_followers, model=model), None, None
     if scenario.traffic.source == "constant":  # traffic/ is not entered
