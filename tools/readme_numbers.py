@@ -514,7 +514,7 @@ def _sci(x: float, sig: int = 3) -> str:
 def _snippets_more(f: dict[str, float]) -> dict[str, str]:
     """The sections beyond the reproduction, ``stability`` and ``brake``."""
     from v2xsafety.cli.budget import _ms, _p
-    from v2xsafety.experiments.summary import _fmt_p
+    from v2xsafety.experiments.summary import fmt_p as _fmt_p
 
     n = int(f["trap_followers"])
     worst = [int(f[f"trap_{s}_collided"]) for s in ("nc", "v2i", "sv2i")]

@@ -327,17 +327,9 @@ def _run_ids(sc: Scenario, n_runs: int, first_run: int) -> np.ndarray:
 
 
 def _packed_row(law: ControlLaw, sc: Scenario) -> np.ndarray:
-    """The law's packed parameter row for ``sc`` (:func:`pack_law_row` for a registered
-    law that ``controller.law`` names; the law's own ``pack`` otherwise, checked alike)."""
-    if get_law(sc.controller.law) is law:
-        return pack_law_row(sc)
-    row = np.asarray(law.pack(sc), dtype=np.float64)
-    if row.ndim != 1 or row.size < 1 or not np.all(np.isfinite(row)):
-        raise InputError(
-            f"law {law.name!r}: its pack() must give a non-empty row of finite numbers, "
-            f"got shape {row.shape}"
-        )
-    return row
+    """The law's packed parameter row for ``sc``, registered or not (:func:`pack_law_row`:
+    its own section and the engine context, checked)."""
+    return pack_law_row(sc, law=law)
 
 
 def _law_batch(
