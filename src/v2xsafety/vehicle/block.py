@@ -165,10 +165,14 @@ G_X = 5  #: the table argument (its sign gives mu's sign)
 G_MU = 6  #: mu of the formula (1.6) / PAC2002 (1.6c) where the table is not used
 G_DMU = 7
 G_MODE = 8  #: 0 table, 1 formula (1.6) (times the load factors), 2 PAC2002 (1.6c)
-NG = 9
+G_J = 9  #: the table interval, as a float
+NG = 10
 NW = W_G0 + 2 * NG  #: fields of the work array
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
+# the small scalar helpers of the lane loops are inlined at numba's IR level: a call left
+# for LLVM is not inlined before its loop vectorizer runs, and a call stops vectorization
+_inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")
 
 
 # ----------------------------------------------------------------------------- set-up
@@ -234,7 +238,7 @@ def block_flags(pl, live, nl):
 
 
 # ------------------------------------------------------------------ the phase machines
-@_jit
+@_inline
 def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
     """Next phase of the slip cycle (1.10), as selects (``phase`` a float code).
 
@@ -252,7 +256,7 @@ def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
     return ABS_OFF if off else res
 
 
-@_jit
+@_inline
 def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold):
     """Next phase of the Bosch control cycle (1.10b), as selects (``phase`` a float code).
 
@@ -291,7 +295,7 @@ def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a
     return ABS_OFF if off else res
 
 
-@_jit
+@_inline
 def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt):
     """Brake torque after one step of the hydraulics (1.9) under the torque law ``phase``
     (ABS_OFF: the lag, ABS_APPLY, ABS_HOLD, ABS_RELEASE), as selects."""
@@ -310,7 +314,7 @@ def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt
     return 0.0 if t_new < 0.0 else (t_max if t_new > t_max else t_new)
 
 
-@_jit
+@_inline
 def hermite(x, t, y0, m0, y1, m1):
     """mu and d mu / d kappa of one table interval (1.6a) at position ``t``; mu odd in x."""
     t2 = t * t
@@ -323,7 +327,7 @@ def hermite(x, t, y0, m0, y1, m1):
     return (-val if x < 0.0 else val), der
 
 
-@_jit
+@_inline
 def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, fx_r,
                f_res, df_res, q_f, q_r):  # fmt: skip
     """The closed-form linearly implicit step (1.11) of (omega_f, omega_r, v).
@@ -358,7 +362,7 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
 
 
 # ------------------------------------------------------------------------ lane loops
-@_jit
+@_inline
 def _lanes_substeps(pl, ws, dt, live, nl):
     """(1.11b) n = ceil(dt / h_max) internal steps of h = dt / n per lane; returns the
     largest n of the live lanes."""
@@ -374,7 +378,7 @@ def _lanes_substeps(pl, ws, dt, live, nl):
     return nmax
 
 
-@_jit
+@_inline
 def _lanes_loads(st, pl, ws, live, sub, nl):
     """(1.3) quasi-static or (1.3b) pitch-mode axle loads; one semi-implicit Euler step of
     the pitch mode; load factors 1 (:func:`_lanes_load_scales` sets them when needed)."""
@@ -409,7 +413,7 @@ def _lanes_loads(st, pl, ws, live, sub, nl):
         ws[W_LB_R * BS + j] = 1.0
 
 
-@_jit
+@_inline
 def _scales(pl, j, fz):
     """Load factors (lambda_D, lambda_B) of (1.6b) at load ``fz`` [N] of lane ``j``."""
     fz0 = pl[P_FZ_NOM * BS + j]
@@ -421,7 +425,7 @@ def _scales(pl, j, fz):
     return lam_d, lam_b
 
 
-@_jit
+@_inline
 def _lanes_load_scales(st, pl, ws, nl):
     """(1.6b) load factors of the lanes with a load-dependent tyre (1, 1 elsewhere)."""
     for j in range(nl):
@@ -434,7 +438,7 @@ def _lanes_load_scales(st, pl, ws, nl):
         ws[W_LB_R * BS + j] = lb_r if dep else 1.0
 
 
-@_jit
+@_inline
 def _lanes_control(st, pl, ws, a_req, nl):
     """(1.4) road load, (1.8) low-level controller, (1.9b) EBD; the slip cycle (1.10)."""
     for j in range(nl):
@@ -501,7 +505,7 @@ def _lanes_control(st, pl, ws, a_req, nl):
         ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
 
 
-@_jit
+@_inline
 def _bosch_axle(st, pl, ws, j, act, s_ph, s_kap, s_aw, s_t, w_treq, s_tb, w_lb, w_ph, w_tph):
     """(1.10b) one axle of a Bosch lane: phase, torque law, phase clock."""
     h = ws[W_H * BS + j]
@@ -528,7 +532,7 @@ def _bosch_axle(st, pl, ws, j, act, s_ph, s_kap, s_aw, s_t, w_treq, s_tb, w_lb, 
     st[s_t * BS + j] = t if (bosch & act) else t_old
 
 
-@_jit
+@_inline
 def _lanes_bosch(st, pl, ws, live, sub, nl):
     """(1.10b) the Bosch control cycle of the lanes that use it."""
     for j in range(nl):
@@ -541,58 +545,82 @@ def _lanes_bosch(st, pl, ws, live, sub, nl):
         ws[W_REAPPLY * BS + j] = pl[P_STEP_RATE * BS + j] if bosch else ws[W_REAPPLY * BS + j]
 
 
-@_jit
-def _gather_axle(st, pl, ws, vp, k, j, s_kap, s_fz, w_ld, w_lb, g0):
-    """The tyre curve's inputs of one axle of lane ``j``: table nodes (1.6a), or the
-    formula (1.6) beyond the table of a load-dependent tyre, or PAC2002 (1.6c)."""
+@_inline
+def _index_axle(st, pl, ws, j, s_kap, w_ld, w_lb, g0):
+    """The table argument (1.6a) of one axle of lane ``j``, its interval and position, and
+    which curve the axle uses; returns True where the table is not used."""
     kappa = st[s_kap * BS + j]
     lam_d = ws[w_ld * BS + j]
     lam_b = ws[w_lb * BS + j]
-    mode = 0.0
-    mu = 0.0
-    dmu = 0.0
-    x = kappa
-    if pl[P_PAC * BS + j] > 0.5:
-        mode = 2.0
-        mu, dmu = pac_mu(vp, k, kappa, st[s_fz * BS + j])
-    elif not (lam_d == 1.0 and lam_b == 1.0):
-        x = lam_b * kappa
-        if not (-1.0 <= x <= 1.0):
-            mode = 1.0
-            mu, dmu = magic_formula(x, vp[k, P_MF_B], vp[k, P_MF_C], vp[k, P_MF_D], vp[k, P_MF_E])
+    one = (lam_d == 1.0) & (lam_b == 1.0)
+    pac = pl[P_PAC * BS + j] > 0.5
+    x = kappa if one else lam_b * kappa
     s = x if x >= 0.0 else -x
     u = s * N_TAB
-    jj = int(u)
-    if jj >= N_TAB:
-        jj = N_TAB - 1
-    if jj < 0:  # nan: never read (the table is not used then), but in bounds
-        jj = 0
-    hh = 1.0 / N_TAB
-    base = P_TAB + 2 * jj
+    # int(u) below N_TAB, N_TAB - 1 above (and for nan: in bounds, never used)
+    jj = np.int64(u if u < N_TAB - 1.0 else N_TAB - 1.0)
     ws[(g0 + G_T) * BS + j] = u - jj
-    ws[(g0 + G_Y0) * BS + j] = vp[k, base]
-    ws[(g0 + G_M0) * BS + j] = vp[k, base + 1] * hh
-    ws[(g0 + G_Y1) * BS + j] = vp[k, base + 2]
-    ws[(g0 + G_M1) * BS + j] = vp[k, base + 3] * hh
+    ws[(g0 + G_J) * BS + j] = jj
     ws[(g0 + G_X) * BS + j] = x
-    ws[(g0 + G_MU) * BS + j] = mu
-    ws[(g0 + G_DMU) * BS + j] = dmu
+    inside = (-1.0 <= x) & (x <= 1.0)
+    mode = 2.0 if pac else (0.0 if (one | inside) else 1.0)
     ws[(g0 + G_MODE) * BS + j] = mode
+    return mode > 0.5
 
 
-@_jit
-def _gather(st, pl, ws, vp, krow, live, sub, nl):
-    """The scalar loop of table look-ups (kept out of the vectorized lane loops)."""
+@_inline
+def _lanes_index(st, pl, ws, nl):
+    """Table arguments of every lane (vectorized); returns the number of axles that need
+    the formula (1.6) or PAC2002 (1.6c) instead of the table."""
+    n_special = 0
+    for j in range(nl):
+        f = _index_axle(st, pl, ws, j, S_KAPPA_F, W_LD_F, W_LB_F, W_G0)
+        r = _index_axle(st, pl, ws, j, S_KAPPA_R, W_LD_R, W_LB_R, W_G0 + NG)
+        n_special += (1 if f else 0) + (1 if r else 0)
+    return n_special
+
+
+@_inline
+def _gather(ws, vp, krow, live, sub, nl):
+    """The scalar loop of table look-ups (kept out of the vectorized lane loops: a gather
+    in a loop that stores stops LLVM's vectorizer)."""
+    hh = 1.0 / N_TAB
     for j in range(nl):
         if not (live[j] and sub < ws[W_NF * BS + j]):
             continue
         k = krow[j]
-        _gather_axle(st, pl, ws, vp, k, j, S_KAPPA_F, S_FZ_F, W_LD_F, W_LB_F, W_G0)
-        _gather_axle(st, pl, ws, vp, k, j, S_KAPPA_R, S_FZ_R, W_LD_R, W_LB_R, W_G0 + NG)
+        for g0 in (W_G0, W_G0 + NG):
+            base = P_TAB + 2 * np.int64(ws[(g0 + G_J) * BS + j])
+            ws[(g0 + G_Y0) * BS + j] = vp[k, base]
+            ws[(g0 + G_M0) * BS + j] = vp[k, base + 1] * hh
+            ws[(g0 + G_Y1) * BS + j] = vp[k, base + 2]
+            ws[(g0 + G_M1) * BS + j] = vp[k, base + 3] * hh
         ws[W_MU1 * BS + j] = vp[k, P_TAB + 2 * N_TAB]
 
 
 @_jit
+def _gather_special(st, ws, vp, krow, live, sub, nl):
+    """The formula (1.6) beyond the table of a load-dependent tyre, and PAC2002 (1.6c)
+    (scalar calls of atan, sin, cos, exp: only for the axles that need them)."""
+    for j in range(nl):
+        if not (live[j] and sub < ws[W_NF * BS + j]):
+            continue
+        k = krow[j]
+        for g0, s_kap, s_fz in ((W_G0, S_KAPPA_F, S_FZ_F), (W_G0 + NG, S_KAPPA_R, S_FZ_R)):
+            mode = ws[(g0 + G_MODE) * BS + j]
+            if mode > 1.5:
+                mu, dmu = pac_mu(vp, k, st[s_kap * BS + j], st[s_fz * BS + j])
+            elif mode > 0.5:
+                x = ws[(g0 + G_X) * BS + j]
+                mu, dmu = magic_formula(x, vp[k, P_MF_B], vp[k, P_MF_C], vp[k, P_MF_D],
+                                        vp[k, P_MF_E])  # fmt: skip
+            else:
+                continue
+            ws[(g0 + G_MU) * BS + j] = mu
+            ws[(g0 + G_DMU) * BS + j] = dmu
+
+
+@_inline
 def _tyre(ws, j, g0, lam_d, lam_b):
     """mu, d mu / d kappa of one axle from the gathered fields (see :func:`_gather_axle`)."""
     mu, dmu = hermite(
@@ -610,7 +638,7 @@ def _tyre(ws, j, g0, lam_d, lam_b):
     return (mu if pac else lam_d * mu), (dmu if pac else lam_d * lam_b * dmu)
 
 
-@_jit
+@_inline
 def _lanes_step(st, pl, ws, live, sub, nl):
     """(1.9) hydraulics, drive torque (1.8)-(1.8d), (1.12) hold, tyre forces (1.6) and the
     bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c)."""
@@ -786,7 +814,9 @@ def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch):
         _lanes_control(st, pl, ws, a_req, nl)
         if any_bosch:
             _lanes_bosch(st, pl, ws, live, fsub, nl)
-        _gather(st, pl, ws, vp, krow, live, fsub, nl)
+        if _lanes_index(st, pl, ws, nl) > 0:
+            _gather_special(st, ws, vp, krow, live, fsub, nl)
+        _gather(ws, vp, krow, live, fsub, nl)
         _lanes_step(st, pl, ws, live, fsub, nl)
 
 
