@@ -6,14 +6,21 @@ wall time of a single stop after compilation.  Because the machine may be
 shared, it also prints the rate per CPU-second of this process (wall-clock
 contention does not enter it) and takes the best of ``--repeat`` runs.
 
+``--vectorization`` instead prints, per lane loop of the block step
+(:mod:`v2xsafety.vehicle.block`), the packed (``ymm``/``zmm``) and scalar double
+operations of its assembly as LLVM compiles it into a caller (docs/model.md, "Which loops
+vectorize").
+
 Usage::
 
     python benchmarks/bench_vehicle.py [--runs 10000] [--repeat 3] [--threads N]
+    python benchmarks/bench_vehicle.py --vectorization
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import time
 
 import numba
@@ -24,13 +31,77 @@ from v2xsafety.vehicle import pack_vehicle_params, simulate_braking
 from v2xsafety.vehicle.braking import run_braking_batch
 
 
+def vectorization() -> None:
+    """Packed vs scalar double operations of each lane loop, compiled into a caller."""
+    from v2xsafety.vehicle import block as B
+
+    bs = B.BS
+    vp = pack_vehicle_params()[None, :]
+    krow = np.zeros(bs, np.int64)
+    pl = np.zeros(B.NPL * bs)
+    B.lane_params(pl, vp, krow)
+    st = np.zeros(k.NS * bs)
+    B.init_lanes(st, np.full(bs, 20.0), pl)
+    ws = np.zeros(B.NW * bs)
+    live = np.ones(bs, np.bool_)
+    a = np.full(bs, -np.inf)
+    loops = {
+        "internal-step count": (
+            lambda pl, ws, live: B._lanes_substeps(pl, ws, 0.001, live, bs),
+            (pl, ws, live),
+        ),
+        "loads, pitch (1.3)/(1.3b)": (
+            lambda st, pl, ws, live: B._lanes_loads(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
+        "load factors (1.6b)": (
+            lambda st, pl, ws: B._lanes_load_scales(st, pl, ws, bs),
+            (st, pl, ws),
+        ),
+        "controller, EBD, slip cycle": (
+            lambda st, pl, ws, a: B._lanes_control(st, pl, ws, a, bs),
+            (st, pl, ws, a),
+        ),
+        "Bosch cycle (1.10b)": (
+            lambda st, pl, ws, live: B._lanes_bosch(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
+        "table index (1.6a)": (lambda st, pl, ws: B._lanes_index(st, pl, ws, bs), (st, pl, ws)),
+        "table gather": (
+            lambda ws, vp, krow, live: B._gather(ws, vp, krow, live, 0.0, bs),
+            (ws, vp, krow, live),
+        ),
+        "step, common path": (
+            lambda st, pl, ws, live: B._lanes_step_common(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
+        "step, full path": (
+            lambda st, pl, ws, live: B._lanes_step_rare(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
+    }
+    print(f"{'loop':30s} {'packed':>7s} {'scalar':>7s} {'vdivpd':>7s}")
+    for name, (call, args) in loops.items():
+        caller = numba.njit(call)
+        caller(*args)
+        asm = next(iter(caller.inspect_asm().values()))
+        packed = len(re.findall(r"\bv\w+pd\s+[^\n]*%[yz]mm", asm))
+        scalar = len(re.findall(r"\bv(?:mul|add|sub|div|max|min|sqrt)sd\b", asm))
+        divp = len(re.findall(r"\bvdivpd\b", asm))
+        print(f"{name:30s} {packed:7d} {scalar:7d} {divp:7d}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS)
     ap.add_argument("--dt", type=float, default=0.001)
+    ap.add_argument("--vectorization", action="store_true")
     args = ap.parse_args()
+    if args.vectorization:
+        vectorization()
+        return
     numba.set_num_threads(args.threads)
 
     row = pack_vehicle_params()

@@ -155,7 +155,11 @@ W_TPH_F = 14  #: the torque law of the phase (ABS_OFF .. ABS_RELEASE), front
 W_TPH_R = 15
 W_REAPPLY = 16  #: ABS reapply rate of the lane's cycle [N m/s]
 W_MU1 = 17  #: mu(1) of the table (traction control past the peak, 1.8c)
-W_G0 = 18  #: first gathered tyre field; per axle (front, then rear) the fields below
+W_KP_F = 18  #: kappa* / lambda_B of the front axle, the guard's bound (1.11c)
+W_KP_R = 19
+W_RARE = 20  #: 1.0 where the step needs its rare branches (see :func:`_lanes_step`)
+W_INV_H = 21  #: 1 / h [1/s]
+W_G0 = 22  #: first gathered tyre field; per axle (front, then rear) the fields below
 G_T = 0  #: position t in the table interval [-]
 G_Y0 = 1  #: mu at the interval's left node
 G_M0 = 2  #: its slope times the node spacing
@@ -170,8 +174,10 @@ NG = 10
 NW = W_G0 + 2 * NG  #: fields of the work array
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
-# the small scalar helpers of the lane loops are inlined at numba's IR level: a call left
-# for LLVM is not inlined before its loop vectorizer runs, and a call stops vectorization
+# Helpers on scalars only are plain njit functions: LLVM inlines them into the lane loops
+# and vectorizes.  Helpers that take arrays, and the step itself (two copies, see
+# _lanes_step), are inlined at numba's IR level (a call with array arguments costs
+# reference counts and stops the vectorizer); that inlining is most of the compile time.
 _inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")
 
 
@@ -238,7 +244,7 @@ def block_flags(pl, live, nl):
 
 
 # ------------------------------------------------------------------ the phase machines
-@_inline
+@_jit
 def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
     """Next phase of the slip cycle (1.10), as selects (``phase`` a float code).
 
@@ -256,7 +262,7 @@ def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
     return ABS_OFF if off else res
 
 
-@_inline
+@_jit
 def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold):
     """Next phase of the Bosch control cycle (1.10b), as selects (``phase`` a float code).
 
@@ -295,7 +301,7 @@ def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a
     return ABS_OFF if off else res
 
 
-@_inline
+@_jit
 def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt):
     """Brake torque after one step of the hydraulics (1.9) under the torque law ``phase``
     (ABS_OFF: the lag, ABS_APPLY, ABS_HOLD, ABS_RELEASE), as selects."""
@@ -314,7 +320,7 @@ def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt
     return 0.0 if t_new < 0.0 else (t_max if t_new > t_max else t_new)
 
 
-@_inline
+@_jit
 def hermite(x, t, y0, m0, y1, m1):
     """mu and d mu / d kappa of one table interval (1.6a) at position ``t``; mu odd in x."""
     t2 = t * t
@@ -327,7 +333,7 @@ def hermite(x, t, y0, m0, y1, m1):
     return (-val if x < 0.0 else val), der
 
 
-@_inline
+@_jit
 def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, fx_r,
                f_res, df_res, q_f, q_r):  # fmt: skip
     """The closed-form linearly implicit step (1.11) of (omega_f, omega_r, v).
@@ -362,7 +368,7 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
 
 
 # ------------------------------------------------------------------------ lane loops
-@_inline
+@_jit
 def _lanes_substeps(pl, ws, dt, live, nl):
     """(1.11b) n = ceil(dt / h_max) internal steps of h = dt / n per lane; returns the
     largest n of the live lanes."""
@@ -373,12 +379,14 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         nf = MAX_SUBSTEPS if nf > MAX_SUBSTEPS else nf
         nf = nf if dt > h_max else 1.0
         ws[W_NF * BS + j] = nf
-        ws[W_H * BS + j] = dt / nf
+        h = dt / nf
+        ws[W_H * BS + j] = h
+        ws[W_INV_H * BS + j] = 1.0 / h
         nmax = nf if (live[j] & (nf > nmax)) else nmax
     return nmax
 
 
-@_inline
+@_jit
 def _lanes_loads(st, pl, ws, live, sub, nl):
     """(1.3) quasi-static or (1.3b) pitch-mode axle loads; one semi-implicit Euler step of
     the pitch mode; load factors 1 (:func:`_lanes_load_scales` sets them when needed)."""
@@ -411,6 +419,8 @@ def _lanes_loads(st, pl, ws, live, sub, nl):
         ws[W_LB_F * BS + j] = 1.0
         ws[W_LD_R * BS + j] = 1.0
         ws[W_LB_R * BS + j] = 1.0
+        ws[W_KP_F * BS + j] = pl[P_KAPPA_PEAK * BS + j]
+        ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
 
 
 @_inline
@@ -425,7 +435,7 @@ def _scales(pl, j, fz):
     return lam_d, lam_b
 
 
-@_inline
+@_jit
 def _lanes_load_scales(st, pl, ws, nl):
     """(1.6b) load factors of the lanes with a load-dependent tyre (1, 1 elsewhere)."""
     for j in range(nl):
@@ -436,9 +446,12 @@ def _lanes_load_scales(st, pl, ws, nl):
         ws[W_LB_F * BS + j] = lb_f if dep else 1.0
         ws[W_LD_R * BS + j] = ld_r if dep else 1.0
         ws[W_LB_R * BS + j] = lb_r if dep else 1.0
+        kp = pl[P_KAPPA_PEAK * BS + j]
+        ws[W_KP_F * BS + j] = kp / lb_f if dep else kp
+        ws[W_KP_R * BS + j] = kp / lb_r if dep else kp
 
 
-@_inline
+@_jit
 def _lanes_control(st, pl, ws, a_req, nl):
     """(1.4) road load, (1.8) low-level controller, (1.9b) EBD; the slip cycle (1.10)."""
     for j in range(nl):
@@ -532,7 +545,7 @@ def _bosch_axle(st, pl, ws, j, act, s_ph, s_kap, s_aw, s_t, w_treq, s_tb, w_lb, 
     st[s_t * BS + j] = t if (bosch & act) else t_old
 
 
-@_inline
+@_jit
 def _lanes_bosch(st, pl, ws, live, sub, nl):
     """(1.10b) the Bosch control cycle of the lanes that use it."""
     for j in range(nl):
@@ -568,7 +581,7 @@ def _index_axle(st, pl, ws, j, s_kap, w_ld, w_lb, g0):
     return mode > 0.5
 
 
-@_inline
+@_jit
 def _lanes_index(st, pl, ws, nl):
     """Table arguments of every lane (vectorized); returns the number of axles that need
     the formula (1.6) or PAC2002 (1.6c) instead of the table."""
@@ -580,7 +593,7 @@ def _lanes_index(st, pl, ws, nl):
     return n_special
 
 
-@_inline
+@_jit
 def _gather(ws, vp, krow, live, sub, nl):
     """The scalar loop of table look-ups (kept out of the vectorized lane loops: a gather
     in a loop that stores stops LLVM's vectorizer)."""
@@ -639,11 +652,22 @@ def _tyre(ws, j, g0, lam_d, lam_b):
 
 
 @_inline
-def _lanes_step(st, pl, ws, live, sub, nl):
+def _lanes_step(st, pl, ws, live, sub, nl, full):
     """(1.9) hydraulics, drive torque (1.8)-(1.8d), (1.12) hold, tyre forces (1.6) and the
-    bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c)."""
+    bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c).
+
+    Inlined twice with a constant ``full``.  ``full=False``, the common path: the branches
+    that are rare in a stop (the power limit (1.8b), the second pass of (1.11a), the guard
+    (1.11c), the slip at standstill (1.5)) are only detected, and LLVM drops their
+    arithmetic (seven divisions and a second solve per lane); the lanes that need one are
+    left unwritten and marked ``W_RARE``, and the number of them is returned.
+    ``full=True`` then steps exactly those lanes with every branch.  Either way a lane
+    gets the row step's arithmetic.
+    """
+    n_rare = 0
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
+        act = (act & (ws[W_RARE * BS + j] > 0.5)) if full else act
         dt = ws[W_H * BS + j]
         r_e = pl[P_RE * BS + j]
         inv_m = pl[P_INV_M * BS + j]
@@ -688,7 +712,8 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         td_cap = (pl[P_MEFF * BS + j] * pl[P_ACCEL_CAP * BS + j] + f_res) * r_e
         td = td_cap if td > td_cap else td
         p_max = pl[P_POWER * BS + j]
-        td = p_max / wf if ((wf > _OMEGA_EPS) & (td * wf > p_max)) else td
+        pw = (wf > _OMEGA_EPS) & (td * wf > p_max)
+        td = (p_max / wf if full else td) if pw else td
         past = kf * lb_f > pl[P_KAPPA_PEAK * BS + j]
         td_tc = (
             TC_CUT * r_e * fz_f * ws[W_MU1 * BS + j] * ld_f
@@ -739,9 +764,9 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         dv2, dwf2, dwr2 = rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r,
                                      fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
         sat = sat_f | sat_r
-        dv = dv2 if sat else dv
-        dwf = dwf2 if sat else dwf
-        dwr = dwr2 if sat else dwr
+        dv = dv2 if (sat & full) else dv
+        dwf = dwf2 if (sat & full) else dwf
+        dwr = dwr2 if (sat & full) else dwr
 
         v_new = v + dv
         wf_new = wf + dwf
@@ -754,14 +779,15 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         wf_new = 0.0 if lock else wf_new
         wr_new = 0.0 if lock else wr_new
         # (1.11c) a braked wheel cannot overtake the road by more than its peak slip
-        kp = pl[P_KAPPA_PEAK * BS + j]
         mov = v_new > 0.0
-        gf = mov & (td <= tb_f) & (rwf <= v) & (r_e * wf_new - v_new > kp / lb_f * (r_e * wf_new))
-        gr = mov & (rwr <= v) & (r_e * wr_new - v_new > kp / lb_r * (r_e * wr_new))
-        wf_new = v_new / r_e if gf else wf_new
-        wr_new = v_new / r_e if gr else wr_new
+        kp_f = ws[W_KP_F * BS + j]  # kappa* / lambda_B
+        kp_r = ws[W_KP_R * BS + j]
+        gf = mov & (td <= tb_f) & (rwf <= v) & (r_e * wf_new - v_new > kp_f * (r_e * wf_new))
+        gr = mov & (rwr <= v) & (r_e * wr_new - v_new > kp_r * (r_e * wr_new))
+        wf_new = (v_new / r_e if full else wf_new) if gf else wf_new
+        wr_new = (v_new / r_e if full else wr_new) if gr else wr_new
 
-        inv_dt = 1.0 / dt
+        inv_dt = ws[W_INV_H * BS + j]
         x_new = x0 + 0.5 * dt * (v + v_new)
         a_new = (v_new - v) * inv_dt
         awf = r_e * (wf_new - wf) * inv_dt
@@ -777,9 +803,14 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         k_r1 = (rwr - v_new) * mf * inv
         k_f2 = 0.0 if mf < _KAPPA_EPS else (rwf - v_new) / mf
         k_r2 = 0.0 if mr < _KAPPA_EPS else (rwr - v_new) / mr
-        kf_new = k_f1 if both else k_f2
-        kr_new = k_r1 if both else k_r2
+        kf_new = k_f1 if both else (k_f2 if full else k_f1)
+        kr_new = k_r1 if both else (k_r2 if full else k_r1)
 
+        # the rare branches (a held lane needs none of them)
+        rare = (not hold) & (pw | sat | gf | gr | (not both))
+        ws[W_RARE * BS + j] = 1.0 if rare else 0.0
+        n_rare += 1 if (act & rare) else 0
+        act = act if full else (act & (not rare))
         run = act & (not hold)
         st[S_TB_F * BS + j] = tb_f if act else tb_f0
         st[S_TB_R * BS + j] = tb_r if act else tb_r0
@@ -797,6 +828,20 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         st[S_FX_R * BS + j] = fx_r if run else (0.0 if act else st[S_FX_R * BS + j])
         st[S_AW_F * BS + j] = awf if run else (0.0 if act else st[S_AW_F * BS + j])
         st[S_AW_R * BS + j] = awr if run else (0.0 if act else st[S_AW_R * BS + j])
+    return n_rare
+
+
+@_jit
+def _lanes_step_common(st, pl, ws, live, sub, nl):
+    """:func:`_lanes_step` on its common path (returns the number of lanes left to
+    :func:`_lanes_step_rare`)."""
+    return _lanes_step(st, pl, ws, live, sub, nl, False)
+
+
+@_jit
+def _lanes_step_rare(st, pl, ws, live, sub, nl):
+    """:func:`_lanes_step` with every branch, for the lanes marked ``W_RARE``."""
+    return _lanes_step(st, pl, ws, live, sub, nl, True)
 
 
 # ----------------------------------------------------------------------------- the step
@@ -817,7 +862,8 @@ def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch):
         if _lanes_index(st, pl, ws, nl) > 0:
             _gather_special(st, ws, vp, krow, live, fsub, nl)
         _gather(ws, vp, krow, live, fsub, nl)
-        _lanes_step(st, pl, ws, live, fsub, nl)
+        if _lanes_step_common(st, pl, ws, live, fsub, nl) > 0:
+            _lanes_step_rare(st, pl, ws, live, fsub, nl)
 
 
 @_jit

@@ -305,6 +305,7 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
     v_e = np.zeros(BS)
     x_old = np.zeros(BS)
     v_old = np.zeros(BS)
+    hits = np.zeros(BS, np.int64)
     nlive = 0
     for j in range(nl):
         v_s = st[S_V * BS + j]
@@ -328,17 +329,16 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
             v_old[j] = st[S_V * BS + j]
         step_lanes(st, pl, vp, krow, ab, dt, live, ws, nl, any_ld, any_bosch)
         nlive = 0
+        n_hits = 0
         for j in range(nl):
             lv = live[j]
             steps[j] += 1 if lv else 0
             v = st[S_V * BS + j]
             x = st[S_X * BS + j]
-            xo = x_old[j]
-            vo = v_old[j]
             hit_b = lv & (v <= v_b[j]) & (x_b[j] < 0.0)
-            x_b[j] = xo + (x - xo) * (vo - v_b[j]) / (vo - v) if hit_b else x_b[j]
             hit_e = lv & (v <= v_e[j]) & (x_e[j] < 0.0)
-            x_e[j] = xo + (x - xo) * (vo - v_e[j]) / (vo - v) if hit_e else x_e[j]
+            hits[j] = (1 if hit_b else 0) + (2 if hit_e else 0)
+            n_hits += 1 if (hit_b | hit_e) else 0
             dec = -st[S_A * BS + j]
             max_decel[j] = dec if (lv & (dec > max_decel[j])) else max_decel[j]
             on = (st[S_ABS_F * BS + j] != ABS_OFF) | (st[S_ABS_R * BS + j] != ABS_OFF)
@@ -353,6 +353,16 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
             stopped[j] = stopped[j] | stop_now
             live[j] = lv & (not stop_now) & (steps[j] < max_steps)
             nlive += live[j]
+        if n_hits > 0:  # the MFDD window's ends (once per stop: out of the vectorized loop)
+            for j in range(nl):
+                v = st[S_V * BS + j]
+                x = st[S_X * BS + j]
+                xo = x_old[j]
+                vo = v_old[j]
+                if hits[j] & 1:
+                    x_b[j] = xo + (x - xo) * (vo - v_b[j]) / (vo - v)
+                if hits[j] & 2:
+                    x_e[j] = xo + (x - xo) * (vo - v_e[j]) / (vo - v)
         if n_tr < n_keep and (steps[0] % every == 0 or stopped[0]):
             trace[n_tr, 0] = steps[0] * dt
             for c in range(NS):
