@@ -423,14 +423,13 @@ def _lanes_loads(st, pl, ws, live, sub, nl):
         ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
 
 
-@_inline
-def _scales(pl, j, fz):
-    """Load factors (lambda_D, lambda_B) of (1.6b) at load ``fz`` [N] of lane ``j``."""
-    fz0 = pl[P_FZ_NOM * BS + j]
+@_jit
+def _scales(fz, fz0, p_dx2, p_kx2r, p_kx3):
+    """Load factors (lambda_D, lambda_B) of (1.6b) at load ``fz`` [N]."""
     dfz = (fz - fz0) / fz0
-    lam_d = 1.0 + pl[P_PDX2 * BS + j] * dfz
+    lam_d = 1.0 + p_dx2 * dfz
     lam_d = _SCALE_MIN if lam_d < _SCALE_MIN else lam_d
-    lam_b = (1.0 + pl[P_PKX2R * BS + j] * dfz) * math.exp(pl[P_PKX3 * BS + j] * dfz) / lam_d
+    lam_b = (1.0 + p_kx2r * dfz) * math.exp(p_kx3 * dfz) / lam_d
     lam_b = _SCALE_MIN if lam_b < _SCALE_MIN else lam_b
     return lam_d, lam_b
 
@@ -440,8 +439,12 @@ def _lanes_load_scales(st, pl, ws, nl):
     """(1.6b) load factors of the lanes with a load-dependent tyre (1, 1 elsewhere)."""
     for j in range(nl):
         dep = pl[P_LOAD_DEP * BS + j] >= 0.5
-        ld_f, lb_f = _scales(pl, j, st[S_FZ_F * BS + j])
-        ld_r, lb_r = _scales(pl, j, st[S_FZ_R * BS + j])
+        fz0 = pl[P_FZ_NOM * BS + j]
+        p_dx2 = pl[P_PDX2 * BS + j]
+        p_kx2r = pl[P_PKX2R * BS + j]
+        p_kx3 = pl[P_PKX3 * BS + j]
+        ld_f, lb_f = _scales(st[S_FZ_F * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
+        ld_r, lb_r = _scales(st[S_FZ_R * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
         ws[W_LD_F * BS + j] = ld_f if dep else 1.0
         ws[W_LB_F * BS + j] = lb_f if dep else 1.0
         ws[W_LD_R * BS + j] = ld_r if dep else 1.0
@@ -633,20 +636,14 @@ def _gather_special(st, ws, vp, krow, live, sub, nl):
             ws[(g0 + G_DMU) * BS + j] = dmu
 
 
-@_inline
-def _tyre(ws, j, g0, lam_d, lam_b):
-    """mu, d mu / d kappa of one axle from the gathered fields (see :func:`_gather_axle`)."""
-    mu, dmu = hermite(
-        ws[(g0 + G_X) * BS + j],
-        ws[(g0 + G_T) * BS + j],
-        ws[(g0 + G_Y0) * BS + j],
-        ws[(g0 + G_M0) * BS + j],
-        ws[(g0 + G_Y1) * BS + j],
-        ws[(g0 + G_M1) * BS + j],
-    )
-    mode = ws[(g0 + G_MODE) * BS + j]
-    mu = ws[(g0 + G_MU) * BS + j] if mode > 0.5 else mu
-    dmu = ws[(g0 + G_DMU) * BS + j] if mode > 0.5 else dmu
+@_jit
+def _tyre(x, t, y0, m0, y1, m1, mode, mu_s, dmu_s, lam_d, lam_b):
+    """mu, d mu / d kappa of one axle from its gathered fields (:func:`_index_axle`,
+    :func:`_gather`, :func:`_gather_special`): the table (1.6a) times the load factors
+    (1.6b), the formula (1.6) beyond it (mode 1), or PAC2002 (1.6c) (mode 2)."""
+    mu, dmu = hermite(x, t, y0, m0, y1, m1)
+    mu = mu_s if mode > 0.5 else mu
+    dmu = dmu_s if mode > 0.5 else dmu
     pac = mode > 1.5
     return (mu if pac else lam_d * mu), (dmu if pac else lam_d * lam_b * dmu)
 
@@ -728,8 +725,16 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
         hold = (v <= 0.0) & (tb_f + tb_r >= td) & ((tb_f + tb_r) > 0.0)
 
         # (1.5), (1.6a) tyre forces at the start of the step
-        mu_f, dmu_f = _tyre(ws, j, W_G0, ld_f, lb_f)
-        mu_r, dmu_r = _tyre(ws, j, W_G0 + NG, ld_r, lb_r)
+        gf0 = W_G0 * BS + j  # the front axle's gathered fields, then the rear's
+        gr0 = (W_G0 + NG) * BS + j
+        mu_f, dmu_f = _tyre(ws[gf0 + G_X * BS], ws[gf0 + G_T * BS], ws[gf0 + G_Y0 * BS],
+                            ws[gf0 + G_M0 * BS], ws[gf0 + G_Y1 * BS], ws[gf0 + G_M1 * BS],
+                            ws[gf0 + G_MODE * BS], ws[gf0 + G_MU * BS], ws[gf0 + G_DMU * BS],
+                            ld_f, lb_f)  # fmt: skip
+        mu_r, dmu_r = _tyre(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
+                            ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
+                            ws[gr0 + G_MODE * BS], ws[gr0 + G_MU * BS], ws[gr0 + G_DMU * BS],
+                            ld_r, lb_r)  # fmt: skip
         fx_f = fz_f * mu_f
         fx_r = fz_r * mu_r
         # (1.11) Jacobian of the stiff tyre coupling
