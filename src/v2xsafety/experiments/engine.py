@@ -66,10 +66,14 @@ from v2xsafety.control.laws.base import (
 )  # fmt: skip
 from v2xsafety.control.spacing import spacing_errors
 from v2xsafety.control.trigger import trigger
+
+# The vehicle kernel's block step, imported in this one place (issue 20): BS lanes per
+# block, NPL scalar parameter columns per lane, lane_params, init_lanes, step_block.
+from v2xsafety.experiments._block_standin import BS, NPL, init_lanes, lane_params, step_block
 from v2xsafety.rng import STREAM_NOISE, key, normal
 from v2xsafety.scenario.lead import lead_request
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.contact import resolve_contacts
+from v2xsafety.vehicle.contact import resolve_contacts_lane
 
 __all__ = [
     "METRICS",
@@ -207,48 +211,49 @@ def limit_request(u, brake_only, informed):
 
 
 @njit(cache=True)
-def _write_trace(trace, b, j, state, r0, n, u_ctrl, theta):
+def _write_trace(trace, b, s, st, j, n, u_ctrl, theta):
+    """Trace sample ``s`` of run ``b`` from lane ``j`` of its block (every vehicle)."""
     for i in range(n):
-        r = r0 + i
-        trace[b, i, j, 0] = state[r, vk.S_X]
-        trace[b, i, j, 1] = state[r, vk.S_V]
-        trace[b, i, j, 2] = state[r, vk.S_A]
-        full = u_ctrl[i] <= vk.FULL_BRAKE_MPS2  # as the vehicle kernel reads a_req
-        trace[b, i, j, 3] = np.nan if full else u_ctrl[i]
-        trace[b, i, j, 4] = state[r, vk.S_KAPPA_F]
-        trace[b, i, j, 5] = state[r, vk.S_KAPPA_R]
-        trace[b, i, j, 6] = state[r, vk.S_OMEGA_F]
-        trace[b, i, j, 7] = state[r, vk.S_OMEGA_R]
-        trace[b, i, j, 8] = state[r, vk.S_TB_F]
-        trace[b, i, j, 9] = state[r, vk.S_TB_R]
-        trace[b, i, j, 10] = state[r, vk.S_ABS_F]
-        trace[b, i, j, 11] = state[r, vk.S_ABS_R]
-        trace[b, i, j, 12] = theta[i]
-        trace[b, i, j, 13] = 1.0 if full else 0.0
-        trace[b, i, j, 14] = state[r, vk.S_FZ_F]
-        trace[b, i, j, 15] = state[r, vk.S_FZ_R]
-        trace[b, i, j, 16] = state[r, vk.S_PITCH]
+        row = st[i]
+        trace[b, i, s, 0] = row[vk.S_X * BS + j]
+        trace[b, i, s, 1] = row[vk.S_V * BS + j]
+        trace[b, i, s, 2] = row[vk.S_A * BS + j]
+        full = u_ctrl[i, j] <= vk.FULL_BRAKE_MPS2  # as the vehicle kernel reads a_req
+        trace[b, i, s, 3] = np.nan if full else u_ctrl[i, j]
+        trace[b, i, s, 4] = row[vk.S_KAPPA_F * BS + j]
+        trace[b, i, s, 5] = row[vk.S_KAPPA_R * BS + j]
+        trace[b, i, s, 6] = row[vk.S_OMEGA_F * BS + j]
+        trace[b, i, s, 7] = row[vk.S_OMEGA_R * BS + j]
+        trace[b, i, s, 8] = row[vk.S_TB_F * BS + j]
+        trace[b, i, s, 9] = row[vk.S_TB_R * BS + j]
+        trace[b, i, s, 10] = row[vk.S_ABS_F * BS + j]
+        trace[b, i, s, 11] = row[vk.S_ABS_R * BS + j]
+        trace[b, i, s, 12] = theta[i, j]
+        trace[b, i, s, 13] = 1.0 if full else 0.0
+        trace[b, i, s, 14] = row[vk.S_FZ_F * BS + j]
+        trace[b, i, s, 15] = row[vk.S_FZ_R * BS + j]
+        trace[b, i, s, 16] = row[vk.S_PITCH * BS + j]
 
 
 @njit(cache=True)
-def _observe(obs, state, r0, n, lengths, d, h, p, v, u_prev, t):
-    """Fill the observation rows of one scenario (columns O_* of control.laws.base).
+def _observe(obs, st, j, n, lengths, d, h, p, v, u_prev, t):
+    """Fill the observation rows of the scenario in lane ``j`` (columns O_* of
+    control.laws.base); ``obs`` is that lane's own (N, N_OBS) array.
 
     The law's memory cells (``O_MEM`` on) are left as the law wrote them.
     """
     for i in range(n):
-        r = r0 + i
         obs[i, O_T] = t
-        obs[i, O_X] = state[r, vk.S_X]
-        obs[i, O_V] = state[r, vk.S_V]
-        obs[i, O_A] = state[r, vk.S_A]
-        obs[i, O_U] = u_prev[i]
+        obs[i, O_X] = st[i, vk.S_X * BS + j]
+        obs[i, O_V] = st[i, vk.S_V * BS + j]
+        obs[i, O_A] = st[i, vk.S_A * BS + j]
+        obs[i, O_U] = u_prev[i, j]
         obs[i, O_LEN] = lengths[i]
         if i == 0:
             obs[i, O_GAP] = np.inf
         else:
             gap_len = 0.5 * (lengths[i - 1] + lengths[i])
-            obs[i, O_GAP] = state[r - 1, vk.S_X] - state[r, vk.S_X] - gap_len
+            obs[i, O_GAP] = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gap_len
         p[i] = obs[i, O_X]
         v[i] = obs[i, O_V]
     spacing_errors(p, v, d, h, p, v)  # in place: x -> p^i, v -> v^i (eq. (1))
@@ -258,22 +263,33 @@ def _observe(obs, state, r0, n, lengths, d, h, p, v, u_prev, t):
 
 
 def _make_simulate(law, cache):
-    """The engine's time loop of one scenario with the control law ``law`` bound into it.
+    """The engine's time loop of one block of BS scenarios with the control law ``law``.
 
     The law is a closure variable, not an argument: numba compiles its call like any
     other, and the kernel of the built-in laws stays in numba's on-disk cache (a kernel
     taking a function as an argument cannot be cached).  User laws get their kernel
     compiled once per process (``cache=False``: their closures must not share the
-    built-ins' cache entries).
+    built-ins' cache entries).  The vehicle step is a call of the block kernel's own
+    (cached) dispatcher, not inlined, so a user law compiles only this loop.
+
+    Layout (docs/model.md, "The engine's block layout"): lane ``j`` of block ``bl`` is run
+    ``b = bl * BS + j``; vehicle i's state is the lane block ``st[i]`` (field c of lane j
+    at ``st[i, c * BS + j]``) and every per-vehicle quantity is an (N, BS) array, lanes
+    innermost.  The controller (every T_s) is a loop over the live lanes calling the law
+    with each lane's own observation array; the vehicle step, the contact test and the
+    per-step metrics are lane loops over the whole block, masked by ``live``.  A lane
+    whose scenario is over (nothing can move any more) stops being live: its state and
+    metrics are frozen bit for bit, so every run's results are those of a run alone.
     """
 
     @njit(cache=cache)
-    def _simulate_one(
-        b, state, vp, vrow, lengths, timing, danger_k, W, law_row, cfg, lead_t, lead_v,
-        seed, scen_id, trace, do_trace, out,
+    def _simulate_block(
+        bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
+        seed, scen_ids, trace, n_trace, out,
     ):  # fmt: skip
         n = W.shape[0]
-        r0 = b * n
+        b0 = bl * BS
+        nl = min(BS, timing.shape[0] - b0)  # lanes holding a run; the rest are padding
         dt = cfg[C_DT]
         substeps = int(cfg[C_SUB])
         n_ctrl = int(cfg[C_NCTRL])
@@ -282,194 +298,273 @@ def _make_simulate(law, cache):
         brake_only = cfg[C_BONLY] != 0.0
         always = cfg[C_ALWAYS] != 0.0
         lead_kind = int(cfg[C_LKIND])
+        lead_start = cfg[C_LSTART] != 0.0
+        contact = cfg[C_CONTACT] != 0.0
         ts = dt * substeps
-        obs = np.zeros((n, N_OBS))
-        p = np.zeros(n)
-        v = np.zeros(n)
-        a_req = np.zeros(n)
-        u_ctrl = np.zeros(n)
-        u_prev = np.zeros(n)
-        theta = np.zeros(n)
+        # --- the block: vehicle states (lanes innermost) and their parameters ---
+        st = np.zeros((n, vk.NS * BS))
+        pl = np.zeros((n, NPL * BS))
+        krow = np.empty((n, BS), dtype=np.int64)
+        v_pad = np.zeros(BS)
+        for i in range(n):
+            for j in range(BS):
+                krow[i, j] = vrow[i]
+            lane_params(pl[i], vp, krow[i])
+            init_lanes(st[i], v_pad, pl[i])  # padding lanes: standing still, never live
+        for j in range(nl):
+            r0 = (b0 + j) * n
+            for i in range(n):
+                for c in range(vk.NS):
+                    st[i, c * BS + j] = state[r0 + i, c]
         gap_len = np.zeros(n)
         mass = np.zeros(n)
-        n_imp = np.zeros(n)
-        dv_imp = np.zeros(n)
-        contact = cfg[C_CONTACT] != 0.0
-        engaged = np.zeros(n, dtype=np.bool_)
-        # held: stood still after being informed, holds its brakes from then on (also when
-        # pushed); standing: held and standing still now (the "stopped" of the metrics)
-        held = np.zeros(n, dtype=np.bool_)
-        standing = np.zeros(n, dtype=np.bool_)
-        x_brake = np.zeros(n)
-        keys = np.zeros(n, dtype=np.uint64)
         for i in range(n):
             if i > 0:
                 gap_len[i] = 0.5 * (lengths[i - 1] + lengths[i])
-            keys[i] = key(seed, scen_id, i, STREAM_NOISE)
-            out[b, i, M_DELAY] = np.nan  # filled in by the Python shell
-            out[b, i, M_COLL] = 0.0
-            out[b, i, M_TCOLL] = np.nan
-            out[b, i, M_VIMP] = np.nan
-            out[b, i, M_MINGAP] = np.inf
-            out[b, i, M_SLIPF] = 0.0
-            out[b, i, M_SLIPR] = 0.0
-            out[b, i, M_DECEL] = 0.0
-            out[b, i, M_REQ] = 0.0
-            out[b, i, M_ABS] = 0.0
-            out[b, i, M_SDIST] = np.nan
-            out[b, i, M_TSTOP] = np.nan
-            out[b, i, M_TBRAKE] = np.nan
-            out[b, i, M_TCROSS] = np.nan
             mass[i] = vp[vrow[i], vk.P_MASS]
-        t_lead0 = 0.0 if cfg[C_LSTART] != 0.0 else danger_k * ts
+        # --- per lane ---
+        live = np.zeros(BS, dtype=np.bool_)
+        traced = np.zeros(BS, dtype=np.bool_)
+        touch = np.zeros(BS, dtype=np.bool_)
+        t_end = np.zeros(BS)  # end of the last controller step simulated [s]
+        t_lead0 = np.zeros(BS)
+        for j in range(nl):
+            live[j] = True
+            traced[j] = b0 + j < n_trace
+            t_lead0[j] = 0.0 if lead_start else danger_k[b0 + j] * ts
+        n_traced = 0
+        for j in range(nl):
+            if traced[j]:
+                n_traced += 1
+        obs = np.zeros((BS, n, N_OBS))
+        p = np.zeros(n)
+        v = np.zeros(n)
+        n_imp = np.zeros((BS, n))
+        dv_imp = np.zeros((BS, n))
+        # --- per vehicle and lane (N, BS) ---
+        a_req = np.zeros((n, BS))
+        u_ctrl = np.zeros((n, BS))
+        u_prev = np.zeros((n, BS))
+        theta = np.zeros((n, BS))
+        x_brake = np.zeros((n, BS))
+        keys = np.zeros((n, BS), dtype=np.uint64)
+        engaged = np.zeros((n, BS), dtype=np.bool_)
+        # held: stood still after being informed, holds its brakes from then on (also when
+        # pushed); standing: held and standing still now (the "stopped" of the metrics)
+        held = np.zeros((n, BS), dtype=np.bool_)
+        standing = np.zeros((n, BS), dtype=np.bool_)
+        # the per-step metrics, lanes innermost
+        m_coll = np.zeros((n, BS))
+        m_tcoll = np.full((n, BS), np.nan)
+        m_vimp = np.full((n, BS), np.nan)
+        m_mingap = np.full((n, BS), np.inf)
+        m_slipf = np.zeros((n, BS))
+        m_slipr = np.zeros((n, BS))
+        m_decel = np.zeros((n, BS))
+        m_abs = np.zeros((n, BS))
+        m_tcross = np.full((n, BS), np.nan)
+        for j in range(nl):
+            b = b0 + j
+            for i in range(n):
+                keys[i, j] = key(seed, scen_ids[b], i, STREAM_NOISE)
+                out[b, i, M_DELAY] = np.nan  # filled in by the Python shell
+                out[b, i, M_REQ] = 0.0
+                out[b, i, M_SDIST] = np.nan
+                out[b, i, M_TSTOP] = np.nan
+                out[b, i, M_TBRAKE] = np.nan
+            if traced[j]:
+                _write_trace(trace, b, 0, st, j, n, u_ctrl, theta)
         step = 0
-        t_end = 0.0  # end of the last controller step simulated [s]
-        if do_trace:
-            _write_trace(trace, b, 0, state, r0, n, u_ctrl, theta)
         for k in range(n_ctrl):
             t = k * ts
-            # --- controller, sampled every T_s (eq. (4)) ---
-            _observe(obs, state, r0, n, lengths, cfg[C_D], cfg[C_H], p, v, u_prev, t)
-            for i in range(n):
-                inform_k = timing[i, 0]
-                if k >= inform_k and not engaged[i]:
-                    engaged[i] = True
-                    x_brake[i] = state[r0 + i, vk.S_X]
-                    out[b, i, M_TBRAKE] = t
-                slow = state[r0 + i, vk.S_V] < _STOP_SPEED
-                if engaged[i] and not held[i] and slow:
-                    if k > inform_k and (i > 0 or t - t_lead0 >= cfg[C_LHOLD]):
-                        held[i] = True
-                if held[i] and standing[i] != slow:  # came to rest, or pushed on
-                    standing[i] = slow
-                    out[b, i, M_SDIST] = state[r0 + i, vk.S_X] - x_brake[i] if slow else np.nan
-                    out[b, i, M_TSTOP] = t if slow else np.nan
-                theta[i] = trigger(k, timing[i, 1], held[i])  # eq. (3)
-                if held[i]:
-                    u_ctrl[i] = vk.FULL_BRAKE_MPS2
-                    a_req[i] = vk.FULL_BRAKE_MPS2
-                    u_prev[i] = 0.0
+            # --- controller, sampled every T_s (eq. (4)), lane by lane ---
+            for j in range(nl):
+                if not live[j]:
                     continue
-                if i == 0:
-                    if engaged[0] or (cfg[C_LSTART] != 0.0 and k < danger_k):
-                        u = lead_request(
-                            lead_kind, lead_t, lead_v, cfg[C_LGAIN], t - t_lead0,
-                            state[r0, vk.S_V],
-                        )  # fmt: skip
-                    else:  # cruising towards the danger
-                        u_ctrl[0] = 0.0
-                        a_req[0] = 0.0
-                        u_prev[0] = 0.0
+                b = b0 + j
+                obs_j = obs[j]
+                law_row = law_rows[b]
+                _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], p, v, u_prev, t)
+                for i in range(n):
+                    inform_k = timing[b, i, 0]
+                    if k >= inform_k and not engaged[i, j]:
+                        engaged[i, j] = True
+                        x_brake[i, j] = st[i, vk.S_X * BS + j]
+                        out[b, i, M_TBRAKE] = t
+                    slow = st[i, vk.S_V * BS + j] < _STOP_SPEED
+                    if engaged[i, j] and not held[i, j] and slow:
+                        if k > inform_k and (i > 0 or t - t_lead0[j] >= cfg[C_LHOLD]):
+                            held[i, j] = True
+                    if held[i, j] and standing[i, j] != slow:  # came to rest, or pushed on
+                        standing[i, j] = slow
+                        out[b, i, M_SDIST] = (
+                            st[i, vk.S_X * BS + j] - x_brake[i, j] if slow else np.nan
+                        )
+                        out[b, i, M_TSTOP] = t if slow else np.nan
+                    theta[i, j] = trigger(k, timing[b, i, 1], held[i, j])  # eq. (3)
+                    if held[i, j]:
+                        u_ctrl[i, j] = vk.FULL_BRAKE_MPS2
+                        a_req[i, j] = vk.FULL_BRAKE_MPS2
+                        u_prev[i, j] = 0.0
                         continue
-                elif engaged[i] or always or k < danger_k:
-                    # informed (eq. (4)); a sensor-based law; or before the danger (theta = 0)
-                    u = law(i, obs, W, theta[i], law_row)
-                else:
-                    # a follower not yet informed: hold the speed
-                    u_ctrl[i] = 0.0
-                    a_req[i] = 0.0
-                    u_prev[i] = 0.0
-                    continue
-                u = limit_request(u, brake_only and i > 0, engaged[i])
-                u_ctrl[i] = u
-                u_prev[i] = u
-                if -u > out[b, i, M_REQ]:
-                    out[b, i, M_REQ] = -u
-                a_req[i] = u
-                if noise_std > 0.0:
-                    a_req[i] += noise_std * normal(keys[i], k)
-            # --- vehicle dynamics, every dt ---
+                    if i == 0:
+                        if engaged[0, j] or (lead_start and k < danger_k[b]):
+                            u = lead_request(
+                                lead_kind, lead_t, lead_v, cfg[C_LGAIN], t - t_lead0[j],
+                                st[0, vk.S_V * BS + j],
+                            )  # fmt: skip
+                        else:  # cruising towards the danger
+                            u_ctrl[0, j] = 0.0
+                            a_req[0, j] = 0.0
+                            u_prev[0, j] = 0.0
+                            continue
+                    elif engaged[i, j] or always or k < danger_k[b]:
+                        # informed (eq. (4)); a sensor-based law; or before the danger
+                        u = law(i, obs_j, W, theta[i, j], law_row)
+                    else:
+                        # a follower not yet informed: hold the speed
+                        u_ctrl[i, j] = 0.0
+                        a_req[i, j] = 0.0
+                        u_prev[i, j] = 0.0
+                        continue
+                    u = limit_request(u, brake_only and i > 0, engaged[i, j])
+                    u_ctrl[i, j] = u
+                    u_prev[i, j] = u
+                    if -u > out[b, i, M_REQ]:
+                        out[b, i, M_REQ] = -u
+                    a_req[i, j] = u
+                    if noise_std > 0.0:
+                        a_req[i, j] += noise_std * normal(keys[i, j], k)
+            # --- vehicle dynamics, every dt, the whole block at once ---
             for _s in range(substeps):
                 for i in range(n):
-                    vk.vehicle_step_row(state, r0 + i, a_req[i], vp, vrow[i], dt)
+                    step_block(st[i], pl[i], vp, krow[i], a_req[i], dt, live)
                 step += 1
                 tt = step * dt
-                touching = False
+                for j in range(BS):
+                    touch[j] = False
                 for i in range(1, n):  # first contact: before the impact is resolved
-                    r = r0 + i
-                    gap = state[r - 1, vk.S_X] - state[r, vk.S_X] - gap_len[i]
-                    if gap < 0.0:
-                        touching = True
-                    if gap <= 0.0 and out[b, i, M_COLL] == 0.0:
-                        out[b, i, M_COLL] = 1.0
-                        out[b, i, M_TCOLL] = tt
-                        out[b, i, M_VIMP] = state[r, vk.S_V] - state[r - 1, vk.S_V]
-                if contact and touching:
-                    resolve_contacts(
-                        state, r0, n, gap_len, mass, cfg[C_REST], cfg[C_IMPV], n_imp, dv_imp
-                    )
+                    xa = st[i - 1]
+                    xb = st[i]
+                    gl = gap_len[i]
+                    for j in range(BS):
+                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        touch[j] = touch[j] or (live[j] and gap < 0.0)
+                        first = live[j] and gap <= 0.0 and m_coll[i, j] == 0.0
+                        dv = xb[vk.S_V * BS + j] - xa[vk.S_V * BS + j]
+                        m_coll[i, j] = 1.0 if first else m_coll[i, j]
+                        m_tcoll[i, j] = tt if first else m_tcoll[i, j]
+                        m_vimp[i, j] = dv if first else m_vimp[i, j]
+                if contact:
+                    for j in range(BS):
+                        if touch[j]:
+                            resolve_contacts_lane(
+                                st, BS, j, n, gap_len, mass, cfg[C_REST], cfg[C_IMPV],
+                                n_imp[j], dv_imp[j],
+                            )  # fmt: skip
                 for i in range(n):
-                    r = r0 + i
-                    if state[r, vk.S_V] >= SLIP_MIN_SPEED:
-                        kf = abs(state[r, vk.S_KAPPA_F])
-                        kr = abs(state[r, vk.S_KAPPA_R])
-                        if kf > out[b, i, M_SLIPF]:
-                            out[b, i, M_SLIPF] = kf
-                        if kr > out[b, i, M_SLIPR]:
-                            out[b, i, M_SLIPR] = kr
-                    if -state[r, vk.S_A] > out[b, i, M_DECEL]:
-                        out[b, i, M_DECEL] = -state[r, vk.S_A]
-                    if state[r, vk.S_ABS_F] != 0.0 or state[r, vk.S_ABS_R] != 0.0:
-                        out[b, i, M_ABS] += dt
-                    if i > 0:
-                        gap = state[r - 1, vk.S_X] - state[r, vk.S_X] - gap_len[i]
-                        if gap < out[b, i, M_MINGAP]:
-                            out[b, i, M_MINGAP] = gap
+                    row = st[i]
+                    for j in range(BS):
+                        lv = live[j]
+                        moving = lv and row[vk.S_V * BS + j] >= SLIP_MIN_SPEED
+                        kf = abs(row[vk.S_KAPPA_F * BS + j])
+                        kr = abs(row[vk.S_KAPPA_R * BS + j])
+                        m_slipf[i, j] = kf if moving and kf > m_slipf[i, j] else m_slipf[i, j]
+                        m_slipr[i, j] = kr if moving and kr > m_slipr[i, j] else m_slipr[i, j]
+                        dec = -row[vk.S_A * BS + j]
+                        m_decel[i, j] = dec if lv and dec > m_decel[i, j] else m_decel[i, j]
+                        on = row[vk.S_ABS_F * BS + j] != 0.0 or row[vk.S_ABS_R * BS + j] != 0.0
+                        m_abs[i, j] = m_abs[i, j] + dt if lv and on else m_abs[i, j]
+                for i in range(1, n):
+                    xa = st[i - 1]
+                    xb = st[i]
+                    gl = gap_len[i]
+                    for j in range(BS):
+                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        lv = live[j]
+                        m_mingap[i, j] = gap if lv and gap < m_mingap[i, j] else m_mingap[i, j]
                         # the position trajectories cross (CG reaches the predecessor's CG)
-                        if gap + gap_len[i] <= 0.0 and np.isnan(out[b, i, M_TCROSS]):
-                            out[b, i, M_TCROSS] = tt
-                if do_trace and step % trace_every == 0:
-                    j = step // trace_every
-                    if j < trace.shape[2]:
-                        _write_trace(trace, b, j, state, r0, n, u_ctrl, theta)
-            t_end = (k + 1) * ts
+                        cross = lv and gap + gl <= 0.0 and np.isnan(m_tcross[i, j])
+                        m_tcross[i, j] = tt if cross else m_tcross[i, j]
+                if n_traced > 0 and step % trace_every == 0:
+                    s = step // trace_every
+                    if s < trace.shape[2]:
+                        for j in range(nl):
+                            if live[j] and traced[j]:
+                                _write_trace(trace, b0 + j, s, st, j, n, u_ctrl, theta)
             # every vehicle stands still holding its brakes and no contact is pending:
-            # nothing can move any more (a pushed vehicle is not standing, so it runs on)
-            at_rest = True
-            for i in range(n):
-                r = r0 + i
-                at_rest = at_rest and held[i] and state[r, vk.S_V] < _STOP_SPEED
-                if contact and i > 0:
-                    gap = state[r - 1, vk.S_X] - state[r, vk.S_X] - gap_len[i]
-                    at_rest = at_rest and gap >= -_PENDING_OVERLAP_M
-            if at_rest:
-                if do_trace:
-                    j0 = step // trace_every + 1
-                    for j in range(j0, trace.shape[2]):
-                        _write_trace(trace, b, j, state, r0, n, u_ctrl, theta)
+            # nothing can move any more (a pushed vehicle is not standing, so it runs on);
+            # such a lane stops being live, its state and metrics frozen from here on
+            n_live = 0
+            for j in range(nl):
+                if not live[j]:
+                    continue
+                t_end[j] = (k + 1) * ts
+                at_rest = True
+                for i in range(n):
+                    at_rest = at_rest and held[i, j] and st[i, vk.S_V * BS + j] < _STOP_SPEED
+                    if contact and i > 0:
+                        gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gap_len[i]
+                        at_rest = at_rest and gap >= -_PENDING_OVERLAP_M
+                if at_rest:
+                    live[j] = False
+                    if traced[j]:
+                        for s in range(step // trace_every + 1, trace.shape[2]):
+                            _write_trace(trace, b0 + j, s, st, j, n, u_ctrl, theta)
+                else:
+                    n_live += 1
+            if n_live == 0:
                 break
-        for i in range(n):
-            out[b, i, M_STOPPED] = 1.0 if state[r0 + i, vk.S_V] < _STOP_SPEED else 0.0
-            if held[i] and not standing[i] and out[b, i, M_STOPPED] == 1.0:
-                # came to rest again within the last step (the next would have seen it)
-                out[b, i, M_SDIST] = state[r0 + i, vk.S_X] - x_brake[i]
-                out[b, i, M_TSTOP] = t_end
-            if out[b, i, M_STOPPED] == 0.0:  # moving at the end: no last standstill
-                out[b, i, M_TSTOP] = np.nan
-                out[b, i, M_SDIST] = np.nan
-            out[b, i, M_NIMP] = n_imp[i]
-            out[b, i, M_DVIMP] = dv_imp[i] if n_imp[i] > 0 else np.nan
-        for i in range(1, n):
-            out[b, i, M_FINGAP] = state[r0 + i - 1, vk.S_X] - state[r0 + i, vk.S_X] - gap_len[i]
-        out[b, 0, M_MINGAP] = np.nan
-        out[b, 0, M_FINGAP] = np.nan
+        # --- the final metrics of each run, and its final state ---
+        for j in range(nl):
+            b = b0 + j
+            r0 = b * n
+            for i in range(n):
+                vx = st[i, vk.S_V * BS + j]
+                out[b, i, M_COLL] = m_coll[i, j]
+                out[b, i, M_TCOLL] = m_tcoll[i, j]
+                out[b, i, M_VIMP] = m_vimp[i, j]
+                out[b, i, M_MINGAP] = m_mingap[i, j]
+                out[b, i, M_SLIPF] = m_slipf[i, j]
+                out[b, i, M_SLIPR] = m_slipr[i, j]
+                out[b, i, M_DECEL] = m_decel[i, j]
+                out[b, i, M_ABS] = m_abs[i, j]
+                out[b, i, M_TCROSS] = m_tcross[i, j]
+                out[b, i, M_STOPPED] = 1.0 if vx < _STOP_SPEED else 0.0
+                if held[i, j] and not standing[i, j] and out[b, i, M_STOPPED] == 1.0:
+                    # came to rest again within the last step (the next would have seen it)
+                    out[b, i, M_SDIST] = st[i, vk.S_X * BS + j] - x_brake[i, j]
+                    out[b, i, M_TSTOP] = t_end[j]
+                if out[b, i, M_STOPPED] == 0.0:  # moving at the end: no last standstill
+                    out[b, i, M_TSTOP] = np.nan
+                    out[b, i, M_SDIST] = np.nan
+                out[b, i, M_NIMP] = n_imp[j, i]
+                out[b, i, M_DVIMP] = dv_imp[j, i] if n_imp[j, i] > 0 else np.nan
+                for c in range(vk.NS):
+                    state[r0 + i, c] = st[i, c * BS + j]
+            for i in range(1, n):
+                out[b, i, M_FINGAP] = (
+                    st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gap_len[i]
+                )
+            out[b, 0, M_MINGAP] = np.nan
+            out[b, 0, M_FINGAP] = np.nan
 
-    return _simulate_one
+    return _simulate_block
 
 
-def _make_kernel(simulate_one):
-    """A parallel batch kernel over ``simulate_one`` (for user laws, uncached)."""
+def _make_kernel(simulate_block):
+    """A parallel batch kernel over ``simulate_block`` (for user laws, uncached)."""
 
     @njit(parallel=True)
     def kernel(
         state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
         scen_ids, trace, n_trace, out,
     ):  # fmt: skip
-        for b_ in prange(timing.shape[0]):
-            b = np.int64(b_)  # one specialisation of simulate_one (see _kernel_builtin)
-            simulate_one(
-                b, state, vp, vrow, lengths, timing[b], danger_k[b], W, law_rows[b], cfg,
-                lead_t, lead_v, seed, scen_ids[b], trace, b < n_trace, out,
+        for bl_ in prange((timing.shape[0] + BS - 1) // BS):
+            bl = np.int64(bl_)  # one specialisation of simulate_block (see _kernel_builtin)
+            simulate_block(
+                bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
+                lead_v, seed, scen_ids, trace, n_trace, out,
             )  # fmt: skip
 
     return kernel
@@ -483,13 +578,13 @@ def _kernel_builtin(
     state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
     scen_ids, trace, n_trace, out,
 ):  # fmt: skip
-    for b_ in prange(timing.shape[0]):
-        # an int64 index: the parfor's own index type would make numba compile the whole
-        # (inlined) _simulate_one a second time (benchmarks/bench_compile.py)
-        b = np.int64(b_)
+    for bl_ in prange((timing.shape[0] + BS - 1) // BS):
+        # an int64 index: the parfor's own index type would make numba compile
+        # _simulate_block a second time (benchmarks/bench_compile.py)
+        bl = np.int64(bl_)
         _simulate_builtin(
-            b, state, vp, vrow, lengths, timing[b], danger_k[b], W, law_rows[b], cfg, lead_t,
-            lead_v, seed, scen_ids[b], trace, b < n_trace, out,
+            bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
+            lead_v, seed, scen_ids, trace, n_trace, out,
         )  # fmt: skip
 
 

@@ -39,7 +39,7 @@ from numba import njit
 
 from v2xsafety.params import Params, param
 
-__all__ = ["ContactParams", "resolve_contacts"]
+__all__ = ["ContactParams", "resolve_contacts", "resolve_contacts_lane"]
 
 S_X, S_V = 0, 1  # the state columns (position, speed) of v2xsafety.vehicle.kernels
 _OVERLAP_TOL = 1e-12  # [m] overlap below this ends the passes (rounding of the corrections)
@@ -57,8 +57,7 @@ class ContactParams(Params):
     restitution: float = param(
         0.1,
         "",
-        "coefficient of restitution e of a rear impact (Antonetti 1998: about 0.1 above "
-        "20 km/h)",
+        "coefficient of restitution e of a rear impact (Antonetti 1998: about 0.1 above 20 km/h)",
         ge=0.0,
         le=1.0,
     )
@@ -70,6 +69,50 @@ class ContactParams(Params):
         ge=0.0,
         le=10.0,
     )
+
+
+@njit(cache=True, inline="always")
+def _resolve(s, r0, cx, cv, n, gap_len, mass, e, count_speed, n_impacts, max_dv):
+    """The passes of eq. (C.2) on vehicle i's position ``s[r0 + i, cx]`` and speed
+    ``s[r0 + i, cv]`` (both layouts of the state: :func:`resolve_contacts`,
+    :func:`resolve_contacts_lane`); returns the impulses applied."""
+    applied = 0
+    for _pass in range(8 * n):
+        any_contact = False
+        for i in range(1, n):
+            a = r0 + i - 1
+            b = r0 + i
+            gap = s[a, cx] - s[b, cx] - gap_len[i]
+            if gap >= 0.0:
+                continue
+            if gap < -_OVERLAP_TOL:
+                any_contact = True  # separating one pair may push the next into contact
+            m1 = mass[i - 1]
+            m2 = mass[i]
+            msum = m1 + m2
+            # separate the bodies, the centre of mass fixed
+            s[a, cx] -= gap * m2 / msum
+            s[b, cx] += gap * m1 / msum
+            u = s[b, cv] - s[a, cv]
+            if u <= 0.0:
+                continue  # touching but separating
+            dv1 = (1.0 + e) * m2 / msum * u
+            dv2 = (1.0 + e) * m1 / msum * u
+            s[a, cv] += dv1
+            v2 = s[b, cv] - dv2
+            s[b, cv] = v2 if v2 > 0.0 else 0.0
+            applied += 1
+            any_contact = True
+            if u > count_speed:
+                n_impacts[i - 1] += 1.0
+                n_impacts[i] += 1.0
+            if dv1 > max_dv[i - 1]:
+                max_dv[i - 1] = dv1
+            if dv2 > max_dv[i]:
+                max_dv[i] = dv2
+        if not any_contact:
+            break
+    return applied
 
 
 @njit(cache=True, inline="always")
@@ -91,40 +134,25 @@ def resolve_contacts(state, r0, n, gap_len, mass, e, count_speed, n_impacts, max
     n_impacts, max_dv : 1-D float arrays (n,)
         Accumulate per vehicle the counted impacts and the largest |Delta v| [m/s].
     """
-    applied = 0
-    for _pass in range(8 * n):
-        any_contact = False
-        for i in range(1, n):
-            a = r0 + i - 1
-            b = r0 + i
-            gap = state[a, S_X] - state[b, S_X] - gap_len[i]
-            if gap >= 0.0:
-                continue
-            if gap < -_OVERLAP_TOL:
-                any_contact = True  # separating one pair may push the next into contact
-            m1 = mass[i - 1]
-            m2 = mass[i]
-            msum = m1 + m2
-            # separate the bodies, the centre of mass fixed
-            state[a, S_X] -= gap * m2 / msum
-            state[b, S_X] += gap * m1 / msum
-            u = state[b, S_V] - state[a, S_V]
-            if u <= 0.0:
-                continue  # touching but separating
-            dv1 = (1.0 + e) * m2 / msum * u
-            dv2 = (1.0 + e) * m1 / msum * u
-            state[a, S_V] += dv1
-            v2 = state[b, S_V] - dv2
-            state[b, S_V] = v2 if v2 > 0.0 else 0.0
-            applied += 1
-            any_contact = True
-            if u > count_speed:
-                n_impacts[i - 1] += 1.0
-                n_impacts[i] += 1.0
-            if dv1 > max_dv[i - 1]:
-                max_dv[i - 1] = dv1
-            if dv2 > max_dv[i]:
-                max_dv[i] = dv2
-        if not any_contact:
-            break
-    return applied
+    return _resolve(state, r0, S_X, S_V, n, gap_len, mass, e, count_speed, n_impacts, max_dv)
+
+
+@njit(cache=True, inline="always")
+def resolve_contacts_lane(st, bs, j, n, gap_len, mass, e, count_speed, n_impacts, max_dv):
+    """:func:`resolve_contacts` for the string in lane ``j`` of a block of the engine.
+
+    Parameters
+    ----------
+    st : 2-D float array (n, NS * bs)
+        One lane block per vehicle (lead first): field c of lane j at ``st[i, c * bs + j]``
+        (:mod:`v2xsafety.experiments.engine`).
+    bs : int
+        Lanes per block.
+    j : int
+        The lane.
+    gap_len, mass, e, count_speed, n_impacts, max_dv
+        As for :func:`resolve_contacts` (``n_impacts``, ``max_dv``: that lane's own).
+    """
+    return _resolve(
+        st, 0, S_X * bs + j, S_V * bs + j, n, gap_len, mass, e, count_speed, n_impacts, max_dv
+    )

@@ -1,0 +1,219 @@
+"""The engine steps blocks of BS scenarios, lanes innermost (issue 20): every run's result
+is that of the run alone, whatever the batch, its size (not a multiple of BS), its order
+and the thread count; and the block kernels agree with the row kernels bit for bit."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
+from v2xsafety.control.laws import register_law
+from v2xsafety.control.laws.base import O_GAP, O_V
+from v2xsafety.experiments import engine, simulate_platoon
+from v2xsafety.experiments import platoon as platoon_mod
+from v2xsafety.experiments.paper import case_scenario
+from v2xsafety.vehicle import kernels as vk
+from v2xsafety.vehicle import pack_vehicle_params
+from v2xsafety.vehicle.contact import resolve_contacts, resolve_contacts_lane
+
+BS = engine.BS
+BIG = 3 * BS + 5  # runs 0 .. BIG-1: four blocks, the last one holding 5 runs
+# (first run, number of runs) of smaller batches: 1, BS - 1 and BS + 1 runs, starting
+# off the block boundaries of the big batch
+SUBSETS = ((BIG - 1, 1), (5, BS - 1), (BS + 2, BS + 1))
+
+
+@njit
+def _blocks_gap_law(i, obs, W, theta_i, row):
+    return row[0] * (obs[i, O_GAP] - 5.0) + row[1] * (obs[i - 1, O_V] - obs[i, O_V])
+
+
+register_law("blocks_plugin_law", _blocks_gap_law, pack=lambda sc: [0.5, 1.2], replace=True)
+
+NOISE = "controller.noise_variance_m2ps4=0.01"  # the runs' noise: every lane differs
+# name -> (case, overrides, scheme); NC collides in Case 2 (contact resolved)
+CONFIGS = {
+    "consensus": ("case2", [NOISE], "SV2I"),
+    "consensus-nc": ("case2", [NOISE], "NC"),
+    "acc": ("case2", ["controller.law=acc", NOISE], "SV2I"),
+    "cacc": ("case2", ["controller.law=cacc", NOISE], "V2I"),
+    "aeb": ("case2", ["controller.law=aeb", NOISE], "SV2I"),
+    "plugin": ("case2", ["controller.law=blocks_plugin_law", NOISE], "SV2I"),
+    "pitch": ("case2", ["vehicle.load_transfer=pitch", NOISE], "NC"),
+    "bosch": ("case2", ["abs.cycle=bosch", NOISE], "NC"),
+    "no-contact": ("case2", ["contact.enabled=false", NOISE], "NC"),
+    "case1": ("case1", [NOISE], "SV2I"),
+}
+
+
+def _run(name, first_run, n_runs):
+    case, sets, scheme = CONFIGS[name]
+    sc = case_scenario(case, sets)
+    return simulate_platoon(
+        sc, scheme=scheme, n_runs=n_runs, first_run=first_run, n_trace=n_runs, warn=False
+    )
+
+
+def _bits(a):
+    """The bytes of a float array (NaN == NaN, -0.0 != 0.0)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def _assert_same_runs(big, small, first_run):
+    n = small.traces.shape[0]
+    for m, a in small.metrics.items():
+        np.testing.assert_array_equal(
+            _bits(a), _bits(big.metrics[m][first_run : first_run + n]), err_msg=m
+        )
+    np.testing.assert_array_equal(_bits(small.traces), _bits(big.traces[first_run : first_run + n]))
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_a_run_does_not_depend_on_its_batch(name):
+    """Batches of 1, BS - 1, BS + 1 and 3 BS + 5 runs, off the block boundaries: each run's
+    metrics and trace bit for bit those of the same run in the big batch."""
+    big = _run(name, 0, BIG)
+    # the runs really differ, and end at different times (the lanes are frozen one by one)
+    assert len(set(big.traces[:, 1, -1, 0].tolist())) > BIG // 2  # the follower's final x
+    assert len(set(big.metrics["stop_time_s"][:, 1].tolist())) > 1
+    for first, n in SUBSETS:
+        _assert_same_runs(big, _run(name, first, n), first)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba has one thread only")
+@pytest.mark.parametrize("name", ["consensus", "aeb", "plugin"])
+def test_a_run_does_not_depend_on_the_thread_count(name):
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = _run(name, 0, BIG)
+        numba.set_num_threads(2)
+        two = _run(name, 0, BIG)
+    finally:
+        numba.set_num_threads(before)
+    _assert_same_runs(one, two, 0)
+
+
+@pytest.mark.parametrize("name", ["consensus-nc", "aeb", "plugin"])
+def test_a_run_does_not_depend_on_the_order_of_the_batch(name, monkeypatch):
+    """The kernel's inputs permuted (runs in another order and other blocks): each run's
+    results are the same."""
+    calls = []
+
+    def spy(state, *args, **kw):
+        calls.append((state.copy(), args, kw))
+        return engine.run_kernel(state, *args, **kw)
+
+    monkeypatch.setattr(platoon_mod, "run_kernel", spy)
+    _run(name, 0, BIG)
+    (state, args, kw) = calls[0]
+    vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed, ids, _ = args
+    out, trace = engine.run_kernel(state.copy(), *args[:-1], BIG, **kw)
+    rng = np.random.default_rng(7)
+    perm = rng.permutation(BIG)
+    n = timing.shape[1]
+    rows = (perm[:, None] * n + np.arange(n)).ravel()
+    out_p, trace_p = engine.run_kernel(
+        state[rows], vp, vrow, lengths, timing[perm], danger_k[perm], W, law_rows[perm],
+        cfg, lead_t, lead_v, seed, ids[perm], BIG, **kw,
+    )  # fmt: skip
+    np.testing.assert_array_equal(_bits(out_p), _bits(out[perm]))
+    np.testing.assert_array_equal(_bits(trace_p), _bits(trace[perm]))
+
+
+def test_run_kernel_leaves_the_final_state_in_state():
+    """As the row engine did: ``state`` holds every vehicle's final state after the run."""
+    calls = []
+
+    def spy(state, *args, **kw):
+        res = engine.run_kernel(state, *args, **kw)
+        calls.append(state.copy())
+        return res
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(platoon_mod, "run_kernel", spy)
+    try:
+        res = _run("consensus-nc", 0, BS + 3)
+    finally:
+        mp.undo()
+    final = calls[0].reshape(BS + 3, -1, vk.NS)
+    np.testing.assert_array_equal(final[:, :, vk.S_X], res.traces[:, :, -1, 0])
+    np.testing.assert_array_equal(final[:, :, vk.S_V], res.traces[:, :, -1, 1])
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.integers(1, 40),
+    load=st.sampled_from(["quasi_static", "pitch"]),
+)
+def test_block_step_is_the_row_step_lane_by_lane(seed, steps, load):
+    """``step_block`` (engine's import) on BS lanes of mixed vehicles, speeds and requests
+    equals ``vk.vehicle_step_row`` on each lane's row bit for bit; dead lanes stay as they
+    are, bit for bit."""
+    from v2xsafety.experiments.engine import NPL, init_lanes, lane_params, step_block
+
+    rng = np.random.default_rng(seed)
+    sc = case_scenario("case2", [f"vehicle.load_transfer={load}"])
+    vp0 = np.asarray(platoon_mod._vehicle_rows(sc)[0])
+    vp = np.vstack([vp0, pack_vehicle_params()[None, :]])
+    krow = rng.integers(0, vp.shape[0], BS).astype(np.int64)
+    v0 = rng.uniform(0.0, 40.0, BS)
+    pl = np.zeros(NPL * BS)
+    lane_params(pl, vp, krow)
+    np.testing.assert_array_equal(pl.reshape(NPL, BS).T, vp[krow, :NPL])
+    blk = np.zeros(vk.NS * BS)
+    init_lanes(blk, v0, pl)
+    rows = np.zeros((BS, vk.NS))
+    for j in range(BS):
+        vk.init_state_row(rows, j, v0[j], vp, krow[j])
+    np.testing.assert_array_equal(_bits(blk.reshape(vk.NS, BS).T), _bits(rows))
+    a_req = rng.choice([-np.inf, -9.0, -3.0, 0.0, 1.5], BS)
+    for _ in range(steps):
+        live = rng.random(BS) < 0.7
+        before = blk.copy()
+        step_block(blk, pl, vp, krow, a_req, 0.001, live)
+        for j in np.nonzero(live)[0]:
+            vk.vehicle_step_row(rows, j, a_req[j], vp, krow[j], 0.001)
+        lanes = blk.reshape(vk.NS, BS).T
+        np.testing.assert_array_equal(_bits(lanes), _bits(rows))
+        dead = ~live
+        np.testing.assert_array_equal(_bits(lanes[dead]), _bits(before.reshape(vk.NS, BS).T[dead]))
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    n=st.integers(2, 6),
+    j=st.integers(0, BS - 1),
+    seed=st.integers(0, 2**32 - 1),
+    e=st.floats(0.0, 1.0),
+)
+def test_contact_on_a_lane_is_the_contact_on_rows(n, j, seed, e):
+    """``resolve_contacts_lane`` on lane j of a block is ``resolve_contacts`` on the
+    string's rows, bit for bit (pile-ups included), and leaves the other lanes alone."""
+    rng = np.random.default_rng(seed)
+    lengths = rng.uniform(3.5, 12.0, n)
+    gap_len = np.r_[0.0, 0.5 * (lengths[:-1] + lengths[1:])]
+    mass = rng.uniform(800.0, 40000.0, n)
+    rows = np.zeros((n, vk.NS))
+    rows[:, vk.S_V] = rng.uniform(0.0, 30.0, n)
+    rows[:, vk.S_X] = -np.cumsum(gap_len + rng.uniform(-0.3, 0.2, n))
+    blk = rng.normal(size=(n, vk.NS * BS))
+    blk[:, vk.S_X * BS + j] = rows[:, vk.S_X]
+    blk[:, vk.S_V * BS + j] = rows[:, vk.S_V]
+    others = blk.copy()
+    ni_r, dv_r, ni_l, dv_l = (np.zeros(n) for _ in range(4))
+    a = resolve_contacts(rows, 0, n, gap_len, mass, e, 0.1, ni_r, dv_r)
+    b = resolve_contacts_lane(blk, BS, j, n, gap_len, mass, e, 0.1, ni_l, dv_l)
+    assert a == b
+    np.testing.assert_array_equal(_bits(blk[:, vk.S_X * BS + j]), _bits(rows[:, vk.S_X]))
+    np.testing.assert_array_equal(_bits(blk[:, vk.S_V * BS + j]), _bits(rows[:, vk.S_V]))
+    np.testing.assert_array_equal(_bits(ni_l), _bits(ni_r))
+    np.testing.assert_array_equal(_bits(dv_l), _bits(dv_r))
+    blk[:, vk.S_X * BS + j] = others[:, vk.S_X * BS + j]
+    blk[:, vk.S_V * BS + j] = others[:, vk.S_V * BS + j]
+    np.testing.assert_array_equal(_bits(blk), _bits(others))
