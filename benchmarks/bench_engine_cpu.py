@@ -1,12 +1,21 @@
 """CPU time per scenario of the platoon engine on one thread (not a timed test).
 
 Usage: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_engine_cpu.py [--runs B]
-[--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--json]`` (e.g. ``--set
-vehicle.load_transfer=pitch``: the case files keep the quasi-static load transfer).
-Case 2 of the paper under NC, V2I and SV2I, one batch
-of B runs, best of R, measured in process CPU time: on a shared machine this moves far
-less with the other load than wall time does, so it is the figure to compare two versions
-of the engine with (run both alternately).
+[--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--threads T] [--trivial-step]
+[--json]`` (e.g. ``--set vehicle.load_transfer=pitch``: the case files keep the
+quasi-static load transfer).  Case 2 of the paper under NC, V2I and SV2I, one batch of B
+runs, best of R, measured in process CPU time: on a shared machine this moves far less
+with the other load than wall time does, so it is the figure to compare two versions of
+the engine with (run both alternately).
+
+``--threads T`` (T > 1) measures wall time instead, with T numba threads (start the
+process with ``NUMBA_NUM_THREADS >= T``): the parallel speed-up is wall(1) / wall(T).
+
+``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
+a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane) in an engine compiled for
+it (uncached, about 10-20 CPU-s), so the rate is that of the engine's own loops (controller,
+contact test, per-step metrics, bookkeeping); it also prints the engine's cost per
+scenario-step (all vehicles of one scenario advanced by one dt) [ns].
 """
 
 from __future__ import annotations
@@ -15,8 +24,58 @@ import argparse
 import json
 import time
 
+import numpy as np
+
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario
+
+
+def _trivial_engine():
+    """Patch the engine's time loop to run on a kinematic vehicle step (--trivial-step)."""
+    from numba import njit
+
+    from v2xsafety.control.laws._dispatch import builtin_law
+    from v2xsafety.experiments import engine
+    from v2xsafety.experiments import platoon as platoon_mod
+    from v2xsafety.vehicle import kernels as vk
+
+    bs = engine.BS
+    cx, cv, ca = vk.S_X * bs, vk.S_V * bs, vk.S_A * bs
+
+    @njit
+    def kinematic_step(st, pl, vp, krow, a_req, dt, live):
+        for j in range(bs):  # selects, no branch: a vector loop
+            v = st[cv + j]
+            a = a_req[j] if a_req[j] > -8.0 else -8.0
+            nv = v + a * dt
+            nv = nv if nv > 0.0 else 0.0
+            st[ca + j] = (nv - v) / dt if live[j] else st[ca + j]
+            st[cx + j] = st[cx + j] + nv * dt if live[j] else st[cx + j]
+            st[cv + j] = nv if live[j] else v
+
+    engine.step_block = kinematic_step  # read when the uncached kernel below compiles
+    kernel = engine._make_kernel(engine._make_simulate(builtin_law, cache=False))
+    steps = [0]
+
+    def run_kernel(state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
+                   lead_v, seed, scen_ids, n_trace, law_kernel=None):  # fmt: skip
+        out = np.zeros((timing.shape[0], timing.shape[1], engine.NM))
+        trace = np.full((1, timing.shape[1], 1, engine.NCH), np.nan)
+        f64 = [
+            np.ascontiguousarray(a, np.float64) for a in (lengths, law_rows, cfg, lead_t, lead_v)
+        ]
+        i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
+        kernel(state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
+               np.uint64(seed), i64[3], trace, 0, out)  # fmt: skip
+        # scenario-steps: each run is stepped until it is at rest (about its latest stop)
+        t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
+        horizon = cfg[engine.C_NCTRL] * cfg[engine.C_SUB] * cfg[engine.C_DT]
+        t_end = np.where(np.isnan(t_end), horizon, t_end)
+        steps[0] += int(np.sum(np.round(t_end / cfg[engine.C_DT])))
+        return out, trace
+
+    platoon_mod.run_kernel = run_kernel
+    return steps
 
 
 def main() -> None:
@@ -25,25 +84,46 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--law", default="consensus")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    clock = time.process_time
+    if args.threads > 1:
+        import numba
+
+        numba.set_num_threads(args.threads)
+        clock = time.perf_counter
+    steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
     out = {}
     for scheme in ("NC", "V2I", "SV2I"):
         simulate_platoon(sc, scheme=scheme, n_runs=50, n_trace=0, warn=False)  # compile/load
         best = float("inf")
+        if steps is not None:
+            steps[0] = 0
         for _ in range(args.repeat):
-            t = time.process_time()
+            t = clock()
             simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
-            best = min(best, time.process_time() - t)
+            best = min(best, clock() - t)
         out[scheme] = args.runs / best
+        if steps is not None:
+            out[f"{scheme}_ns_per_scenario_step"] = best / (steps[0] / args.repeat) * 1e9
     if args.json:
         print(json.dumps(out))
         return
     extra = f", {' '.join(args.set)}" if args.set else ""
-    print(f"Case 2, law {args.law}{extra}, {args.runs} runs, CPU time (set NUMBA_NUM_THREADS=1):")
-    for s, v in out.items():
-        print(f"  {s:<5} {v:8.0f} scenarios per CPU-second")
+    what = "CPU time (set NUMBA_NUM_THREADS=1)"
+    if args.threads > 1:
+        what = f"wall time, {args.threads} threads"
+    if args.trivial_step:
+        what += ", kinematic vehicle step (the engine alone)"
+    print(f"Case 2, law {args.law}{extra}, {args.runs} runs, {what}:")
+    for s in ("NC", "V2I", "SV2I"):
+        line = f"  {s:<5} {out[s]:8.0f} scenarios per second"
+        if steps is not None:
+            line += f", {out[f'{s}_ns_per_scenario_step']:6.1f} ns per scenario-step"
+        print(line)
 
 
 if __name__ == "__main__":

@@ -235,7 +235,7 @@ def _write_trace(trace, b, s, st, j, n, u_ctrl, theta):
         trace[b, i, s, 16] = row[vk.S_PITCH * BS + j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _observe(obs, st, j, n, lengths, d, h, p, v, u_prev, t):
     """Fill the observation rows of the scenario in lane ``j`` (columns O_* of
     control.laws.base); ``obs`` is that lane's own (N, N_OBS) array.
@@ -325,7 +325,6 @@ def _make_simulate(law, cache):
         # --- per lane ---
         live = np.zeros(BS, dtype=np.bool_)
         traced = np.zeros(BS, dtype=np.bool_)
-        touch = np.zeros(BS, dtype=np.bool_)
         t_end = np.zeros(BS)  # end of the last controller step simulated [s]
         t_lead0 = np.zeros(BS)
         for j in range(nl):
@@ -441,50 +440,64 @@ def _make_simulate(law, cache):
                     step_block(st[i], pl[i], vp, krow[i], a_req[i], dt, live)
                 step += 1
                 tt = step * dt
-                for j in range(BS):
-                    touch[j] = False
-                for i in range(1, n):  # first contact: before the impact is resolved
-                    xa = st[i - 1]
-                    xb = st[i]
-                    gl = gap_len[i]
-                    for j in range(BS):
-                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
-                        touch[j] = touch[j] or (live[j] and gap < 0.0)
-                        first = live[j] and gap <= 0.0 and m_coll[i, j] == 0.0
-                        dv = xb[vk.S_V * BS + j] - xa[vk.S_V * BS + j]
-                        m_coll[i, j] = 1.0 if first else m_coll[i, j]
-                        m_tcoll[i, j] = tt if first else m_tcoll[i, j]
-                        m_vimp[i, j] = dv if first else m_vimp[i, j]
-                if contact:
-                    for j in range(BS):
-                        if touch[j]:
-                            resolve_contacts_lane(
-                                st, BS, j, n, gap_len, mass, cfg[C_REST], cfg[C_IMPV],
-                                n_imp[j], dv_imp[j],
-                            )  # fmt: skip
-                for i in range(n):
-                    row = st[i]
-                    for j in range(BS):
-                        lv = live[j]
-                        moving = lv and row[vk.S_V * BS + j] >= SLIP_MIN_SPEED
-                        kf = abs(row[vk.S_KAPPA_F * BS + j])
-                        kr = abs(row[vk.S_KAPPA_R * BS + j])
-                        m_slipf[i, j] = kf if moving and kf > m_slipf[i, j] else m_slipf[i, j]
-                        m_slipr[i, j] = kr if moving and kr > m_slipr[i, j] else m_slipr[i, j]
-                        dec = -row[vk.S_A * BS + j]
-                        m_decel[i, j] = dec if lv and dec > m_decel[i, j] else m_decel[i, j]
-                        on = row[vk.S_ABS_F * BS + j] != 0.0 or row[vk.S_ABS_R * BS + j] != 0.0
-                        m_abs[i, j] = m_abs[i, j] + dt if lv and on else m_abs[i, j]
+                # contacts: any live lane whose bumpers meet? (a reduction over the block;
+                # the rare lanes in contact are then handled one by one)
+                n_contact = 0
                 for i in range(1, n):
                     xa = st[i - 1]
                     xb = st[i]
                     gl = gap_len[i]
                     for j in range(BS):
                         gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
-                        lv = live[j]
-                        m_mingap[i, j] = gap if lv and gap < m_mingap[i, j] else m_mingap[i, j]
+                        n_contact += live[j] & (gap <= 0.0)
+                if n_contact > 0:
+                    for j in range(BS):
+                        if not live[j]:
+                            continue
+                        touching = False
+                        for i in range(1, n):  # first contact: before the impact is resolved
+                            xa_j = st[i - 1, vk.S_X * BS + j]
+                            gap = xa_j - st[i, vk.S_X * BS + j] - gap_len[i]
+                            if gap < 0.0:
+                                touching = True
+                            if gap <= 0.0 and m_coll[i, j] == 0.0:
+                                m_coll[i, j] = 1.0
+                                m_tcoll[i, j] = tt
+                                m_vimp[i, j] = st[i, vk.S_V * BS + j] - st[i - 1, vk.S_V * BS + j]
+                        if contact and touching:
+                            resolve_contacts_lane(
+                                st, BS, j, n, gap_len, mass, cfg[C_REST], cfg[C_IMPV],
+                                n_imp[j], dv_imp[j],
+                            )  # fmt: skip
+                # the per-step metrics: one select loop over the lanes per accumulator
+                for i in range(n):
+                    row = st[i]
+                    for j in range(BS):
+                        kf = abs(row[vk.S_KAPPA_F * BS + j])
+                        upd = live[j] & (row[vk.S_V * BS + j] >= SLIP_MIN_SPEED)
+                        m_slipf[i, j] = kf if upd & (kf > m_slipf[i, j]) else m_slipf[i, j]
+                    for j in range(BS):
+                        kr = abs(row[vk.S_KAPPA_R * BS + j])
+                        upd = live[j] & (row[vk.S_V * BS + j] >= SLIP_MIN_SPEED)
+                        m_slipr[i, j] = kr if upd & (kr > m_slipr[i, j]) else m_slipr[i, j]
+                    for j in range(BS):
+                        dec = -row[vk.S_A * BS + j]
+                        m_decel[i, j] = dec if live[j] & (dec > m_decel[i, j]) else m_decel[i, j]
+                    for j in range(BS):
+                        on = (row[vk.S_ABS_F * BS + j] != 0.0) | (row[vk.S_ABS_R * BS + j] != 0.0)
+                        m_abs[i, j] = m_abs[i, j] + dt if live[j] & on else m_abs[i, j]
+                for i in range(1, n):
+                    xa = st[i - 1]
+                    xb = st[i]
+                    gl = gap_len[i]
+                    for j in range(BS):
+                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        low = live[j] & (gap < m_mingap[i, j])
+                        m_mingap[i, j] = gap if low else m_mingap[i, j]
+                    for j in range(BS):
                         # the position trajectories cross (CG reaches the predecessor's CG)
-                        cross = lv and gap + gl <= 0.0 and np.isnan(m_tcross[i, j])
+                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        cross = live[j] & (gap + gl <= 0.0) & np.isnan(m_tcross[i, j])
                         m_tcross[i, j] = tt if cross else m_tcross[i, j]
                 if n_traced > 0 and step % trace_every == 0:
                     s = step // trace_every
