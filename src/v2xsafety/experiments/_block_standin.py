@@ -91,7 +91,13 @@ def step_block(st, pl, vp, krow, a_req, dt, live):
     live : bool[BS]
         Lanes with ``live[j]`` False are left bit for bit untouched.
     """
-    lanes = st.reshape((vk.NS, BS)).T
+    _step_lanes(st.reshape((vk.NS, BS)).T, vp, krow, a_req, dt, live)
+
+
+@_jit
+def _step_lanes(lanes, vp, krow, a_req, dt, live):
+    """:func:`step_block` on the lane view (an argument, so numba's reference-count
+    pruning leaves the inlined row step free of reference counting)."""
     for j in range(BS):
         if live[j]:
             vk.vehicle_step_row(lanes, j, a_req[j], vp, krow[j], dt)

@@ -49,7 +49,8 @@ Semantics (docs/assumptions.md, "Controller and scenario"):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import carray, njit, prange, types
+from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import builtin_law
 from v2xsafety.control.laws.base import (
@@ -177,6 +178,39 @@ CFG = (
 (C_DT, C_SUB, C_NCTRL, C_NOISE, C_EVERY, C_D, C_H, C_AMAX, C_BONLY, C_ALWAYS, C_LKIND,
  C_LGAIN, C_LHOLD, C_LSTART, C_CONTACT, C_REST, C_IMPV) = range(len(CFG))  # fmt: skip
 NCFG = len(CFG)
+
+
+@intrinsic
+def _sub_ptr(typingctx, arr, i):
+    """Pointer to ``arr[i]`` of a C-contiguous array (its first element)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C" and arr.ndim >= 2):
+        return None
+    if not isinstance(i, types.Integer):
+        return None
+    sig = types.CPointer(arr.dtype)(arr, i)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        size = context.get_constant(types.intp, 1)
+        for d in range(1, signature.args[0].ndim):
+            size = builder.mul(size, builder.extract_value(ary.shape, d))
+        return builder.gep(ary.data, [builder.mul(args[1], size)])
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _row(a, i):
+    """``a[i]`` of a 2-D C array as a view without a reference count (numba's views
+    increment and decrement the parent's count atomically, several times the cost of the
+    engine's own work per lane); only for immediate use while ``a`` is alive."""
+    return carray(_sub_ptr(a, i), (a.shape[1],))
+
+
+@njit(cache=True, inline="always")
+def _plane(a, i):
+    """``a[i]`` of a 3-D C array as a 2-D view without a reference count (see _row)."""
+    return carray(_sub_ptr(a, i), (a.shape[1], a.shape[2]))
 
 
 @njit(cache=True)
@@ -381,8 +415,8 @@ def _make_simulate(law, cache):
                 if not live[j]:
                     continue
                 b = b0 + j
-                obs_j = obs[j]
-                law_row = law_rows[b]
+                obs_j = _plane(obs, j)
+                law_row = _row(law_rows, b)
                 _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], p, v, u_prev, t)
                 for i in range(n):
                     inform_k = timing[b, i, 0]
@@ -437,18 +471,18 @@ def _make_simulate(law, cache):
             # --- vehicle dynamics, every dt, the whole block at once ---
             for _s in range(substeps):
                 for i in range(n):
-                    step_block(st[i], pl[i], vp, krow[i], a_req[i], dt, live)
+                    step_block(
+                        _row(st, i), _row(pl, i), vp, _row(krow, i), _row(a_req, i), dt, live
+                    )
                 step += 1
                 tt = step * dt
                 # contacts: any live lane whose bumpers meet? (a reduction over the block;
                 # the rare lanes in contact are then handled one by one)
                 n_contact = 0
                 for i in range(1, n):
-                    xa = st[i - 1]
-                    xb = st[i]
                     gl = gap_len[i]
                     for j in range(BS):
-                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gl
                         n_contact += live[j] & (gap <= 0.0)
                 if n_contact > 0:
                     for j in range(BS):
@@ -471,32 +505,31 @@ def _make_simulate(law, cache):
                             )  # fmt: skip
                 # the per-step metrics: one select loop over the lanes per accumulator
                 for i in range(n):
-                    row = st[i]
                     for j in range(BS):
-                        kf = abs(row[vk.S_KAPPA_F * BS + j])
-                        upd = live[j] & (row[vk.S_V * BS + j] >= SLIP_MIN_SPEED)
+                        kf = abs(st[i, vk.S_KAPPA_F * BS + j])
+                        upd = live[j] & (st[i, vk.S_V * BS + j] >= SLIP_MIN_SPEED)
                         m_slipf[i, j] = kf if upd & (kf > m_slipf[i, j]) else m_slipf[i, j]
                     for j in range(BS):
-                        kr = abs(row[vk.S_KAPPA_R * BS + j])
-                        upd = live[j] & (row[vk.S_V * BS + j] >= SLIP_MIN_SPEED)
+                        kr = abs(st[i, vk.S_KAPPA_R * BS + j])
+                        upd = live[j] & (st[i, vk.S_V * BS + j] >= SLIP_MIN_SPEED)
                         m_slipr[i, j] = kr if upd & (kr > m_slipr[i, j]) else m_slipr[i, j]
                     for j in range(BS):
-                        dec = -row[vk.S_A * BS + j]
+                        dec = -st[i, vk.S_A * BS + j]
                         m_decel[i, j] = dec if live[j] & (dec > m_decel[i, j]) else m_decel[i, j]
                     for j in range(BS):
-                        on = (row[vk.S_ABS_F * BS + j] != 0.0) | (row[vk.S_ABS_R * BS + j] != 0.0)
+                        on = (st[i, vk.S_ABS_F * BS + j] != 0.0) | (
+                            st[i, vk.S_ABS_R * BS + j] != 0.0
+                        )
                         m_abs[i, j] = m_abs[i, j] + dt if live[j] & on else m_abs[i, j]
                 for i in range(1, n):
-                    xa = st[i - 1]
-                    xb = st[i]
                     gl = gap_len[i]
                     for j in range(BS):
-                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gl
                         low = live[j] & (gap < m_mingap[i, j])
                         m_mingap[i, j] = gap if low else m_mingap[i, j]
                     for j in range(BS):
                         # the position trajectories cross (CG reaches the predecessor's CG)
-                        gap = xa[vk.S_X * BS + j] - xb[vk.S_X * BS + j] - gl
+                        gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gl
                         cross = live[j] & (gap + gl <= 0.0) & np.isnan(m_tcross[i, j])
                         m_tcross[i, j] = tt if cross else m_tcross[i, j]
                 if n_traced > 0 and step % trace_every == 0:
