@@ -24,7 +24,9 @@ commit), so two versions can be measured alternately on the same machine.
 
 Names: ``import``, ``kernel:brake_batch``, ``kernel:platoon``, ``brake``,
 ``run:consensus``, ``run:acc``, ``run:cacc``, ``run:aeb``, ``run:plugin``,
-``reproduce`` (``--only run`` selects every name that starts with ``run``).
+``reproduce``, ``run:plugin-on-cache`` (the plugin law on a cache that already holds the
+package's kernels: what a user's law adds), ``run:all-laws`` (the four built-in laws in
+one process) (``--only run`` selects every name that starts with ``run``).
 The whole set takes about 9 minutes of CPU on main at 30e71ea (each cold compile 20-80
 CPU-s, run twice): select a subset on a busy machine.
 """
@@ -99,6 +101,20 @@ MEASUREMENTS: dict[str, tuple[str, object]] = {
     ),  # fmt: skip
     "reproduce": ("cli", ["reproduce", "--runs", "20", "--no-figures", "--out", "{tmp}/rep"]),
 }
+# the plugin law on a cache that already holds the package's kernels (run:consensus first,
+# not counted): what a user's law adds, the engine's loop compiled around it
+MEASUREMENTS["run:plugin-on-cache"] = MEASUREMENTS["run:plugin"]
+# the four built-in laws one after the other in one process
+MEASUREMENTS["run:all-laws"] = (
+    "code",
+    "from v2xsafety.experiments import simulate_platoon\n"
+    "from v2xsafety.experiments.paper import case_scenario\n"
+    "for law in ('consensus', 'acc', 'cacc', 'aeb'):\n"
+    "    sc = case_scenario('case2', [f'controller.law={law}'])\n"
+    "    simulate_platoon(sc, scheme='SV2I', n_runs=2, n_trace=0, warn=False)\n",
+)
+#: measurement -> the one run first on the same cache (not counted)
+PREPARE = {"run:plugin-on-cache": "run:consensus"}
 
 # Run in the child: a listener on numba's compile events, then the measurement, then the
 # record of the events as JSON on the file named by argv[1].
@@ -236,6 +252,8 @@ def main() -> None:
         with tempfile.TemporaryDirectory(prefix="v2x-bench-compile-") as tmp:
             cache = os.path.join(tmp, "numba-cache")
             os.mkdir(cache)
+            if name in PREPARE:
+                run_one(PREPARE[name], cache, tmp, args.root.resolve())
             cold = run_one(name, cache, tmp, args.root.resolve())
             warm = None if args.no_warm else run_one(name, cache, tmp, args.root.resolve())
         results[name] = {"cold": cold, "warm": warm}

@@ -13,7 +13,7 @@ process with ``NUMBA_NUM_THREADS >= T``): the parallel speed-up is wall(1) / wal
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
 a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane) in an engine compiled for
-it (uncached, about 10-20 CPU-s), so the rate is that of the engine's own loops (controller,
+it (uncached, about 10 CPU-s), so the rate is that of the engine's own loops (controller,
 contact test, per-step metrics, bookkeeping); it also prints the engine's cost per
 scenario-step (all vehicles of one scenario advanced by one dt) [ns].
 """
@@ -53,7 +53,7 @@ def _trivial_engine():
             st[cx + j] = st[cx + j] + nv * dt if live[j] else st[cx + j]
             st[cv + j] = nv if live[j] else v
 
-    engine.step_block = kinematic_step  # read when the uncached kernel below compiles
+    step_c = engine.block_step_cfunc(kinematic_step, cache=False)
     kernel = engine._make_kernel(engine._make_simulate(builtin_law, cache=False))
     steps = [0]
 
@@ -66,7 +66,7 @@ def _trivial_engine():
         ]
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
         kernel(state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
-               np.uint64(seed), i64[3], trace, 0, out)  # fmt: skip
+               np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address))  # fmt: skip
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
         horizon = cfg[engine.C_NCTRL] * cfg[engine.C_SUB] * cfg[engine.C_DT]

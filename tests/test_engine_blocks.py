@@ -217,3 +217,32 @@ def test_contact_on_a_lane_is_the_contact_on_rows(n, j, seed, e):
     blk[:, vk.S_X * BS + j] = others[:, vk.S_X * BS + j]
     blk[:, vk.S_V * BS + j] = others[:, vk.S_V * BS + j]
     np.testing.assert_array_equal(_bits(blk), _bits(others))
+
+
+def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
+    """The engine calls the block step through a C callback (block_step_cfunc): on the
+    same block it gives the direct call's result bit for bit, and it is keyed on the
+    step's own source file (numba then recompiles it when that file changes)."""
+    import ctypes
+
+    from v2xsafety.experiments.engine import NPL, block_step_cfunc, lane_params, step_block
+
+    cb = block_step_cfunc(step_block)
+    assert cb._pyfunc.__code__.co_filename == step_block.py_func.__code__.co_filename
+    rng = np.random.default_rng(3)
+    vp = np.vstack([pack_vehicle_params(), pack_vehicle_params()])
+    krow = rng.integers(0, 2, BS).astype(np.int64)
+    pl = np.zeros(NPL * BS)
+    lane_params(pl, vp, krow)
+    blk = np.zeros(vk.NS * BS)
+    engine.init_lanes(blk, rng.uniform(5.0, 40.0, BS), pl)
+    a_req = rng.choice([-np.inf, -4.0, 0.0, 1.0], BS)
+    live = rng.random(BS) < 0.8
+    direct = blk.copy()
+    for _ in range(30):
+        step_block(direct, pl, vp, krow, a_req, 0.001, live)
+        p = [ctypes.c_void_p(a.ctypes.data) for a in (blk, pl, vp)]
+        cb.ctypes(*p, vp.shape[0], vp.shape[1], ctypes.c_void_p(krow.ctypes.data),
+                  ctypes.c_void_p(a_req.ctypes.data), 0.001,
+                  ctypes.c_void_p(live.ctypes.data))  # fmt: skip
+    np.testing.assert_array_equal(_bits(blk), _bits(direct))

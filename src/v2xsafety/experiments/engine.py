@@ -48,8 +48,11 @@ Semantics (docs/assumptions.md, "Controller and scenario"):
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
-from numba import carray, njit, prange, types
+from llvmlite import ir
+from numba import carray, cfunc, njit, prange, types
 from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import builtin_law
@@ -213,6 +216,81 @@ def _plane(a, i):
     return carray(_sub_ptr(a, i), (a.shape[1], a.shape[2]))
 
 
+# The block step behind a C function pointer: the engine calls it through its address
+# (an argument of the kernel), so the engine's compiled code holds no copy of the vehicle
+# step (numba would link the step's IR into every caller and optimise it there again) and
+# the engine's cache entries do not depend on the vehicle kernel's source.
+_STEP_C_SIG = types.void(
+    types.voidptr, types.voidptr, types.voidptr, types.intp, types.intp, types.voidptr,
+    types.voidptr, types.float64, types.voidptr,
+)  # fmt: skip
+
+
+_STEP_C_SRC = """
+def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, dt, live):
+    step(carray(st, (NSL,), float64), carray(pl, (NPLL,), float64),
+         carray(vp, (n_vp, n_cols), float64), carray(krow, (BS,), int64),
+         carray(a_req, (BS,), float64), dt, carray(live, (BS,), bool_))
+"""
+
+
+def block_step_cfunc(step, cache=True):
+    """``step`` (a block step with the signature of ``step_block``) as a C callback
+    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, dt, live*)`` for the engine.
+
+    The callback is compiled as if it were written in ``step``'s own source file, so
+    numba keys its cache entry on that file (a change of the vehicle kernel recompiles
+    it; numba checks only the file a function is written in).
+    """
+    ns = {"__name__": step.py_func.__module__, "step": step, "carray": carray,
+          "float64": np.float64, "int64": np.int64, "bool_": np.bool_, "NSL": vk.NS * BS,
+          "NPLL": NPL * BS, "BS": BS}  # fmt: skip
+    exec(compile(_STEP_C_SRC, inspect.getfile(step.py_func), "exec"), ns)
+    return cfunc(_STEP_C_SIG, cache=cache)(ns["_step_c"])
+
+
+@intrinsic
+def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live):
+    """Call the block step at address ``addr`` (:func:`block_step_cfunc`) on these arrays."""
+    if not isinstance(addr, types.Integer):
+        return None
+    sig = types.void(addr, st, pl, vp, krow, a_req, dt, live)
+
+    def codegen(context, builder, signature, args):
+        a = signature.args
+        vp_ = context.make_array(a[3])(context, builder, args[3])
+        i8p = ir.IntType(8).as_pointer()
+        i64 = ir.IntType(64)
+
+        def ptr(k):
+            ary = context.make_array(a[k])(context, builder, args[k])
+            return builder.bitcast(ary.data, i8p)
+
+        fnty = ir.FunctionType(
+            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, ir.DoubleType(), i8p]
+        )
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        dt_ = context.cast(builder, args[6], a[6], types.float64)
+        builder.call(
+            fn,
+            [ptr(1), ptr(2), builder.bitcast(vp_.data, i8p), builder.extract_value(vp_.shape, 0),
+             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), dt_, ptr(7)],
+        )  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_step_c_cache: list = []
+
+
+def _step_address() -> int:
+    """Address of the package's block step as a C callback (compiled or loaded once)."""
+    if not _step_c_cache:
+        _step_c_cache.append(block_step_cfunc(step_block))
+    return _step_c_cache[0].address
+
+
 @njit(cache=True)
 def init_rows(state, v0, x0, vp, vrow):
     """Every vehicle row r rolling freely at speed ``v0[r]`` [m/s] from ``x0[r]`` [m].
@@ -303,8 +381,9 @@ def _make_simulate(law, cache):
     other, and the kernel of the built-in laws stays in numba's on-disk cache (a kernel
     taking a function as an argument cannot be cached).  User laws get their kernel
     compiled once per process (``cache=False``: their closures must not share the
-    built-ins' cache entries).  The vehicle step is a call of the block kernel's own
-    (cached) dispatcher, not inlined, so a user law compiles only this loop.
+    built-ins' cache entries).  The vehicle step is called through its C callback
+    (``step_addr``, :func:`block_step_cfunc`), neither inlined nor linked, so a user law
+    compiles only this loop.
 
     Layout (docs/model.md, "The engine's block layout"): lane ``j`` of block ``bl`` is run
     ``b = bl * BS + j``; vehicle i's state is the lane block ``st[i]`` (field c of lane j
@@ -319,7 +398,7 @@ def _make_simulate(law, cache):
     @njit(cache=cache)
     def _simulate_block(
         bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
-        seed, scen_ids, trace, n_trace, out,
+        seed, scen_ids, trace, n_trace, out, step_addr,
     ):  # fmt: skip
         n = W.shape[0]
         b0 = bl * BS
@@ -471,9 +550,10 @@ def _make_simulate(law, cache):
             # --- vehicle dynamics, every dt, the whole block at once ---
             for _s in range(substeps):
                 for i in range(n):
-                    step_block(
-                        _row(st, i), _row(pl, i), vp, _row(krow, i), _row(a_req, i), dt, live
-                    )
+                    _call_step(
+                        step_addr, _row(st, i), _row(pl, i), vp, _row(krow, i), _row(a_req, i),
+                        dt, live,
+                    )  # fmt: skip
                 step += 1
                 tt = step * dt
                 # contacts: any live lane whose bumpers meet? (a reduction over the block;
@@ -604,13 +684,13 @@ def _make_kernel(simulate_block):
     @njit(parallel=True)
     def kernel(
         state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
-        scen_ids, trace, n_trace, out,
+        scen_ids, trace, n_trace, out, step_addr,
     ):  # fmt: skip
         for bl_ in prange((timing.shape[0] + BS - 1) // BS):
             bl = np.int64(bl_)  # one specialisation of simulate_block (see _kernel_builtin)
             simulate_block(
                 bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
-                lead_v, seed, scen_ids, trace, n_trace, out,
+                lead_v, seed, scen_ids, trace, n_trace, out, step_addr,
             )  # fmt: skip
 
     return kernel
@@ -622,7 +702,7 @@ _simulate_builtin = _make_simulate(builtin_law, cache=True)
 @njit(cache=True, parallel=True)
 def _kernel_builtin(
     state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
-    scen_ids, trace, n_trace, out,
+    scen_ids, trace, n_trace, out, step_addr,
 ):  # fmt: skip
     for bl_ in prange((timing.shape[0] + BS - 1) // BS):
         # an int64 index: the parfor's own index type would make numba compile
@@ -630,7 +710,7 @@ def _kernel_builtin(
         bl = np.int64(bl_)
         _simulate_builtin(
             bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
-            lead_v, seed, scen_ids, trace, n_trace, out,
+            lead_v, seed, scen_ids, trace, n_trace, out, step_addr,
         )  # fmt: skip
 
 
@@ -723,6 +803,7 @@ def run_kernel(
         trace,
         int(n_trace),
         out,
+        np.int64(_step_address()),
     )
     if law_kernel is None:
         _kernel_builtin(*args)
