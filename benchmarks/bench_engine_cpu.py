@@ -9,7 +9,9 @@ with the other load than wall time does, so it is the figure to compare two vers
 the engine with (run both alternately).
 
 ``--threads T`` (T > 1) measures wall time instead, with T numba threads (start the
-process with ``NUMBA_NUM_THREADS >= T``): the parallel speed-up is wall(1) / wall(T).
+process with ``NUMBA_NUM_THREADS >= T``); ``--wall`` measures wall time on one thread: the
+parallel speed-up is the rate of ``--threads 2`` over that of ``--wall`` (on an idle
+machine).
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
 a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane) in an engine compiled for
@@ -85,15 +87,15 @@ def main() -> None:
     ap.add_argument("--law", default="consensus")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--wall", action="store_true", help="wall time (default with --threads > 1)")
     ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    clock = time.process_time
+    clock = time.perf_counter if args.wall or args.threads > 1 else time.process_time
     if args.threads > 1:
         import numba
 
         numba.set_num_threads(args.threads)
-        clock = time.perf_counter
     steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
     out = {}
@@ -114,8 +116,8 @@ def main() -> None:
         return
     extra = f", {' '.join(args.set)}" if args.set else ""
     what = "CPU time (set NUMBA_NUM_THREADS=1)"
-    if args.threads > 1:
-        what = f"wall time, {args.threads} threads"
+    if clock is time.perf_counter:
+        what = f"wall time, {args.threads} thread(s)"
     if args.trivial_step:
         what += ", kinematic vehicle step (the engine alone)"
     print(f"Case 2, law {args.law}{extra}, {args.runs} runs, {what}:")
