@@ -92,10 +92,9 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     clock = time.perf_counter if args.wall or args.threads > 1 else time.process_time
-    if args.threads > 1:
-        import numba
+    import numba
 
-        numba.set_num_threads(args.threads)
+    numba.set_num_threads(args.threads)  # the numba threads of the engine's prange
     steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
     out = {}
