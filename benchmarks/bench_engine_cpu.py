@@ -67,8 +67,9 @@ def _trivial_engine():
             np.ascontiguousarray(a, np.float64) for a in (lengths, law_rows, cfg, lead_t, lead_v)
         ]
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
-        kernel(state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
-               np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address))  # fmt: skip
+        args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
+                np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address))  # fmt: skip
+        engine._run_blocks(kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
         horizon = cfg[engine.C_NCTRL] * cfg[engine.C_SUB] * cfg[engine.C_DT]

@@ -13,8 +13,9 @@ follows its program; each follower learns of the danger when the warning reaches
 event-triggered add-on (eq. (4)), whose output, through the actuator limits
 (:func:`limit_request`), is the *requested* acceleration fed to the vehicle's low-level
 controller, brakes, ABS and tyres.  The time loop is one numba kernel over a batch of
-independent scenarios (parallel over scenarios; no cross-scenario reductions, so results
-do not depend on batch size or thread count).
+independent scenarios, stepped in blocks of ``BS`` (docs/model.md, "The engine's block
+layout"), the blocks shared out over threads; no cross-scenario reductions, so results
+do not depend on batch size, block boundaries, order or thread count.
 
 Semantics (docs/assumptions.md, "Controller and scenario"):
 
@@ -49,10 +50,12 @@ Semantics (docs/assumptions.md, "Controller and scenario"):
 from __future__ import annotations
 
 import inspect
+from concurrent.futures import ThreadPoolExecutor
 
+import numba
 import numpy as np
 from llvmlite import ir
-from numba import carray, cfunc, njit, prange, types
+from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import builtin_law
@@ -678,16 +681,16 @@ def _make_simulate(law, cache):
     return _simulate_block
 
 
-def _make_kernel(simulate_block):
-    """A parallel batch kernel over ``simulate_block`` (for user laws, uncached)."""
+def _make_kernel(simulate_block, cache=False):
+    """The batch kernel over ``simulate_block``: blocks ``lo .. hi - 1`` in turn, without
+    the GIL (:func:`run_kernel` runs one per thread on contiguous ranges of blocks)."""
 
-    @njit(parallel=True)
+    @njit(cache=cache, nogil=True)
     def kernel(
-        state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
-        scen_ids, trace, n_trace, out, step_addr,
+        lo, hi, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
+        seed, scen_ids, trace, n_trace, out, step_addr,
     ):  # fmt: skip
-        for bl_ in prange((timing.shape[0] + BS - 1) // BS):
-            bl = np.int64(bl_)  # one specialisation of simulate_block (see _kernel_builtin)
+        for bl in range(lo, hi):
             simulate_block(
                 bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
                 lead_v, seed, scen_ids, trace, n_trace, out, step_addr,
@@ -699,19 +702,31 @@ def _make_kernel(simulate_block):
 _simulate_builtin = _make_simulate(builtin_law, cache=True)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _kernel_builtin(
-    state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v, seed,
-    scen_ids, trace, n_trace, out, step_addr,
+    lo, hi, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
+    seed, scen_ids, trace, n_trace, out, step_addr,
 ):  # fmt: skip
-    for bl_ in prange((timing.shape[0] + BS - 1) // BS):
-        # an int64 index: the parfor's own index type would make numba compile
-        # _simulate_block a second time (benchmarks/bench_compile.py)
-        bl = np.int64(bl_)
+    for bl in range(lo, hi):
         _simulate_builtin(
             bl, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
             lead_v, seed, scen_ids, trace, n_trace, out, step_addr,
         )  # fmt: skip
+
+
+def _run_blocks(kernel, n_blocks, args):
+    """``kernel`` over the blocks, on ``numba.get_num_threads()`` threads: contiguous,
+    equal ranges of blocks (as a static prange schedules them); a block's result does not
+    depend on its thread."""
+    n_thr = max(1, min(numba.get_num_threads(), n_blocks))
+    if n_thr == 1:
+        kernel(0, n_blocks, *args)
+        return
+    edges = [n_blocks * t // n_thr for t in range(n_thr + 1)]
+    with ThreadPoolExecutor(n_thr) as pool:
+        jobs = [pool.submit(kernel, edges[t], edges[t + 1], *args) for t in range(n_thr)]
+        for job in jobs:
+            job.result()
 
 
 _user_kernels: dict[int, tuple[object, object]] = {}
@@ -805,8 +820,7 @@ def run_kernel(
         out,
         np.int64(_step_address()),
     )
-    if law_kernel is None:
-        _kernel_builtin(*args)
-    else:
-        _user_kernel(law_kernel)(*args)
+    n_blocks = (nb + BS - 1) // BS
+    kernel = _kernel_builtin if law_kernel is None else _user_kernel(law_kernel)
+    _run_blocks(kernel, n_blocks, args)
     return out, trace
