@@ -248,11 +248,7 @@ def _run_given(sc: Scenario, runs: np.ndarray, tau_q: np.ndarray, n_trace: int) 
     warned = np.repeat((legs + tau_q)[:, None], n_f, axis=1)  # one broadcast for all
     with given_delivery(runs, warned) as name:
         res = simulate_platoon(
-            sc,
-            scheme=name,
-            n_runs=runs.size,
-            first_run=int(runs[0]),
-            n_trace=n_trace,
+            sc, scheme=name, n_runs=runs.size, first_run=int(runs[0]), n_trace=n_trace,
             warn=False,
         )
     return dataclasses.replace(res, scenario=sc)
