@@ -73,14 +73,14 @@ from v2xsafety.control.laws.base import (
 )  # fmt: skip
 from v2xsafety.control.spacing import spacing_errors
 from v2xsafety.control.trigger import trigger
-
-# The vehicle kernel's block step, imported in this one place (issue 20): BS lanes per
-# block, NPL scalar parameter columns per lane, lane_params, init_lanes, step_block.
-from v2xsafety.experiments._block_standin import BS, NPL, init_lanes, lane_params, step_block
 from v2xsafety.rng import STREAM_NOISE, key, normal
 from v2xsafety.scenario.lead import lead_request
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.contact import resolve_contacts_lane
+
+# The vehicle kernel's block step, imported in this one place (issue 20): BS lanes per
+# block, NPL scalar parameter columns per lane, lane_params, init_lanes, step_block.
+from v2xsafety.vehicle.kernels import BS, NPL, init_lanes, lane_params, step_block
 
 __all__ = [
     "METRICS",
