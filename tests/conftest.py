@@ -72,6 +72,23 @@ SLOW: dict[str, str] = {
     # The bound figure re-simulates the scenario at a fine step.  Default tier: the
     # bounds CLI tests of test_analysis.py.
     "tests/test_analysis.py::test_bound_figure_simulates_the_given_scenario": "bounds CLI",
+    # The block vehicle step against the frozen pre-block row kernel (tests/reference),
+    # whose own cold compile is ~20-35 CPU-s per specialisation.  Default tier:
+    # test_a_stop_of_every_row_is_bit_identical_over_its_whole_course (every row of the
+    # pool, a whole stop, against the oracle) and test_reproduction_unchanged.py.
+    "tests/test_vehicle_block.py::test_every_lane_of_step_block_is_the_row_step_bit_for_bit": (
+        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+    ),
+    "tests/test_vehicle_block.py::"
+    "test_brake_batch_is_the_oracle_and_independent_of_batch_size_and_threads": (
+        "test_vehicle.py::test_bit_identical_across_repeats_batch_sizes_and_threads"
+    ),
+    "tests/test_vehicle_block.py::test_the_row_api_is_one_lane_of_a_block": (
+        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+    ),
+    "tests/test_vehicle_block.py::test_brake_trace_is_the_oracle": (
+        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+    ),
 }
 
 
