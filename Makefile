@@ -29,9 +29,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks tools
 
 ## make test: lint, then the default tier (every command, law, delivery model, the paper's
-## findings and the bit-identity promises; tests/conftest.py names what is left out)
+## findings and the bit-identity promises; tests/conftest.py names what is left out), on
+## one pytest-xdist worker per core
 test: lint
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n auto
 
 ## make test-all: lint, then every test, the slow tier (kills, Dask, pseudo-terminals,
 ## subprocess compiles, long property tests) included; this is what CI runs
