@@ -46,7 +46,15 @@ def limits(monkeypatch):
     def work(*a, **k):
         raise AssertionError("the work started: it should have been refused")
 
-    monkeypatch.setattr(platoon, "simulate_platoon", work)
+    # every name the work is reached by: the module's, the modules that import it, and the
+    # package's lazy attribute (monkeypatch resolves it first, so the real function is what
+    # it restores: a lazy attribute first resolved under the patch would keep ``work``)
+    import v2xsafety.experiments as experiments
+    import v2xsafety.experiments.paper as paper
+    import v2xsafety.experiments.rare as rare
+
+    for mod in (experiments, paper, rare, platoon):  # the lazy one first, before its source
+        monkeypatch.setattr(mod, "simulate_platoon", work)
     monkeypatch.setattr(sumo, "cell_load", work)
     monkeypatch.setattr(queueing, "_slotted_batch", work)
     monkeypatch.setattr(v2i, "_queue_warned", work)

@@ -96,8 +96,9 @@ SWEEP_BYTES_PER_JOB = 5_000.0
 #: SV2I with 10^6 samples, benchmarks/measure_cost.py --parts latency).
 LATENCY_BYTES_PER_SAMPLE = 60.0
 #: [s] CPU time per run, vehicle and integration step of the platoon kernel (measured
-#: 4.3e-8 with 8 vehicles, the larger of 2 and 8).
-RUN_SECONDS_PER_VEHICLE_STEP = 4.3e-8
+#: 4.3e-8 with 8 vehicles, the larger of 2 and 8; 3.39e-8 with the block kernels of
+#: issue 20, benchmarks/measure_cost.py --parts time, 2026-12-18).
+RUN_SECONDS_PER_VEHICLE_STEP = 3.4e-8
 #: [s] CPU time per slot of the slotted queue's warm-up (``comm.slot_warmup``), per draw
 #: (measured 3.2e-9).
 SECONDS_PER_WARMUP_SLOT = 3.2e-9
