@@ -254,7 +254,7 @@ def simulate_platoon(
     W = adjacency(n, sc.controller.topology)
     if law.name == "consensus":  # the closed loop (2) is the consensus law's
         require_stable(sc.controller, n)
-    law_row = _packed_row(law, sc)
+    law_row = pack_law_row(sc, law=law)  # its own section, registered or not
     law_batch = _law_batch(law, law_row, run_ids, gain_rows, law_rows)
     if warn:
         _equilibrium_warning(sc, law, law_row, W)
@@ -324,12 +324,6 @@ def _run_ids(sc: Scenario, n_runs: int, first_run: int) -> np.ndarray:
     if sc.platoon.n_vehicles < 2:
         raise InputError("platoon.initial_speeds_kph has 1 entry: at least 2 vehicles needed")
     return np.arange(first_run, first_run + n_runs, dtype=np.int64)
-
-
-def _packed_row(law: ControlLaw, sc: Scenario) -> np.ndarray:
-    """The law's packed parameter row for ``sc``, registered or not (:func:`pack_law_row`:
-    its own section and the engine context, checked)."""
-    return pack_law_row(sc, law=law)
 
 
 def _law_batch(

@@ -899,12 +899,6 @@ def step_block(st, pl, vp, krow, a_req, dt, live):
     the block loops to its largest ``n`` with the finished lanes masked.  Every live lane
     is bit-identical to :func:`.kernels.vehicle_step_row` of the same state and row.
     """
-    nl = 0  # lanes up to the last live one: a block that is mostly padding (a batch of
-    for j in range(BS):  # one run) steps only its first lanes
-        if live[j]:
-            nl = j + 1
-    if nl == 0:
-        return
     ws = np.empty(NW * BS)
-    any_ld, any_bosch = block_flags(pl, live, nl)
-    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch)
+    any_ld, any_bosch = block_flags(pl, live, BS)
+    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, BS, any_ld, any_bosch)
