@@ -74,20 +74,28 @@ SLOW: dict[str, str] = {
     "tests/test_analysis.py::test_bound_figure_simulates_the_given_scenario": "bounds CLI",
     # The block vehicle step against the frozen pre-block row kernel (tests/reference),
     # whose own cold compile is ~20-35 CPU-s per specialisation.  Default tier:
-    # test_a_stop_of_every_row_is_bit_identical_over_its_whole_course (every row of the
-    # pool, a whole stop, against the oracle) and test_reproduction_unchanged.py.
+    # test_vehicle_golden.py (every row of the pool, a whole stop, and the step budgets,
+    # against the oracle's stored output; its slow test re-runs the oracle to check the
+    # file) and test_reproduction_unchanged.py.
+    "tests/test_vehicle_block.py::"
+    "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course": (
+        "test_vehicle_golden.py::test_a_stop_of_every_row_matches_the_oracle_over_its_whole_course"
+    ),
+    "tests/test_vehicle_block.py::test_brake_batch_shared_row_and_step_budget": (
+        "test_vehicle_golden.py::test_brake_batch_shared_row_and_step_budget_match_the_oracle"
+    ),
     "tests/test_vehicle_block.py::test_every_lane_of_step_block_is_the_row_step_bit_for_bit": (
-        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+        "test_vehicle_golden.py::test_a_stop_of_every_row_matches_the_oracle_over_its_whole_course"
     ),
     "tests/test_vehicle_block.py::"
     "test_brake_batch_is_the_oracle_and_independent_of_batch_size_and_threads": (
         "test_vehicle.py::test_bit_identical_across_repeats_batch_sizes_and_threads"
     ),
     "tests/test_vehicle_block.py::test_the_row_api_is_one_lane_of_a_block": (
-        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+        "test_vehicle_golden.py::test_a_stop_of_every_row_matches_the_oracle_over_its_whole_course"
     ),
     "tests/test_vehicle_block.py::test_brake_trace_is_the_oracle": (
-        "test_a_stop_of_every_row_is_bit_identical_over_its_whole_course"
+        "test_vehicle_golden.py::test_a_stop_of_every_row_matches_the_oracle_over_its_whole_course"
     ),
 }
 
