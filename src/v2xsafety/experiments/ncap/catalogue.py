@@ -1,0 +1,240 @@
+"""The test catalogue: the protocols' cells, read from ``v2xsafety/data/catalogue/*.toml``.
+
+One file per protocol, every block of cells naming its source.  A cell's speeds are in
+km/h and its distances bumper to bumper in metres; a CCRs/CCRm cell starts at the
+protocol's ``start_ttc_s`` (4 s), a CCRb cell at its headway.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from v2xsafety.constants import KPH
+from v2xsafety.errors import InputError
+
+__all__ = [
+    "PROTOCOLS",
+    "TESTS",
+    "KINDS",
+    "FUNCTIONS",
+    "TestCell",
+    "load_catalogue",
+    "catalogue_cells",
+    "r152_limit",
+]
+
+PROTOCOLS = ("euroncap2023", "euroncap2026", "r152")
+TESTS = ("CCRs", "CCRm", "CCRb")
+KINDS = ("stationary", "moving", "braking")
+FUNCTIONS = ("AEB", "FCW")
+
+
+@dataclass(frozen=True)
+class TestCell:
+    """One cell of a test matrix (speeds [km/h], distances bumper to bumper [m])."""
+
+    __test__ = False  # not a pytest test class
+    protocol: str
+    test: str
+    kind: str  #: stationary, moving or braking
+    vut_speed_kph: float
+    target_speed_kph: float
+    headway_m: float  #: initial bumper-to-bumper gap [m]
+    target_decel_mps2: float  #: 0 unless braking
+    r152_limit_kph: float | None = None  #: largest allowed relative impact speed, if any
+    function: str = "AEB"  #: the protocol's role of the cell: AEB or FCW
+    test_range: str | None = None  #: 2026: standard or extended
+    load: str | None = None  #: R152: laden or unladen
+    added_mass_kg: float = 0.0  #: added to the VUT's vehicle.mass_kg (R152 laden)
+    graded_speed: str = "relative"  #: the impact speed the protocol grades: vut or relative
+    robot_reaction_s: float = 1.2  #: FCW cells: the brake robot's reaction [s]
+    robot_decel_mps2: float = 4.0  #: FCW cells: the brake robot's deceleration [m/s^2]
+    fcw_hmi_ttc_s: float | None = None  #: 2023: the FCW (HMI) point's TTC [s]
+    warning_lead_s: float | None = None  #: R152: least FCW-to-braking lead [s]
+    source: str = ""  #: the catalogue block's source
+
+
+def _catalogue_path(protocol: str) -> Path:
+    return Path(str(resources.files("v2xsafety") / "data" / "catalogue" / f"{protocol}.toml"))
+
+
+def load_catalogue(protocol: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The catalogue of ``protocol`` as a dict (the package's file, or ``path``).
+
+    Raises
+    ------
+    InputError
+        Unknown protocol, or a file that does not exist or is not TOML.
+    """
+    if path is None:
+        if protocol not in PROTOCOLS:
+            raise InputError(
+                f"--protocol = {protocol!r} is not allowed: choose one of {', '.join(PROTOCOLS)}"
+            )
+        path = _catalogue_path(protocol)
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"catalogue {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"catalogue {str(p)!r} cannot be read: {exc}") from None
+    if "tests" not in data or not isinstance(data["tests"], dict):
+        raise InputError(f"catalogue {str(p)!r} has no [tests.*] tables")
+    return data
+
+
+def _floats(t: dict, key: str, where: str) -> list[float]:
+    v = t.get(key, [])
+    if not isinstance(v, list) or not all(isinstance(x, int | float) for x in v):
+        raise InputError(f"{where}.{key} must be a list of numbers, got {v!r}")
+    return [float(x) for x in v]
+
+
+def r152_limit(table: dict, speed_kph: float, load: str) -> float | None:
+    """Largest allowed impact speed [km/h] of the R152 table at a relative speed.
+
+    The table's rounding rule: a speed not in the table takes the value of the next
+    higher speed that is; above the last row, None (no value is invented).
+    """
+    rows = sorted((float(k), v) for k, v in table.items())
+    for s, entry in rows:
+        if s >= speed_kph - 1e-9:
+            return float(entry[0 if load == "laden" else 1])
+    return None
+
+
+def _limit(t: dict, v_vut: float, v_tgt: float, load: str) -> float | None:
+    table = t.get("max_impact_kph")
+    if isinstance(table, dict):
+        return r152_limit(table, v_vut - v_tgt, load)
+    up_to = t.get("max_impact_relative_up_to_kph")
+    if up_to is not None and v_vut - v_tgt <= float(up_to):
+        return 0.0
+    return None
+
+
+def _canonical_test(test: str | None, tests: dict, name: str) -> str | None:
+    """``--test`` in the catalogue's spelling (None: all tests)."""
+    if test is None:
+        return None
+    canon = {k.lower(): k for k in TESTS}
+    if test.lower() not in canon:
+        raise InputError(f"--test = {test!r} is not allowed: choose one of {', '.join(TESTS)}")
+    test = canon[test.lower()]
+    if test not in tests:
+        raise InputError(
+            f"--test = {test!r} is not in protocol {name!r}: it has {', '.join(tests)}"
+        )
+    return test
+
+
+def _protocol_common(proto: dict) -> dict[str, Any]:
+    """The fields every cell of the protocol shares (the brake robot, the FCW checks)."""
+    robot = proto.get("fcw_robot", {})
+    return {
+        "robot_reaction_s": float(robot.get("reaction_s", 1.2)),
+        "robot_decel_mps2": float(robot.get("decel_mps2", 4.0)),
+        "fcw_hmi_ttc_s": proto.get("fcw_hmi_ttc_s"),
+        "warning_lead_s": proto.get("warning_lead_s"),
+    }
+
+
+def _block_fields(proto: dict, common: dict, blk: dict, bw: str, graded: str) -> dict[str, Any]:
+    """The fields of one block's cells besides their speeds and distances."""
+    function = str(blk.get("function", "AEB"))
+    if function not in FUNCTIONS:
+        raise InputError(f"{bw}.function = {function!r} is not allowed: AEB or FCW")
+    loads = proto.get("load", {})
+    load = blk.get("load")
+    added = 0.0
+    if load is not None:
+        if load not in loads:
+            raise InputError(
+                f"{bw}.load = {load!r} is not allowed: choose one of "
+                f"{', '.join(loads) or '(none: add [protocol.load.<name>])'}"
+            )
+        added = float(loads[load].get("added_mass_kg", 0.0))
+    return dict(common, function=function, test_range=blk.get("range"), load=load,
+                added_mass_kg=added, graded_speed=graded,
+                source=str(blk.get("source", proto.get("source", ""))))  # fmt: skip
+
+
+def _target_speeds(t: dict, blk: dict, vuts: list[float], bw: str) -> list[float]:
+    """The target's speed of each VUT speed of a block [km/h]."""
+    if "target_speeds_kph" in blk:
+        tgts = _floats(blk, "target_speeds_kph", bw)
+        if len(tgts) != len(vuts):
+            raise InputError(
+                f"{bw}.target_speeds_kph has {len(tgts)} entries: exactly {len(vuts)} "
+                "needed (one per vut_speeds_kph)"
+            )
+        return tgts
+    if t.get("target_speed_kph", blk.get("target_speed_kph")) == "vut":
+        return list(vuts)
+    return [float(blk.get("target_speed_kph", t.get("target_speed_kph", 0.0)))] * len(vuts)
+
+
+def _block_cells(
+    name: str, tname: str, t: dict, blk: dict, bw: str, fields: dict, start_ttc: float
+) -> list[TestCell]:
+    """The cells of one catalogue block, in its order (speeds, then headways, decelerations)."""
+    kind = t["target"]
+    vuts = _floats(blk, "vut_speeds_kph", bw)
+    cells: list[TestCell] = []
+    for v, vt in zip(vuts, _target_speeds(t, blk, vuts, bw), strict=True):
+        if kind == "braking":
+            heads = _floats(blk, "headways_m", bw) + [
+                th * v * KPH for th in _floats(blk, "time_headways_s", bw)
+            ]
+            decels = _floats(blk, "target_decels_mps2", bw)
+            if not heads or not decels:
+                raise InputError(f"{bw} needs headways and target_decels_mps2")
+            for h in heads:
+                for a in decels:
+                    cells.append(TestCell(name, tname, kind, v, vt, h, a, None, **fields))
+            continue
+        closing = (v - vt) * KPH
+        if closing <= 0:
+            raise InputError(f"{bw}: VUT {v:g} km/h does not close on the target {vt:g}")
+        lim = _limit(t, v, vt, fields["load"] or "unladen") if name == "r152" else None
+        cells.append(TestCell(name, tname, kind, v, vt, start_ttc * closing, 0.0, lim, **fields))
+    return cells
+
+
+def catalogue_cells(
+    protocol: str, test: str | None = None, path: str | Path | None = None
+) -> list[TestCell]:
+    """The cells of one protocol (all its tests, or ``test``), in catalogue order.
+
+    Raises
+    ------
+    InputError
+        Unknown protocol or test, a test the protocol lacks (names ``--test``), or a
+        malformed block (names the block and the field).
+    """
+    data = load_catalogue(protocol, path)
+    proto = data.get("protocol", {})
+    name = str(proto.get("name", protocol))
+    tests = data["tests"]
+    test = _canonical_test(test, tests, name)
+    start_ttc = float(proto.get("start_ttc_s", 4.0))
+    common = _protocol_common(proto)
+    cells: list[TestCell] = []
+    for tname, t in tests.items():
+        if test is not None and tname != test:
+            continue
+        where = f"[tests.{tname}]"
+        kind = t.get("target")
+        if kind not in KINDS:
+            raise InputError(f"{where}.target = {kind!r} is not allowed: choose {', '.join(KINDS)}")
+        graded = str(t.get("graded_speed", "relative"))
+        for bi, blk in enumerate(t.get("cells", [t])):  # one block: the old flat layout
+            bw = f"{where}.cells[{bi}]" if "cells" in t else where
+            fields = _block_fields(proto, common, blk, bw, graded)
+            cells += _block_cells(name, tname, t, blk, bw, fields, start_ttc)
+    return cells
