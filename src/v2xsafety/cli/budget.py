@@ -177,8 +177,8 @@ def _step(r) -> str:
     return "-" if r is None else str(r)
 
 
-def _text(out) -> str:
-    slip = out["max_slip_limit"] is not None
+def _budget_lines(out, slip: bool) -> list[str]:
+    """One line per follower: its budget (and the slip-limited one), step, monotonicity."""
     head = f"{'vehicle':>7} {'critical delay':>15} {'step r':>7} {'monotone':>9}"
     if slip:
         head += f" {'slip-limited':>13} {'step r':>7} {'monotone':>9}"
@@ -196,8 +196,12 @@ def _text(out) -> str:
         lines.append(line)
     if any("none" in ln for ln in lines[1:]):
         lines.append("none: unsafe even when warned at the detection (delay 0)")
-    lines.append("")
-    lines.append(f"{'scheme':<8} {'method':<12} p_exceed per follower [95 % interval of draws]")
+    return lines
+
+
+def _exceed_lines(out, slip: bool) -> list[str]:
+    """Per scheme: the probability that its delay exceeds each follower's budget."""
+    lines = [f"{'scheme':<8} {'method':<12} p_exceed per follower [95 % interval of draws]"]
     for s, r in out["schemes"].items():
         pairs = zip(r["p_exceed"], r["ci95"], strict=True)
         vals = ", ".join(f"{_p(p)} [{_p(lo)}, {_p(hi)}]" for p, (lo, hi) in pairs)
@@ -205,31 +209,36 @@ def _text(out) -> str:
         if slip:
             line += "; slip-limited: " + ", ".join(_p(p) for p in r["p_exceed_slip"])
         lines.append(line)
-    lines.append("")
-    lines.append(
+    return lines
+
+
+def _causes(total, delay, lost, uninformed) -> str:
+    return ", ".join(
+        f"{_p(t)} = {_p(d)} + {_p(lo)} + {_p(u)}"
+        for t, d, lo, u in zip(total, delay, lost, uninformed, strict=True)
+    )
+
+
+def _failure_lines(out, slip: bool) -> list[str]:
+    """Per scheme: P(failure) per follower, split by cause."""
+    lines = [
         f"P(failure) per follower under the scenario as given, from {out['runs']} runs: "
         "total = delay beyond the budget + lost warnings + uninformed followers"
-    )
+    ]
     for s, r in out["schemes"].items():
-        vals = ", ".join(
-            f"{_p(t)} = {_p(d)} + {_p(lo)} + {_p(u)}"
-            for t, d, lo, u in zip(
-                r["p_fail"], r["p_fail_delay"], r["p_fail_lost"], r["p_fail_uninformed"],
-                strict=True,
-            )
-        )
-        lines.append(f"{s:<8} {vals}")
+        lines.append(f"{s:<8} " + _causes(r["p_fail"], r["p_fail_delay"], r["p_fail_lost"],
+                                          r["p_fail_uninformed"]))  # fmt: skip
         if slip:
-            vals = ", ".join(
-                f"{_p(t)} = {_p(d)} + {_p(lo)} + {_p(u)}"
-                for t, d, lo, u in zip(
-                    r["p_fail_slip"], r["p_fail_delay_slip"], r["p_fail_lost_slip"],
-                    r["p_fail_uninformed_slip"], strict=True,
-                )  # fmt: skip
-            )
+            vals = _causes(r["p_fail_slip"], r["p_fail_delay_slip"], r["p_fail_lost_slip"],
+                           r["p_fail_uninformed_slip"])  # fmt: skip
             lines.append(f"{'':<8} slip-limited: {vals}")
-    lines.append("")
-    lines.append(out["summary"])
+    return lines
+
+
+def _text(out) -> str:
+    slip = out["max_slip_limit"] is not None
+    lines = [*_budget_lines(out, slip), "", *_exceed_lines(out, slip), "",
+             *_failure_lines(out, slip), "", out["summary"]]  # fmt: skip
     lines.append(
         f"tolerance {1e3 * out['tolerance_s']:g} ms, controller step T_s = "
         f"{1e3 * out['sample_time_s']:g} ms: {STEP_NOTE}; {out['scanned_delays']} delays in "
@@ -243,39 +252,19 @@ def _text(out) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from v2xsafety.analysis.budget import (
-        check_budget_parts,
-        exceed_probability,
-        failure_by_cause,
-        latency_budget,
-        warning_schemes,
-    )
+def _schemes(args: argparse.Namespace, sc) -> list[str]:
+    """``--scheme`` (in order, once each), else every scheme with a warning and the
+    scenario's own."""
+    from v2xsafety.analysis.exceedance import warning_schemes
 
-    sc = load_from_args(args)
-    check_budget_parts(sc)  # a law the budget cannot analyse: refused before any work
-    from v2xsafety.cost import check_memory, run_memory
-
-    # the cause batches keep every run's metrics at once (one batch, no trace)
-    check_memory(
-        f"--runs {args.runs} with {sc.platoon.n_vehicles} vehicles",
-        run_memory(args.runs, sc.platoon.n_vehicles, streamed=False),
-        "lower --runs",
-    )
-    if args.figure is not None:  # checked and locked before any work; written at the end
-        from v2xsafety.outdir import open_output
-
-        txn = open_output(args.figure, "--figure", seed=sc.sim.seed)
-    schemes = (
-        list(dict.fromkeys(args.schemes)) if args.schemes else list(warning_schemes(sc.comm))
-    )
+    schemes = list(dict.fromkeys(args.schemes)) if args.schemes else list(warning_schemes(sc.comm))
     if not args.schemes and sc.comm.scheme not in schemes:
         schemes.append(sc.comm.scheme)  # the scenario's own delivery model, always analysed
-    from v2xsafety.progress import progress, progress_bar
+    return schemes
 
-    with progress_bar(None, "budget: simulated delays", unit="delay", json=args.json) as bar:
-        b = latency_budget(sc, max_slip=args.max_slip, tol_s=args.tol_s,
-                           max_delay_s=args.max_delay_s, on_batch=bar.update)  # fmt: skip
+
+def _follower_rows(b) -> list[dict]:
+    """One row per follower: its budget and, with a slip limit, the slip-limited one."""
     followers = []
     for j, r in enumerate(b.followers):
         row = {
@@ -300,6 +289,15 @@ def run(args: argparse.Namespace) -> int:
                 first_violation_slip_s=s.first_violation_s,
             )
         followers.append(row)
+    return followers
+
+
+def _per_scheme(args: argparse.Namespace, sc, b, schemes: list[str]) -> dict[str, dict]:
+    """Per scheme: P(exceed) of each budget and the failures by cause."""
+    from v2xsafety.analysis.causes import failure_by_cause
+    from v2xsafety.analysis.exceedance import exceed_probability
+    from v2xsafety.progress import progress
+
     per_scheme = {}
     for s in progress(schemes, label="budget: P(exceed)", unit="scheme", json=args.json):
         res = exceed_probability(sc, s, b.exceed_budgets_s(), n_samples=args.samples)
@@ -314,6 +312,32 @@ def run(args: argparse.Namespace) -> int:
                 budget_slip_s=rs["budget_s"],
             )
         per_scheme[s] = res
+    return per_scheme
+
+
+def run(args: argparse.Namespace) -> int:
+    """``v2xsafety budget``: check, find the budgets, compare the schemes, draw, report."""
+    from v2xsafety.analysis.budget import latency_budget
+    from v2xsafety.analysis.probe import check_budget_parts
+    from v2xsafety.cost import check_memory, run_memory
+    from v2xsafety.progress import progress_bar
+
+    sc = load_from_args(args)
+    check_budget_parts(sc)  # a law the budget cannot analyse: refused before any work
+    # the cause batches keep every run's metrics at once (one batch, no trace)
+    check_memory(
+        f"--runs {args.runs} with {sc.platoon.n_vehicles} vehicles",
+        run_memory(args.runs, sc.platoon.n_vehicles, streamed=False),
+        "lower --runs",
+    )
+    if args.figure is not None:  # checked and locked before any work; written at the end
+        from v2xsafety.outdir import open_output
+
+        txn = open_output(args.figure, "--figure", seed=sc.sim.seed)
+    schemes = _schemes(args, sc)
+    with progress_bar(None, "budget: simulated delays", unit="delay", json=args.json) as bar:
+        b = latency_budget(sc, max_slip=args.max_slip, tol_s=args.tol_s,
+                           max_delay_s=args.max_delay_s, on_batch=bar.update)  # fmt: skip
     out = {
         "scenario": sc.name,
         "tolerance_s": b.tolerance_s,
@@ -321,8 +345,8 @@ def run(args: argparse.Namespace) -> int:
         "max_delay_s": b.max_delay_s,
         "max_slip_limit": b.max_slip,
         "step_function": STEP_NOTE,
-        "followers": followers,
-        "schemes": per_scheme,
+        "followers": _follower_rows(b),
+        "schemes": _per_scheme(args, sc, b, schemes),
         "n_samples": args.samples,
         "runs": args.runs,
         "scanned_delays": int(b.delays_s.size),

@@ -27,6 +27,15 @@ def register(sub: argparse._SubParsersAction) -> None:
             "OpenSCENARIO (byte-identical across reruns)."
         ),
     )
+    _matrix_args(p)
+    _rule_args(p)
+    _input_output_args(p)
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _matrix_args(p: argparse.ArgumentParser) -> None:
+    """The base scenario, protocol, test, systems, runs and phases."""
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                    help="take the vehicles, [aeb] and [comm] from this scenario file")  # fmt: skip
     p.add_argument(
@@ -62,6 +71,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sensor sampling phases per cell (offsets k/N of aeb.sensor_period_s); rows "
         "give the worst (default: 3)",
     )
+
+
+def _rule_args(p: argparse.ArgumentParser) -> None:
+    """The seed and the road side's danger rule."""
     p.add_argument("--seed", type=nonneg_int, help="seed of the delivery draws (default: 0)")
     rule = p.add_mutually_exclusive_group()
     rule.add_argument(
@@ -89,6 +102,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="the road side's detection latency from the rule being met to the send (0.1)",
     )
+
+
+def _input_output_args(p: argparse.ArgumentParser) -> None:
+    """Overrides, an edited catalogue and the outputs."""
     p.add_argument(
         "--set",
         dest="overrides",
@@ -100,12 +117,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--catalogue", metavar="FILE", help="an edited catalogue file (TOML)")
     p.add_argument("--out", metavar="DIR", help="write DIR/ncap.csv, totals and figures to DIR")
     p.add_argument("--export-xosc", metavar="DIR", help="write every cell as DIR/*.xosc")
-    add_json_arg(p)
-    p.set_defaults(handler=run)
 
 
 def _rules(args, base):
-    from v2xsafety.experiments.ncap import DETECTION_LATENCY_S, DangerRule, parse_thresholds
+    """The danger rules of ``--v2x-gap-m``, ``--v2x-sweep`` or ``--v2x-ttc``."""
+    from v2xsafety.experiments.ncap.criterion import (
+        DETECTION_LATENCY_S,
+        DangerRule,
+        parse_thresholds,
+    )
 
     lat = DETECTION_LATENCY_S if args.v2x_latency_s is None else args.v2x_latency_s
     fcw = base.section_params("aeb").fcw_ttc_s
@@ -124,73 +144,46 @@ def _rules(args, base):
     return [DangerRule("ttc", t, lat)]
 
 
-def run(args: argparse.Namespace) -> int:
-    from v2xsafety.errors import InputError
-    from v2xsafety.experiments.ncap import (
-        catalogue_cells,
-        export_xosc,
-        format_matrix,
-        format_sweep,
-        parse_systems,
-        run_matrix,
-        sweep_table,
-        xosc_name,
-    )
-    from v2xsafety.scenario import load_scenario
+def _table(rows: list[dict]) -> dict[str, list]:
+    """Rows as columns; list cells (the CI) joined by ';'."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    return {
+        k: [(";".join(f"{x:.6g}" for x in r[k]) if isinstance(r.get(k), list)
+             else r.get(k)) for r in rows]
+        for k in keys
+    }  # fmt: skip
 
-    if args.scenario is not None and args.scenario_opt is not None:
-        raise InputError(
-            "the scenario file is given twice (positional and --scenario): give it once"
-        )
-    path = args.scenario if args.scenario is not None else args.scenario_opt
-    systems = parse_systems(args.systems)
-    cells = catalogue_cells(args.protocol, args.test, args.catalogue)  # checks before running
-    base = load_scenario(path, args.overrides)
-    rules = _rules(args, base)
+
+def _export(args: argparse.Namespace, cells, base) -> list[str]:
+    """``--export-xosc``: every cell as OpenSCENARIO (no runs needed)."""
+    from v2xsafety.experiments.ncap.export import export_xosc, xosc_name
     from v2xsafety.outdir import open_output
 
-    if args.out is not None:  # checked and locked before any work; written at the end
-        txn = open_output(args.out, "--out", seed=args.seed)
-    exported = []
-    if args.export_xosc is not None:
-        xosc = open_output(args.export_xosc, "--export-xosc", seed=args.seed)
-        with xosc as out:
-            files = [export_xosc(c, out / xosc_name(c), base) for c in cells]
-        exported = [str(xosc.final(f)) for f in files]
-    res = run_matrix(
-        args.protocol,
-        test=args.test,
-        systems=systems,
-        n_runs=args.runs,
-        base=base,
-        seed=args.seed,
-        catalogue=args.catalogue,
-        rules=rules,
-        n_phases=args.phases,
-    )
-    sweep = sweep_table(res) if len(rules) > 1 else []
-    written: list[str] = []
-    if args.out is not None:
-        from v2xsafety.io import write_table
-        from v2xsafety.plots.ncap import ncap_figures, sweep_figure
+    if args.export_xosc is None:
+        return []
+    xosc = open_output(args.export_xosc, "--export-xosc", seed=args.seed)
+    with xosc as out:
+        files = [export_xosc(c, out / xosc_name(c), base) for c in cells]
+    return [str(xosc.final(f)) for f in files]
 
-        def table(rows):
-            keys = list(dict.fromkeys(k for r in rows for k in r))
-            return {
-                k: [(";".join(f"{x:.6g}" for x in r[k]) if isinstance(r.get(k), list)
-                     else r.get(k)) for r in rows]
-                for k in keys
-            }  # fmt: skip
 
-        with txn as out:
-            files = [write_table(out / "ncap.csv", table(res.rows)), *ncap_figures(res, out)]
-            if res.totals:
-                files.append(write_table(out / "ncap_totals.csv", table(res.totals)))
-            if sweep:
-                files.append(write_table(out / "ncap_v2x_sweep.csv", table(sweep)))
-                files += sweep_figure(res, sweep, out)
-        written += [str(txn.final(p)) for p in files]
-    result = {
+def _write(txn, res, sweep: list[dict]) -> list[str]:
+    """``--out``: the rows, the totals, the sweep and the figures."""
+    from v2xsafety.io import write_table
+    from v2xsafety.plots.ncap import ncap_figures, sweep_figure
+
+    with txn as out:
+        files = [write_table(out / "ncap.csv", _table(res.rows)), *ncap_figures(res, out)]
+        if res.totals:
+            files.append(write_table(out / "ncap_totals.csv", _table(res.totals)))
+        if sweep:
+            files.append(write_table(out / "ncap_v2x_sweep.csv", _table(sweep)))
+            files += sweep_figure(res, sweep, out)
+    return [str(txn.final(p)) for p in files]
+
+
+def _result(res, sweep: list[dict], written: list[str], exported: list[str]) -> dict:
+    return {
         "protocol": res.protocol,
         "systems": res.systems,
         "runs": res.n_runs,
@@ -205,14 +198,47 @@ def run(args: argparse.Namespace) -> int:
         "xosc": exported,
     }
 
-    def text(_):
-        lines = [format_matrix(res)]
-        if sweep:
-            lines += ["", format_sweep(res)]
-        if written or exported:
-            lines.append(f"wrote {len(written)} files" + (f" and {len(exported)} .xosc"
-                                                          if exported else ""))  # fmt: skip
-        return "\n".join(lines)
 
-    emit(args, result, text)
+def _text(res, sweep: list[dict], written: list[str], exported: list[str]) -> str:
+    """The printed matrix, the sweep table and what was written."""
+    from v2xsafety.experiments.ncap.result import format_matrix, format_sweep
+
+    lines = [format_matrix(res)]
+    if sweep:
+        lines += ["", format_sweep(res)]
+    if written or exported:
+        lines.append(f"wrote {len(written)} files" + (f" and {len(exported)} .xosc"
+                                                      if exported else ""))  # fmt: skip
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``v2xsafety ncap``: check, export, run the matrix, write, report."""
+    from v2xsafety.errors import InputError
+    from v2xsafety.experiments.ncap.catalogue import catalogue_cells
+    from v2xsafety.experiments.ncap.result import sweep_table
+    from v2xsafety.experiments.ncap.run import run_matrix
+    from v2xsafety.experiments.ncap.system import parse_systems
+    from v2xsafety.outdir import open_output
+    from v2xsafety.scenario import load_scenario
+
+    if args.scenario is not None and args.scenario_opt is not None:
+        raise InputError(
+            "the scenario file is given twice (positional and --scenario): give it once"
+        )
+    path = args.scenario if args.scenario is not None else args.scenario_opt
+    systems = parse_systems(args.systems)
+    cells = catalogue_cells(args.protocol, args.test, args.catalogue)  # checks before running
+    base = load_scenario(path, args.overrides)
+    rules = _rules(args, base)
+    if args.out is not None:  # checked and locked before any work; written at the end
+        txn = open_output(args.out, "--out", seed=args.seed)
+    exported = _export(args, cells, base)
+    res = run_matrix(args.protocol, test=args.test, systems=systems, n_runs=args.runs,
+                     base=base, seed=args.seed, catalogue=args.catalogue, rules=rules,
+                     n_phases=args.phases)  # fmt: skip
+    sweep = sweep_table(res) if len(rules) > 1 else []
+    written = _write(txn, res, sweep) if args.out is not None else []
+    emit(args, _result(res, sweep, written, exported),
+         lambda _: _text(res, sweep, written, exported))  # fmt: skip
     return 0

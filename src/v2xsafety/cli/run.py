@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import sys
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -142,23 +147,9 @@ def _rows(table: dict, limit: int | None = None, start: int = 0) -> list[dict]:
     ]
 
 
-def run(args: argparse.Namespace) -> int:
-    import contextlib
-    import json
-    import sys
-
-    from v2xsafety.cli.common import _strict
+def _scenario(args: argparse.Namespace):
+    """The resolved scenario, its memory and time checked before any work."""
     from v2xsafety.cost import check_run, note_time, run_seconds
-    from v2xsafety.errors import InputError
-    from v2xsafety.experiments.rare import IS_NOTE, format_estimate
-    from v2xsafety.experiments.summary import (
-        MEAN_INTERVAL,
-        P_COLLISION_INTERVAL,
-        SummaryAccumulator,
-        format_summary,
-    )
-    from v2xsafety.io import TableWriter, _json_default, write_table
-    from v2xsafety.scenario import dump_scenario, write_scenario
 
     extra = [] if args.seed is None else [f"sim.seed={args.seed}"]
     if args.scheme is not None:
@@ -169,46 +160,74 @@ def run(args: argparse.Namespace) -> int:
     check_run(sc, args.runs, rows=rows_json, streamed=args.estimator == "mc", chunk=CHUNK_RUNS)
     note_time(f"--runs {args.runs} of {sc.platoon.n_vehicles} vehicles",
               run_seconds(sc, args.runs))  # fmt: skip
-    if args.out is not None:  # checked and locked before any work; committed at the end
-        from v2xsafety.outdir import open_output
+    return sc
 
-        txn = open_output(args.out, "--out", seed=sc.sim.seed)
-    if args.figure is not None:  # checked and locked before any work; written at the end
-        from v2xsafety.outdir import open_output
 
-        fig_txn = open_output(args.figure, "--figure", seed=sc.sim.seed)
-    est = None
-    if args.estimator == "importance":
-        from v2xsafety.experiments.rare import estimate_collision_probability
+def _open_outputs(args: argparse.Namespace, sc):
+    """The ``--out`` and ``--figure`` transactions (None: not asked for), checked and
+    locked before any work; committed at the end."""
+    from v2xsafety.outdir import open_output
 
-        if args.runs < 2:
-            raise InputError(f"--runs = {args.runs} is out of range: allowed [2, inf) with "
-                             "--estimator importance")  # fmt: skip
-        est = estimate_collision_probability(sc, None, args.runs, "importance", n_trace=1)
-        parts = iter([est.result])
-    else:
-        parts = iter_chunks(sc, args.runs, chunk=CHUNK_RUNS, json=args.json)
+    txn = None if args.out is None else open_output(args.out, "--out", seed=sc.sim.seed)
+    fig_txn = (None if args.figure is None
+               else open_output(args.figure, "--figure", seed=sc.sim.seed))  # fmt: skip
+    return txn, fig_txn
 
-    def table_of(part):
-        table = part.follower_table()
-        if est is not None:  # the likelihood ratio of each run, repeated for its followers
-            table["weight"] = np.repeat(est.weights, part.metrics["collision"].shape[1] - 1)
-        return table
 
-    # stream: each chunk's rows go to the writers and are dropped; kept are the compact
-    # summary arrays, the first TEXT_ROWS rows and, for --json rows, the chunks' arrays
-    acc = SummaryAccumulator()
-    head = None
-    kept = []
-    text_rows: list[dict] = []
-    n_rows = 0
+def _results(args: argparse.Namespace, sc):
+    """The estimate (importance sampling, else None) and the results to stream, in order."""
+    from v2xsafety.errors import InputError
+
+    if args.estimator != "importance":
+        return None, iter_chunks(sc, args.runs, chunk=CHUNK_RUNS, json=args.json)
+    from v2xsafety.experiments.rare import estimate_collision_probability
+
+    if args.runs < 2:
+        raise InputError(f"--runs = {args.runs} is out of range: allowed [2, inf) with "
+                         "--estimator importance")  # fmt: skip
+    est = estimate_collision_probability(sc, None, args.runs, "importance", n_trace=1)
+    return est, iter([est.result])
+
+
+def _table_of(part, est) -> dict:
+    """The per-run, per-follower table of one result (with ``weight`` under importance)."""
+    table = part.follower_table()
+    if est is not None:  # the likelihood ratio of each run, repeated for its followers
+        table["weight"] = np.repeat(est.weights, part.metrics["collision"].shape[1] - 1)
+    return table
+
+
+@dataclass
+class _Streamed:
+    """What ``run`` keeps of the streamed results: the compact summary arrays, the first
+    rows for the text, and (for the --json rows) the results themselves."""
+
+    acc: Any
+    head: Any = None
+    kept: list = field(default_factory=list)
+    text_rows: list[dict] = field(default_factory=list)
+    n_rows: int = 0
+
+
+def _stream(args: argparse.Namespace, parts, est, txn) -> _Streamed:
+    """Feed each result's rows to the ``--out`` writers and the summary, then drop them.
+
+    Writes ``metrics.csv``, ``metrics.parquet``, ``trace.parquet`` (run 0) and the
+    resolved ``scenario.toml`` into the ``--out`` transaction, if any.
+    """
+    from v2xsafety.experiments.summary import SummaryAccumulator
+    from v2xsafety.io import TableWriter, write_table
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    rows_json = args.json and not args.summary_only
+    kept = _Streamed(SummaryAccumulator())
     with contextlib.ExitStack() as stack:
         writers = []
-        out = stack.enter_context(txn) if args.out is not None else None
+        out = stack.enter_context(txn) if txn is not None else None
         for part in parts:
-            table = table_of(part)
-            if head is None:
-                head = part
+            table = _table_of(part, est)
+            if kept.head is None:
+                kept.head = part
                 if out is not None:
                     meta = {"scenario": dump_scenario(part.scenario)}
                     writers = [
@@ -217,93 +236,135 @@ def run(args: argparse.Namespace) -> int:
                     ]
             for w in writers:
                 w.write(table)
-            acc.add(part.metrics)
+            kept.acc.add(part.metrics)
             if rows_json:
-                kept.append(part)
-            if not args.json and len(text_rows) < TEXT_ROWS:
-                text_rows += _rows(table, TEXT_ROWS - len(text_rows))
-            n_rows += len(table["run"])
+                kept.kept.append(part)
+            if not args.json and len(kept.text_rows) < TEXT_ROWS:
+                kept.text_rows += _rows(table, TEXT_ROWS - len(kept.text_rows))
+            kept.n_rows += len(table["run"])
             del table
-        assert head is not None
+        assert kept.head is not None
         if out is not None:
-            write_table(out / "trace.parquet", head.trace_table(0), meta)
-            write_scenario(head.scenario, out / "scenario.toml")
-    figure_files = None
-    if args.figure is not None:
-        from v2xsafety.plots.run import run_figure
+            write_table(out / "trace.parquet", kept.head.trace_table(0), meta)
+            write_scenario(kept.head.scenario, out / "scenario.toml")
+    return kept
 
-        with fig_txn as fig_dir:
-            figure_files = [str(fig_txn.final(f)) for f in
-                            run_figure(head, fig_dir, n_runs=args.runs)]  # fmt: skip
-    from v2xsafety.control.laws import warning_response_of
 
-    response = warning_response_of(sc)  # what a received warning does to the law
-    response_line = f"warning response of controller.law = {sc.controller.law!r}: " + (
-        response or "none: the law ignores the road-side warning, so NC, V2I and SV2I differ "
-        "only in when a follower is informed"
-    )
+def _figure(args: argparse.Namespace, head, fig_txn) -> list[str] | None:
+    """``--figure``: run 0's gap, speed and acceleration (None: not asked for)."""
+    if fig_txn is None:
+        return None
+    from v2xsafety.plots.run import run_figure
+
+    with fig_txn as fig_dir:
+        return [str(fig_txn.final(f)) for f in run_figure(head, fig_dir, n_runs=args.runs)]
+
+
+def _summary(est, acc) -> dict:
+    """The per-follower summary (Monte Carlo) or the importance-sampling estimate."""
+    from v2xsafety.experiments.rare import IS_NOTE
+    from v2xsafety.experiments.summary import MEAN_INTERVAL, P_COLLISION_INTERVAL
+
     if est is not None:
         summary = est.to_dict()
         summary["note"] = IS_NOTE
+        return summary
+    return {
+        "estimator": "mc",
+        "p_collision_interval": P_COLLISION_INTERVAL,
+        "mean_interval": MEAN_INTERVAL,
+        "vehicles": [s.to_dict() for s in acc.summaries()],
+    }
+
+
+def _print_json(args, sc, kept: _Streamed, est, response, summary, figure_files) -> None:
+    """The JSON object; its per-run ``followers`` rows printed chunk by chunk."""
+    from v2xsafety.cli.common import _strict
+    from v2xsafety.io import _json_default
+
+    out_obj = {"scenario": sc.name, "scheme": kept.head.scheme, "runs": args.runs,
+               "warning_response": response, "summary": summary}  # fmt: skip
+    if figure_files is not None:
+        out_obj["figure"] = figure_files
+    if args.summary_only:
+        emit(args, out_obj)
+        return
+    # the object of emit() with "followers" last, its rows printed chunk by chunk
+    text = json.dumps(_strict(out_obj), default=_json_default, allow_nan=False)
+    sys.stdout.write(text[:-1] + ', "followers": [')
+    sep = ""
+    for part in kept.kept:
+        table = _table_of(part, est)
+        for start in range(0, len(table["run"]), JSON_ROWS):
+            for row in _rows(table, JSON_ROWS, start):
+                sys.stdout.write(sep + json.dumps(_strict(row), default=_json_default,
+                                                  allow_nan=False))  # fmt: skip
+                sep = ", "
+    sys.stdout.write("]}\n")
+    sys.stdout.flush()
+
+
+def _row_line(row: dict, weighted: bool) -> str:
+    """One per-run row of the text output."""
+    coll = f"COLLISION at {row['collision_time_s']:.2f} s" if row["collision"] else "no collision"
+    if np.isfinite(row["crossing_time_s"]):
+        coll += f" (positions cross at {row['crossing_time_s']:.2f} s)"
+    return (
+        f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
+        f"delay {row['warning_delay_s']:.3f} s, {coll}, "
+        f"min gap {row['min_gap_m']:.2f} m, slip front/rear "
+        f"{100 * row['max_slip_front']:.1f}/{100 * row['max_slip_rear']:.1f} %, "
+        f"lateral grip left {100 * row['lateral_reserve_front']:.0f}/"
+        f"{100 * row['lateral_reserve_rear']:.0f} %, "
+        f"decel {row['max_decel_mps2']:.2f} m/s^2 "
+        f"(requested {row['max_requested_decel_mps2']:.2f})"
+        + (f", weight {row['weight']:.3g}" if weighted else "")
+    )
+
+
+def _response_line(sc, response: str | None) -> str:
+    """What a received warning does to the scenario's law, as printed."""
+    what = response or (
+        "none: the law ignores the road-side warning, so NC, V2I and SV2I differ only in "
+        "when a follower is informed"
+    )
+    return f"warning response of controller.law = {sc.controller.law!r}: " + what
+
+
+def _print_text(args, sc, kept: _Streamed, est, response_line, figure_files) -> None:
+    """The summary, the warning response, then the first :data:`TEXT_ROWS` rows."""
+    from v2xsafety.experiments.rare import format_estimate
+    from v2xsafety.experiments.summary import format_summary
+
+    if est is not None:
+        print(format_estimate(est, sc.name))
     else:
-        summary = {
-            "estimator": "mc",
-            "p_collision_interval": P_COLLISION_INTERVAL,
-            "mean_interval": MEAN_INTERVAL,
-            "vehicles": [s.to_dict() for s in acc.summaries()],
-        }
+        print(f"{sc.name} [{kept.head.scheme}], {args.runs} runs")
+        print(format_summary(kept.acc.summaries()))
+    print(response_line)
+    if figure_files is not None:
+        print("figure: " + ", ".join(figure_files))
+    if args.summary_only:
+        return
+    for row in kept.text_rows:
+        print(_row_line(row, est is not None))
+    if kept.n_rows > TEXT_ROWS:
+        print(f"... {kept.n_rows - TEXT_ROWS} more rows (use --out or --json)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``v2xsafety run``: check, open the outputs, stream the runs, draw, report."""
+    from v2xsafety.control.laws import warning_response_of
+
+    sc = _scenario(args)
+    txn, fig_txn = _open_outputs(args, sc)
+    est, parts = _results(args, sc)
+    kept = _stream(args, parts, est, txn)
+    figure_files = _figure(args, kept.head, fig_txn)
+    response = warning_response_of(sc)  # what a received warning does to the law
+    summary = _summary(est, kept.acc)
     if args.json:
-        out_obj = {"scenario": sc.name, "scheme": head.scheme, "runs": args.runs,
-                   "warning_response": response, "summary": summary}  # fmt: skip
-        if figure_files is not None:
-            out_obj["figure"] = figure_files
-        if not args.summary_only:
-            # the object of emit() with "followers" last, its rows printed chunk by chunk
-            text = json.dumps(_strict(out_obj), default=_json_default, allow_nan=False)
-            sys.stdout.write(text[:-1] + ', "followers": [')
-            sep = ""
-            for part in kept:
-                table = table_of(part)
-                for start in range(0, len(table["run"]), JSON_ROWS):
-                    for row in _rows(table, JSON_ROWS, start):
-                        sys.stdout.write(sep + json.dumps(_strict(row), default=_json_default,
-                                                          allow_nan=False))  # fmt: skip
-                        sep = ", "
-            sys.stdout.write("]}\n")
-            sys.stdout.flush()
-        else:
-            emit(args, out_obj)
+        _print_json(args, sc, kept, est, response, summary, figure_files)
     else:
-        if est is not None:
-            print(format_estimate(est, sc.name))
-            print(response_line)
-        else:
-            print(f"{sc.name} [{head.scheme}], {args.runs} runs")
-            print(format_summary(acc.summaries()))
-            print(response_line)
-        if figure_files is not None:
-            print("figure: " + ", ".join(figure_files))
-        if args.summary_only:
-            return 0
-        for row in text_rows:
-            coll = (
-                f"COLLISION at {row['collision_time_s']:.2f} s"
-                if row["collision"]
-                else "no collision"
-            )
-            if np.isfinite(row["crossing_time_s"]):
-                coll += f" (positions cross at {row['crossing_time_s']:.2f} s)"
-            print(
-                f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
-                f"delay {row['warning_delay_s']:.3f} s, {coll}, "
-                f"min gap {row['min_gap_m']:.2f} m, slip front/rear "
-                f"{100 * row['max_slip_front']:.1f}/{100 * row['max_slip_rear']:.1f} %, "
-                f"lateral grip left {100 * row['lateral_reserve_front']:.0f}/"
-                f"{100 * row['lateral_reserve_rear']:.0f} %, "
-                f"decel {row['max_decel_mps2']:.2f} m/s^2 "
-                f"(requested {row['max_requested_decel_mps2']:.2f})"
-                + (f", weight {row['weight']:.3g}" if est is not None else "")
-            )
-        if n_rows > TEXT_ROWS:
-            print(f"... {n_rows - TEXT_ROWS} more rows (use --out or --json)")
+        _print_text(args, sc, kept, est, _response_line(sc, response), figure_files)
     return 0

@@ -75,40 +75,32 @@ def _text(d) -> str:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from v2xsafety.comm import sample_delivery
-    from v2xsafety.comm.delivery import first_delays
+def _check(args: argparse.Namespace, sc) -> None:
+    """The SUMO run's time and the delay draws' memory, before any work."""
     from v2xsafety.cost import check_traffic_steps, check_warmup_draws, note_time
-
-    sc = load_from_args(args)
 
     t_sumo = check_traffic_steps(sc.traffic)  # duration_s / step_s SUMO steps: their time
     note_time("the SUMO run", t_sumo, threads=1)
     check_warmup_draws(sc.replace(comm=sc.comm.replace(scheme="V2I")), 2 * args.samples,
                        "--samples")  # fmt: skip
-    if args.out is not None:  # checked and locked before any work; written at the end
-        from v2xsafety.outdir import open_output
 
-        txn = open_output(args.out, "--out", seed=sc.sim.seed)
-    tp, comm = sc.traffic, sc.comm.replace(scheme="V2I")
-    sumo_sc = sc.replace(traffic=tp.replace(source="sumo"), comm=comm)
+
+def _simulate(args: argparse.Namespace, sc, sumo_sc, comm):
+    """The SUMO cell load, the queue's state under it and the V2I delays (``comm``)
+    under it and at the constant load (``--samples`` each), with a progress bar."""
+    import numpy as np
+
+    from v2xsafety.comm import sample_delivery
+    from v2xsafety.comm.delivery import first_delays
     from v2xsafety.progress import progress_bar
     from v2xsafety.traffic.coupling import queue_draws
-    from v2xsafety.traffic.sumo import LANE_WIDTH_M, cell_load
+    from v2xsafety.traffic.sumo import cell_load
 
     bar = progress_bar(3, "traffic", unit="stage", json=args.json)
     bar.set_postfix_str("SUMO cell load", refresh=False)
-    load = cell_load(tp, sc.sim.seed)
+    load = cell_load(sc.traffic, sc.sim.seed)
     bar.update(1)
     bar.set_postfix_str("delays under the load", refresh=False)
-    n = load.vehicles_in_range[load.steady]
-    v = load.mean_speed_in_range_mps[load.steady]
-    lam = load.arrival_rate_hz[load.steady]
-    y_mid = tp.bs_offset_m + tp.lanes * LANE_WIDTH_M / 2  # to the middle of the road
-    chord = 2.0 * np.sqrt(max(tp.bs_range_m**2 - y_mid**2, 0.0))
-    v_bar = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
     idx = np.arange(args.samples, dtype=np.int64)
     q = queue_draws(sumo_sc, idx)  # quasi-static: checks lambda < mu over the whole trace
     d_traffic = first_delays(
@@ -118,64 +110,110 @@ def run(args: argparse.Namespace) -> int:
     )
     bar.update(1)
     bar.set_postfix_str("delays at the constant load", refresh=False)
-    mean_n = None if q.law is None else q.law.mean_in_system
     d_const = first_delays(sample_delivery(comm, sc.sim.seed, idx, 1))
     bar.update(1)
     bar.close()
+    return load, q, d_traffic, d_const
 
-    def stats(x):
-        p95, p99 = np.percentile(x, [95.0, 99.0])
-        return {"mean": float(x.mean()), "p95": float(p95), "p99": float(p99)}
 
+def _stats(x) -> dict[str, float]:
+    import numpy as np
+
+    p95, p99 = np.percentile(x, [95.0, 99.0])
+    return {"mean": float(x.mean()), "p95": float(p95), "p99": float(p99)}
+
+
+def _load_summary(tp, comm, load) -> dict:
+    """The cell load after the warm-up: vehicles in range (with Little's law), lambda, rho."""
+    import numpy as np
+
+    from v2xsafety.traffic.sumo import LANE_WIDTH_M
+
+    n = load.vehicles_in_range[load.steady]
+    v = load.mean_speed_in_range_mps[load.steady]
+    lam = load.arrival_rate_hz[load.steady]
+    y_mid = tp.bs_offset_m + tp.lanes * LANE_WIDTH_M / 2  # to the middle of the road
+    chord = 2.0 * np.sqrt(max(tp.bs_range_m**2 - y_mid**2, 0.0))
+    v_bar = float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+    return {
+        "vehicles_mean": float(n.mean()),
+        "vehicles_sd": float(n.std()),
+        "vehicles_max": int(n.max()),
+        "vehicles_little": float(tp.flow_veh_per_h / 3600.0 * chord / v_bar),
+        "mean_speed_in_range_mps": v_bar,
+        "pending": int(load.pending),
+        "lambda_mean": float(lam.mean()),
+        "lambda_p5": float(np.percentile(lam, 5.0)),
+        "lambda_p95": float(np.percentile(lam, 95.0)),
+        "lambda_max": float(lam.max()),
+        "rho_mean": float(lam.mean() / comm.service_rate_hz),
+        "rho_max": float(lam.max() / comm.service_rate_hz),
+    }
+
+
+def _result(sc, comm, load, mean_n, d_traffic, d_const) -> dict:
+    """The printed (and --json) result, ``files`` added by :func:`_write`."""
+    import numpy as np
+
+    tp = sc.traffic
     out = {
         "scenario": sc.name,
         "flow_veh_per_h": tp.flow_veh_per_h,
         "lanes": tp.lanes,
         "bs_range_m": tp.bs_range_m,
         "warmup_s": tp.warmup_s,
-        "steady_steps": int(n.size),
+        "steady_steps": int(load.vehicles_in_range[load.steady].size),
         "service_rate_hz": comm.service_rate_hz,
         "constant_arrival_rate_hz": comm.arrival_rate_hz,
-        "load": {
-            "vehicles_mean": float(n.mean()),
-            "vehicles_sd": float(n.std()),
-            "vehicles_max": int(n.max()),
-            "vehicles_little": float(tp.flow_veh_per_h / 3600.0 * chord / v_bar),
-            "mean_speed_in_range_mps": v_bar,
-            "pending": int(load.pending),
-            "lambda_mean": float(lam.mean()),
-            "lambda_p5": float(np.percentile(lam, 5.0)),
-            "lambda_p95": float(np.percentile(lam, 95.0)),
-            "lambda_max": float(lam.max()),
-            "rho_mean": float(lam.mean() / comm.service_rate_hz),
-            "rho_max": float(lam.max() / comm.service_rate_hz),
-        },
+        "load": _load_summary(tp, comm, load),
         "queue_dynamics": tp.queue_dynamics,
-        "v2i_delay_s": {"traffic": stats(d_traffic), "constant": stats(d_const)},
+        "v2i_delay_s": {"traffic": _stats(d_traffic), "constant": _stats(d_const)},
     }
     if mean_n is not None:
         steady = mean_n[load.warmup_steps :]
+        lam = load.arrival_rate_hz[load.steady]
         out["queue"] = {
             "mean_in_system": float(steady.mean()),
             "max_mean_in_system": float(steady.max()),
             "overloaded_steps": int(np.count_nonzero(lam >= comm.service_rate_hz)),
         }
-    if args.out is not None:
-        from v2xsafety.io import write_table
-        from v2xsafety.plots.traffic import cell_load_figure
-        from v2xsafety.scenario import dump_scenario, write_scenario
+    return out
 
-        meta = {"scenario": dump_scenario(sumo_sc)}
-        table = load.to_table()
-        if mean_n is not None:
-            table["queue_mean_in_system"] = mean_n  # E[N] at the start of each step (8.3)
-        with txn as o:
-            files = [
-                write_table(o / "cell_load.parquet", table, meta),
-                write_table(o / "cell_load.csv", table),
-                *cell_load_figure(load, comm.service_rate_hz, o, mean_in_system=mean_n),
-                write_scenario(sumo_sc, o / "scenario.toml"),
-            ]
-        out["files"] = [str(txn.final(f)) for f in files]
+
+def _write(txn, sumo_sc, mu: float, load, mean_n) -> list[str]:
+    """``--out``: the load table (Parquet and CSV), its figure and the resolved scenario."""
+    from v2xsafety.io import write_table
+    from v2xsafety.plots.traffic import cell_load_figure
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    meta = {"scenario": dump_scenario(sumo_sc)}
+    table = load.to_table()
+    if mean_n is not None:
+        table["queue_mean_in_system"] = mean_n  # E[N] at the start of each step (8.3)
+    with txn as o:
+        files = [
+            write_table(o / "cell_load.parquet", table, meta),
+            write_table(o / "cell_load.csv", table),
+            *cell_load_figure(load, mu, o, mean_in_system=mean_n),
+            write_scenario(sumo_sc, o / "scenario.toml"),
+        ]
+    return [str(txn.final(f)) for f in files]
+
+
+def run(args: argparse.Namespace) -> int:
+    """``v2xsafety traffic``: check, run SUMO and the delay draws, summarise, write."""
+    sc = load_from_args(args)
+    _check(args, sc)
+    if args.out is not None:  # checked and locked before any work; written at the end
+        from v2xsafety.outdir import open_output
+
+        txn = open_output(args.out, "--out", seed=sc.sim.seed)
+    tp, comm = sc.traffic, sc.comm.replace(scheme="V2I")
+    sumo_sc = sc.replace(traffic=tp.replace(source="sumo"), comm=comm)
+    load, q, d_traffic, d_const = _simulate(args, sc, sumo_sc, comm)
+    mean_n = None if q.law is None else q.law.mean_in_system
+    out = _result(sc, comm, load, mean_n, d_traffic, d_const)
+    if args.out is not None:
+        out["files"] = _write(txn, sumo_sc, comm.service_rate_hz, load, mean_n)
     emit(args, out, _text)
     return 0
