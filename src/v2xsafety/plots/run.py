@@ -59,6 +59,15 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
     if np.isfinite(t_danger):
         unwarned = _mark_warnings((ax_gap, ax_v, ax_a), t, traces, lengths, colours,
                                   t_danger, warned, delay)  # fmt: skip
+    _labels((ax_gap, ax_v, ax_a), unwarned)
+    _title_and_note(fig, res, n_runs)
+    return save_figure(fig, out / "run")
+
+
+def _labels(axes, unwarned: list[int]) -> None:
+    """The zero-gap line, the legends (the danger and warning marks, the unwarned
+    followers) beside the axes, the axis labels."""
+    ax_gap, ax_v, ax_a = axes
     ax_gap.axhline(0.0, color="tab:red", lw=1.0)
     ax_gap.plot([], [], color="0.5", ls=":", label="danger detected by the lead")
     ax_gap.plot([], [], marker="v", ms=8, color="0.7", mec="k", mew=0.6, ls="none",
@@ -71,9 +80,14 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
     ax_v.set_ylabel("speed [km/h]")
     ax_a.set_ylabel("measured acceleration [m/s$^2$]")
     ax_a.set_xlabel("time [s]")
-    for ax in (ax_gap, ax_v, ax_a):
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+
+
+def _title_and_note(fig, res, n_runs: int | None) -> None:
+    """The title (scenario, scheme, law) and the note naming the run drawn."""
+    sc = res.scenario
     runs = int(res.run_ids.shape[0]) if n_runs is None else int(n_runs)
     fig.suptitle(
         f"{sc.name} [{res.scheme}], controller.law = {sc.controller.law!r}: "
@@ -83,7 +97,6 @@ def run_figure(res, out_dir: str | Path, *, n_runs: int | None = None) -> list[P
     if runs > 1:
         note += f", one of {runs} runs: the summary covers them all"
     fig.text(0.01, 0.0, note, fontsize=8, ha="left", va="top", color="0.3")
-    return save_figure(fig, out / "run")
 
 
 def _plot_vehicles(axes, t, traces, lengths, colours) -> None:

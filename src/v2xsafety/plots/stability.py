@@ -52,30 +52,21 @@ def string_stability_figure(scenario, n_vehicles: int, out_dir: str | Path) -> l
     w = np.logspace(-3.0, np.log10(max(1e3, nyq)), 1201)
     table: dict[str, np.ndarray] = {"omega_rad_s": w}
     files: list[Path] = []
-    cmap = plt.get_cmap("viridis")
     for loop in ("held", "continuous"):
         fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
         for ax, theta, title in ((axes[0], 0.0, "base gains (θ = 0)"),
                                  (axes[1], 1.0, "with the add-on (θ = 1)")):  # fmt: skip
             note = warned_law_note(scenario) if theta else None
             if note is not None and warning_response_of(scenario) is not None:
-                ax.text(0.5, 0.5, textwrap.fill(note, 40), transform=ax.transAxes,
-                        ha="center", va="center", fontsize=9)  # fmt: skip
-                ax.set_title("warned (θ = 1)", fontsize=10)
-                ax.set_xscale("log")
-                ax.set_xlim(w[0], w[-1])
-                ax.set_xlabel("frequency ω [rad/s]")
+                _note_panel(ax, note, w)
                 continue
             lin = L.law_linearization(scenario, n, W, theta, veh.speed_mps)
             ok = w <= nyq if loop == "held" else np.ones(w.size, dtype=bool)
             G = np.full((w.size, n - 1), np.nan)
             G[ok] = np.abs(L.Loop(lin, veh, c.time_headway_s, loop, ts).response(w[ok])["e"])
+            _gain_panel(ax, w, G, title)
             for i in range(n - 1):
-                ax.loglog(w, G[:, i], color=cmap(i / max(n - 2, 1)), label=f"follower {i + 1}")
                 table[f"{loop}_theta{int(theta)}_follower{i + 1}_abs_G_s2"] = G[:, i]
-            ax.set_xlabel("frequency ω [rad/s]")
-            ax.set_title(title, fontsize=10)
-            ax.grid(alpha=0.3, which="both")
         axes[0].set_ylabel(r"$|G_i|$: spacing error per lead acceleration [m/(m/s²)]")
         axes[0].legend(fontsize=7)
         fig.suptitle(
@@ -88,3 +79,24 @@ def string_stability_figure(scenario, n_vehicles: int, out_dir: str | Path) -> l
         files += save_figure(fig, Path(out_dir) / stem)
     files.append(write_table(Path(out_dir) / "string_stability.csv", table))
     return files
+
+
+def _note_panel(ax, note: str, w: np.ndarray) -> None:
+    """A panel that says why the warned law has no linearisation to draw."""
+    ax.text(0.5, 0.5, textwrap.fill(note, 40), transform=ax.transAxes,
+            ha="center", va="center", fontsize=9)  # fmt: skip
+    ax.set_title("warned (θ = 1)", fontsize=10)
+    ax.set_xscale("log")
+    ax.set_xlim(w[0], w[-1])
+    ax.set_xlabel("frequency ω [rad/s]")
+
+
+def _gain_panel(ax, w: np.ndarray, G: np.ndarray, title: str) -> None:
+    """|G_i(jω)| of every follower (columns of ``G``) against ω, log-log."""
+    cmap = plt.get_cmap("viridis")
+    n_f = G.shape[1]
+    for i in range(n_f):
+        ax.loglog(w, G[:, i], color=cmap(i / max(n_f - 1, 1)), label=f"follower {i + 1}")
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
