@@ -20,6 +20,10 @@ candidate delay is such a step end.
 :func:`~v2xsafety.analysis.exceedance.exceed_probability` then turns the budget into a
 requirement on a scheme (:mod:`v2xsafety.analysis.exceedance`, importable from here as
 well), and :func:`failure_by_cause` splits the failures by their cause.
+
+The probe (:func:`budget_scenario`, :class:`FixedDelays`, :func:`simulate_delays`) lives
+in :mod:`v2xsafety.analysis.probe`, the causes in :mod:`v2xsafety.analysis.causes`; both
+are importable from here as well.
 """
 
 from __future__ import annotations
@@ -31,15 +35,26 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from v2xsafety.analysis.causes import (  # re-exported: the failures split by cause
+    DEFAULT_CAUSE_RUNS,
+    cause_stages,
+    failure_by_cause,
+)
 from v2xsafety.analysis.exceedance import (  # re-exported: the budget's requirement
     DEFAULT_SAMPLES,
-    _delay_alone,
     clopper_pearson,
     closed_form_exceedance,
     exceed_probability,
     warning_schemes,
 )
-from v2xsafety.comm.models import DeliveryModel, delivery_model
+from v2xsafety.analysis.probe import (  # re-exported: the probe the search runs
+    BUDGET_SCHEME,
+    FixedDelays,
+    budget_scenario,
+    check_budget_parts,
+    is_safe,
+    simulate_delays,
+)
 from v2xsafety.comm.timing import reception_step
 from v2xsafety.errors import InputError
 
@@ -67,170 +82,11 @@ __all__ = [
     "warning_schemes",
 ]
 
-#: Name of the budget's own delivery model (handed to ``simulate_platoon`` as the model
-#: itself; never registered, so no ``comm.scheme`` takes it).
-BUDGET_SCHEME = "_budget-fixed-delay"
 #: Candidate delays per batch (the first grid; refinements share one batch per iteration).
 DEFAULT_GRID = 64
 #: Default tolerance of the critical delay [s].
 DEFAULT_TOL_S = 1e-3
 _MAX_ITER = 60  # bisection iterations: each divides the bracket by about the grid size
-
-
-@dataclass(frozen=True)
-class FixedDelays(DeliveryModel):
-    """Warns every follower of run b at exactly ``delays_s[b]`` [s] (the budget's probe).
-
-    Attributes
-    ----------
-    delays_s : tuple of float
-        Warning delay of run index 0, 1, ... [s], >= 0; the batch's runs must index it.
-    """
-
-    delays_s: tuple[float, ...] = ()
-
-    def draw_warned(self, comm, seed, runs, n_followers, *, arrival_rate_hz, in_system):
-        """``delays_s[run]`` for every follower, shape (n_runs, n_followers) [s]."""
-        d = np.asarray(self.delays_s, dtype=float)[np.asarray(runs, dtype=np.int64)]
-        return np.repeat(d[:, None], int(n_followers), axis=1)
-
-
-def _probe(delays_s: np.ndarray) -> FixedDelays:
-    """The probe of one batch: :class:`FixedDelays` named :data:`BUDGET_SCHEME`."""
-    return FixedDelays(
-        BUDGET_SCHEME,
-        colour="tab:purple",
-        description="latency budget probe: every follower warned at a set delay",
-        delays_s=tuple(float(x) for x in delays_s),
-    )
-
-
-def check_budget_parts(scenario: Scenario) -> None:
-    """Refuse a part of ``scenario`` the budget cannot analyse (issue 23).
-
-    The budget simulates the scenario's own law, vehicles and lead program, and compares
-    the delay of the scenario's delivery models with it, so every registered law, vehicle
-    and delivery model is analysed as named.  It needs the warning to matter:
-
-    * a law that responds to the road-side warning: one that runs only once informed
-      (``acts_before_informed = False``), or declares the trigger (``uses_trigger``).  A
-      sensor-based law without a response (ACC, CACC without a declared warning
-      response) gives the same outcome at every delay: no budget to find.
-
-    Raises
-    ------
-    InputError
-        Naming the part and the analysis.
-    """
-    from v2xsafety.control.laws import get_law, warning_response_of
-
-    law = get_law(scenario.controller.law)
-    # deaf: runs on its sensors before it is informed and the warning changes nothing
-    # (no trigger, or a declared response of "none", e.g. acc.warning_response = "none")
-    if law.acts_before_informed and (not law.uses_trigger or warning_response_of(scenario) is None):
-        raise InputError(
-            f"controller.law = {law.name!r} cannot be analysed by budget: it does not respond "
-            "to the road-side warning (a sensor-based law without a warning response), so "
-            "its outcome is the same at every warning delay"
-        )
-
-
-def budget_scenario(scenario: Scenario) -> tuple[Scenario, list[str]]:
-    """The scenario as the budget simulates it, and what was changed for it.
-
-    The budget asks how late a received warning may be: the delay alone.  So the parts
-    that decide *whether* it is received are set aside: ``comm.base_station_in_range =
-    true``, ``comm.perfect_handover = true``, ``comm.loss_model = "none"`` and
-    ``comm.penetration = 1`` (what they cost is reported apart, per cause, by
-    :func:`exceed_probability`).  A lognormal reaction time (the drivers'
-    fallback along the string, which still applies) is fixed at its median
-    ``comm.reaction_time_s`` so that every candidate delay meets the same drivers; a
-    ``danger.mode = "bernoulli"`` danger is scripted at ``danger.time_s``, since the
-    delay is counted from the detection anyway.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The validated scenario.
-
-    Returns
-    -------
-    (Scenario, list of str)
-        The scenario to simulate and one note per change (empty when none).
-    """
-    c, notes = scenario.comm, []
-    comm = {}
-    if not c.base_station_in_range:
-        comm["base_station_in_range"] = True
-        notes.append("comm.base_station_in_range set to true: the budget assumes a warning")
-    if not c.perfect_handover:
-        comm["perfect_handover"] = True
-        notes.append("comm.perfect_handover set to true: the budget assumes a received warning")
-    if c.loss_model != "none":
-        comm["loss_model"] = "none"
-        notes.append(
-            f"comm.loss_model = {c.loss_model!r} set to 'none': the budget isolates the delay "
-            "(the lost warnings' share of failures is reported per scheme)"
-        )
-    if c.penetration < 1.0:
-        comm["penetration"] = 1.0
-        notes.append(
-            f"comm.penetration = {c.penetration:g} set to 1: the budget isolates the delay "
-            "(the uninformed followers' share of failures is reported per scheme)"
-        )
-    if c.reaction_time_model == "lognormal":
-        comm["reaction_time_model"] = "fixed"
-        notes.append(
-            f"comm.reaction_time_model = 'lognormal' fixed at its median "
-            f"comm.reaction_time_s = {c.reaction_time_s:g} s for the drivers' fallback"
-        )
-    sc = scenario.replace(comm=c.replace(**comm)) if comm else scenario
-    if sc.danger.mode != "scripted":
-        sc = sc.replace(danger=sc.danger.replace(mode="scripted"))
-        notes.append(
-            f"danger.mode = {scenario.danger.mode!r} scripted at danger.time_s = "
-            f"{sc.danger.time_s:g} s (the delay is counted from the detection)"
-        )
-    if sc.controller.noise_variance_m2ps4 > 0.0:
-        notes.append(
-            "controller.noise_variance_m2ps4 > 0: each candidate delay is one noisy run, so "
-            "the outcome need not be monotone in the delay"
-        )
-    return sc, notes
-
-
-def simulate_delays(scenario: Scenario, delays_s) -> dict[str, np.ndarray]:
-    """Simulate ``scenario`` once per delay, every follower warned at that delay.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The scenario to simulate as given (see :func:`budget_scenario` for the one the
-        budget uses); the probe delivers its warnings instead of ``comm.scheme``.
-    delays_s : array_like of float, shape (K,)
-        Warning delays from the lead's detection [s], finite, >= 0.
-
-    Returns
-    -------
-    dict of str -> numpy.ndarray, shape (K, n_followers)
-        ``collision`` (bool), ``min_gap_m`` (least bumper-to-bumper gap to the
-        predecessor [m]) and ``peak_slip`` (max of front and rear peak slip, 0..1) of
-        followers 1..n_followers, one row per delay.
-    """
-    from v2xsafety.experiments.platoon import simulate_platoon
-
-    d = np.ascontiguousarray(delays_s, dtype=float).reshape(-1)
-    if d.size == 0 or not (np.all(np.isfinite(d)) and np.all(d >= 0.0)):
-        raise InputError("delays_s is out of range: allowed one or more finite delays >= 0 s")
-    # the probe is handed in as the part itself: no registry, no lock, any thread
-    res = simulate_platoon(scenario, scheme=_probe(d), n_runs=d.size, n_trace=0, warn=False)
-    m = res.metrics
-    slip = np.fmax(m["max_slip_front"][:, 1:], m["max_slip_rear"][:, 1:])
-    return {
-        "collision": m["collision"][:, 1:] > 0.5,
-        "min_gap_m": np.array(m["min_gap_m"][:, 1:]),
-        "peak_slip": slip,
-    }
 
 
 @dataclass
@@ -364,17 +220,6 @@ def _check_args(max_slip, tol_s, max_delay_s, n_grid, ts) -> None:
         raise InputError(f"n_grid = {n_grid!r} is out of range: allowed an integer >= 4")
 
 
-def _unsafe(coll: np.ndarray, slip: np.ndarray, max_slip: float | None) -> np.ndarray:
-    return ~_safe(coll, slip, max_slip)
-
-
-def _safe(coll: np.ndarray, slip: np.ndarray, max_slip: float | None) -> np.ndarray:
-    ok = ~coll
-    if max_slip is not None:
-        ok &= ~(slip > max_slip)  # a NaN slip (never above SLIP_MIN_SPEED) is no excess
-    return ok
-
-
 def _bracket(steps: np.ndarray, safe: np.ndarray) -> tuple[int | None, int | None]:
     """(last safe step before the first unsafe one, first unsafe step) on sorted steps."""
     bad = np.flatnonzero(~safe)
@@ -448,7 +293,7 @@ def _open_brackets(steps, coll, slip, criteria, n_f: int, ts: float, tol_s: floa
     tolerance, as (lo, hi) steps."""
     open_ = []
     for _, limit in criteria:
-        ok = _safe(coll, slip, limit)
+        ok = is_safe(coll, slip, limit)
         for j in range(n_f):
             lo, hi = _bracket(steps, ok[:, j])
             if lo is not None and hi is not None and (hi - lo - 1) * ts > tol_s:
@@ -467,6 +312,36 @@ def _monotonicity_notes(rows: dict[str, list[FollowerBudget]]) -> list[str]:
         for b in rr
         if not b.monotone
     ]
+
+
+def _bisect(outcomes: _Outcomes, criteria, n_f: int, ts: float, tol_s: float,
+            n_grid: int) -> bool:  # fmt: skip
+    """Refine every open bracket, one batch per iteration, until each is within
+    ``tol_s``; False when :data:`_MAX_ITER` iterations did not suffice."""
+    for _ in range(_MAX_ITER):
+        steps, coll, _, slip = outcomes.table()
+        open_ = _open_brackets(steps, coll, slip, criteria, n_f, ts, tol_s)
+        if not open_:
+            return True
+        per = max(4, n_grid // len(open_))
+        outcomes.evaluate(
+            np.concatenate([np.rint(np.linspace(lo, hi, per + 2))[1:-1] for lo, hi in open_])
+        )
+    return False  # pragma: no cover - each iteration shrinks every open bracket
+
+
+def _look_around(outcomes: _Outcomes, criteria, n_f: int, r_max: int, n_grid: int) -> None:
+    """A uniform grid up to twice the largest first unsafe step: the figure's curve and
+    the monotonicity check."""
+    steps, coll, _, slip = outcomes.table()
+    his = [
+        _bracket(steps, is_safe(coll, slip, limit)[:, j])[1]
+        for _, limit in criteria
+        for j in range(n_f)
+    ]
+    his = [h for h in his if h is not None]
+    reach = min(r_max, 2 * max(his)) if his else r_max
+    outcomes.evaluate(np.rint(np.linspace(0, max(reach, 1), n_grid)))
 
 
 def latency_budget(
@@ -523,31 +398,13 @@ def latency_budget(
     outcomes = _Outcomes(sc, ts, on_batch)
     criteria = [("collision", None)] + ([("slip", max_slip)] if max_slip is not None else [])
     outcomes.evaluate(np.rint(np.linspace(0, r_max, n_grid)))
-    for _ in range(_MAX_ITER):
-        steps, coll, _, slip = outcomes.table()
-        open_ = _open_brackets(steps, coll, slip, criteria, n_f, ts, tol_s)
-        if not open_:
-            break
-        per = max(4, n_grid // len(open_))
-        outcomes.evaluate(
-            np.concatenate([np.rint(np.linspace(lo, hi, per + 2))[1:-1] for lo, hi in open_])
-        )
-    else:  # pragma: no cover - each iteration shrinks every open bracket
+    if not _bisect(outcomes, criteria, n_f, ts, tol_s, n_grid):  # pragma: no cover
         notes.append(f"the bisection stopped after {_MAX_ITER} iterations")
-    # a uniform look around the budgets: the figure's curve and the monotonicity check
-    steps, coll, _, slip = outcomes.table()
-    his = [
-        _bracket(steps, _safe(coll, slip, limit)[:, j])[1]
-        for _, limit in criteria
-        for j in range(n_f)
-    ]
-    his = [h for h in his if h is not None]
-    reach = min(r_max, 2 * max(his)) if his else r_max
-    outcomes.evaluate(np.rint(np.linspace(0, max(reach, 1), n_grid)))
+    _look_around(outcomes, criteria, n_f, r_max, n_grid)
     steps, coll, gap, slip = outcomes.table()
     rows = {
         name: [
-            _follower_budget(j + 1, name, steps, _safe(coll, slip, limit)[:, j], ts)
+            _follower_budget(j + 1, name, steps, is_safe(coll, slip, limit)[:, j], ts)
             for j in range(n_f)
         ]
         for name, limit in criteria
@@ -569,114 +426,3 @@ def latency_budget(
         batches=outcomes.batches,
         notes=notes,
     )
-
-
-#: Default Monte Carlo runs behind :func:`failure_by_cause`.
-DEFAULT_CAUSE_RUNS = 2000
-
-
-def cause_stages(scenario: Scenario) -> list[tuple[str, Scenario]]:
-    """The scenarios of :func:`failure_by_cause`: each adds one cause to the previous.
-
-    ``delay`` (the delay alone: no loss, full penetration, a base station in range, a
-    perfect handover), ``lost`` (plus the scenario's ``comm.loss_model`` and handover) and
-    ``uninformed`` (plus its ``comm.penetration`` and ``comm.base_station_in_range``: the
-    scenario as given).
-    """
-    c = scenario.comm
-    alone = _delay_alone(scenario)
-    lost = alone.replace(
-        comm=alone.comm.replace(
-            loss_model=c.loss_model, perfect_handover=c.perfect_handover
-        )
-    )
-    return [("delay", alone), ("lost", lost), ("uninformed", scenario)]
-
-
-def failure_by_cause(
-    scenario: Scenario,
-    scheme: str,
-    *,
-    n_runs: int = DEFAULT_CAUSE_RUNS,
-    max_slip: float | None = None,
-    seed: int | None = None,
-) -> dict[str, Any]:
-    """The probability that each follower fails under a scheme, split by cause (issue 24).
-
-    Three Monte Carlo batches of the platoon on the same runs (common random numbers:
-    every draw is keyed by seed, run and vehicle, so a run's delays are the same in all
-    three), each adding one cause to the previous (:func:`cause_stages`):
-
-    ``p_fail_delay``
-        the failure rate with the delay alone, what the budget predicts
-        (``p_exceed`` of :func:`exceed_probability` for a broadcast with a fixed reaction
-        time; the scenario's own reaction-time law and danger are kept in every stage, so
-        that the last one is the scenario as given);
-    ``p_fail_lost``
-        what the scenario's loss model and handover misses add (lost warnings);
-    ``p_fail_uninformed``
-        what its penetration and base-station coverage add (uninformed followers).
-
-    They sum to ``p_fail``, the failure rate of the scenario as given.  An increment is a
-    difference of two rates on the same runs and may be negative where a missing warning
-    upstream spares a follower downstream.  A follower fails when it collides (with
-    ``max_slip``, also when its peak slip exceeds K: the ``_slip`` keys).  When the
-    scenario drops no warning (no loss, full penetration, in range, a perfect handover)
-    only the first batch runs and the increments are 0.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The validated scenario as the user gave it.
-    scheme : str
-        A registered scheme, any letter case.
-    n_runs : int, optional
-        Monte Carlo runs per batch, >= 1 (default 2000).
-    max_slip : float, optional
-        The slip limit K in (0, 1).
-    seed : int, optional
-        Seed of the runs (default ``sim.seed``).
-
-    Returns
-    -------
-    dict
-        ``p_fail``, ``p_fail_delay``, ``p_fail_lost``, ``p_fail_uninformed`` and
-        ``ci95_fail`` (the Clopper-Pearson 95 % interval of ``p_fail``), per follower;
-        with ``max_slip`` the same with ``_slip`` appended; ``n_runs``.
-    """
-    from v2xsafety.experiments.platoon import simulate_platoon
-
-    if isinstance(n_runs, bool) or not isinstance(n_runs, int | np.integer) or n_runs < 1:
-        raise InputError(f"n_runs = {n_runs!r} is out of range: allowed an integer >= 1")
-    check_budget_parts(scenario)
-    name = delivery_model(scheme).name
-    sc = scenario.replace(comm=scenario.comm.replace(scheme=name))
-    if seed is not None:
-        sc = sc.replace(sim=sc.sim.replace(seed=int(seed)))
-    criteria = [("", None)] + ([("_slip", max_slip)] if max_slip is not None else [])
-    rates: dict[str, list[np.ndarray]] = {suffix: [] for suffix, _ in criteria}
-    last = None
-    for _, stage in cause_stages(sc):
-        if last is not None and stage == last[0]:
-            for suffix, _ in criteria:
-                rates[suffix].append(rates[suffix][-1])
-            continue
-        res = simulate_platoon(stage, n_runs=int(n_runs), n_trace=0, warn=False)
-        m = res.metrics
-        coll = m["collision"][:, 1:] > 0.5
-        slip = np.fmax(m["max_slip_front"][:, 1:], m["max_slip_rear"][:, 1:])
-        for suffix, limit in criteria:
-            rates[suffix].append(_unsafe(coll, slip, limit))
-        last = (stage,)
-    out: dict[str, Any] = {"n_runs": int(n_runs)}
-    n = int(n_runs)
-    for suffix, _ in criteria:
-        f0, f1, f2 = (np.count_nonzero(x, axis=0) / n for x in rates[suffix])
-        out[f"p_fail{suffix}"] = [float(x) for x in f2]
-        out[f"p_fail_delay{suffix}"] = [float(x) for x in f0]
-        out[f"p_fail_lost{suffix}"] = [float(x) for x in f1 - f0]
-        out[f"p_fail_uninformed{suffix}"] = [float(x) for x in f2 - f1]
-        out[f"ci95_fail{suffix}"] = [
-            list(clopper_pearson(int(k), n)) for k in np.count_nonzero(rates[suffix][2], axis=0)
-        ]
-    return out
