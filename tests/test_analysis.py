@@ -177,10 +177,9 @@ def test_tune_case2_sv2i_requirement():
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     sc = case_scenario("case2")
-    sc = sc.replace(
-        controller=sc.controller.replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
-    )
-    assert Gains.from_params(sc.controller).delta_cp == pytest.approx(
+    gains = sc.section_params("consensus").replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
+    sc = sc.replace(consensus=gains)
+    assert Gains.from_params(sc.section_params("consensus")).delta_cp == pytest.approx(
         d["delta_cp"] * gain_scale(sc)
     )
     res = simulate_platoon(sc, scheme="SV2I")
@@ -201,9 +200,8 @@ def test_tune_by_lateral_reserve():
     sc = case_scenario("case2")
     assert d["lateral_reserve_limit"] == 0.8
     assert d["max_slip_limit"] == pytest.approx(slip_for_reserve(0.8, sc.tyre), rel=1e-12)
-    sc = sc.replace(
-        controller=sc.controller.replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
-    )
+    gains = sc.section_params("consensus").replace(delta_cp=d["delta_cp"], delta_cv=d["delta_cv"])
+    sc = sc.replace(consensus=gains)
     m = simulate_platoon(sc, scheme="SV2I").metrics
     assert min(m["lateral_reserve_front"][0, 1], m["lateral_reserve_rear"][0, 1]) >= 0.8
     both = cli("tune", "scenarios/case2.toml", "--min-lateral-reserve", "0.8", "--max-slip", "0.1")
@@ -223,7 +221,7 @@ def test_tuning_stability_check_has_the_scenario_headway():
         sc = case_scenario(
             "case2", ["controller.sample_time_s=0.4", f"controller.time_headway_s={h}"]
         )
-        g = Gains.from_params(sc.controller)
+        g = Gains.from_params(sc.section_params("consensus"))
         assert is_stable(sc, g.delta_cp, g.delta_cv) is stable
 
 
@@ -237,7 +235,7 @@ def test_literal_bounds_use_the_spacing_errors_of_eq_1_with_headway():
 
     sc0 = case_scenario("case2")
     sch = case_scenario("case2", ["controller.time_headway_s=0.5"])
-    g = Gains.from_params(sc0.controller)
+    g = Gains.from_params(sc0.section_params("consensus"))
     v1 = sc0.platoon.initial_speeds_kph[1] * KPH
     b0, bh = scheme_bounds(sc0, "SV2I"), scheme_bounds(sch, "SV2I")
     shift = -g.cp0 * 0.5 * v1 / (g.cp + g.delta_cp)
@@ -255,13 +253,13 @@ def test_zero_gains_error_names_the_controller_fields(scheme):
     from v2xsafety.analysis.tuning import analytic_tune
     from v2xsafety.errors import InputError
 
-    zero = ["controller.cp=0", "controller.cp0=0", "controller.delta_cp=0"]
+    zero = ["consensus.cp=0", "consensus.cp0=0", "consensus.delta_cp=0"]
     sc = case_scenario("case2", zero)
     with pytest.raises(InputError) as exc:
         scheme_bounds(sc, scheme)
     msg = str(exc.value)
-    assert "controller.cp + " in msg and "controller.cp0" in msg and "is out of range" in msg
-    assert ("controller.delta_cp" in msg) == (scheme != "NC")
+    assert "consensus.cp + " in msg and "consensus.cp0" in msg and "is out of range" in msg
+    assert ("consensus.delta_cp" in msg) == (scheme != "NC")
     assert "position gain K" not in msg
     if scheme == "NC":
         with pytest.raises(InputError, match=r"controller\.cp \+ controller\.cp0"):
@@ -269,9 +267,9 @@ def test_zero_gains_error_names_the_controller_fields(scheme):
 
 
 def test_bounds_cli_zero_gains_names_the_fields(tmp_path):
-    r = cli("bounds", "scenarios/case2.toml", "--set", "controller.cp=0", "--set",
-            "controller.cp0=0", "--set", "controller.delta_cp=0")  # fmt: skip
-    assert_input_error(r, "controller.cp + controller.cp0")
+    r = cli("bounds", "scenarios/case2.toml", "--set", "consensus.cp=0", "--set",
+            "consensus.cp0=0", "--set", "consensus.delta_cp=0")  # fmt: skip
+    assert_input_error(r, "consensus.cp + consensus.cp0")
 
 
 def test_bounds_say_when_the_road_cannot_give_the_deceleration():

@@ -123,8 +123,8 @@ def test_json_is_strict_even_with_missing_values(tmp_path):
 
 def test_warnings_are_one_line():
     # zero position gains: a marginally stable loop, refused unless allowed; then it warns
-    proc = run_cli("run", "scenarios/case1.toml", "--set", "controller.cp=0",
-                   "--set", "controller.cp0=0", "--set", "controller.delta_cp=0",
+    proc = run_cli("run", "scenarios/case1.toml", "--set", "consensus.cp=0",
+                   "--set", "consensus.cp0=0", "--set", "consensus.delta_cp=0",
                    "--allow-unstable")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]

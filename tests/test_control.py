@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2xsafety.control import (
-    ControllerParams,
+    ConsensusParams,
     G,
     Gains,
     StabilityWarning,
@@ -21,11 +21,11 @@ from v2xsafety.control import (
     zoh_discretize,
 )
 
-PAPER = Gains.from_params(ControllerParams(gain_unit="si"))
+PAPER = Gains.from_params(ConsensusParams(gain_unit="si"))
 
 
 def test_gain_units():
-    g = Gains.from_params(ControllerParams(gain_unit="g"))
+    g = Gains.from_params(ConsensusParams(gain_unit="g"))
     assert g.cp == pytest.approx(0.1 * G) and g.delta_cv == pytest.approx(0.11 * G)
     assert PAPER.cp == 0.1 and PAPER.cv0 == 0.05
 
@@ -104,7 +104,7 @@ def test_zoh_of_double_integrator_closed_form():
 def test_paper_gains_are_stable_and_negative_gains_warn():
     W = adjacency(5, "predecessor")
     for theta in (0.0, 1.0):
-        res = check_stability(Gains.from_params(ControllerParams()), W, 0.01, theta)
+        res = check_stability(Gains.from_params(ConsensusParams()), W, 0.01, theta)
         assert res["stable"]
     bad = Gains(-0.5, 0.23, 0.08, 0.05, 0.0, 0.0)
     with pytest.warns(StabilityWarning, match="unstable closed loop"):

@@ -434,7 +434,7 @@ def valid_scenarios(draw) -> list[str]:
     sets = [
         f"platoon.initial_speeds_kph={toml(speeds)}",
         f"platoon.initial_gaps_m={toml(gaps)}",
-        *(f"controller.{g}={draw(gain)!r}" for g in ("cp", "cv", "cp0", "cv0", "delta_cp",
+        *(f"consensus.{g}={draw(gain)!r}" for g in ("cp", "cv", "cp0", "cv0", "delta_cp",
                                                       "delta_cv")),  # fmt: skip
         f"controller.law={draw(st.sampled_from(['consensus', 'acc', 'cacc', 'aeb']))}",
         f"danger.lead_decel_mps2={draw(st.floats(0.5, 12.0))!r}",
@@ -505,7 +505,7 @@ def test_valid_random_scenario_gives_finite_physical_results(sets):
         try:
             res = simulate_platoon(sc, n_runs=2, n_trace=1)
         except InputError as exc:  # refused gains: the error names them
-            assert "unstable" in str(exc) and "controller." in str(exc), str(exc)
+            assert "unstable" in str(exc) and "consensus." in str(exc), str(exc)
             return
     _check_physical(res)
 
@@ -555,7 +555,7 @@ def test_any_valid_vehicle_simulates_to_finite_results(sets):
         try:
             res = simulate_platoon(sc, n_runs=2, n_trace=1)
         except InputError as exc:
-            assert "controller." in str(exc) or "comm." in str(exc), str(exc)
+            assert any(s in str(exc) for s in ("consensus.", "controller.", "comm.")), str(exc)
             return
     _check_physical(res, max_decel_mps2=None)
 
@@ -596,9 +596,9 @@ def test_deep_toml_is_one_line(tmp_path):
 
 
 def test_zero_gains_in_bounds_name_the_scenario_fields():
-    zero = [a for g in ("cp", "cv", "cp0", "cv0") for a in ("--set", f"controller.{g}=0")]
+    zero = [a for g in ("cp", "cv", "cp0", "cv0") for a in ("--set", f"consensus.{g}=0")]
     rc, _, err = cli("bounds", CASE1, *zero)
-    assert_one_line_error(rc, err, "controller.")
+    assert_one_line_error(rc, err, "consensus.")
     assert " K " not in err and "K =" not in err and "k_p" not in err, err
 
 

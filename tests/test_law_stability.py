@@ -78,7 +78,8 @@ def test_continuous_consensus_loop_is_eq_S1(topology, h):
         lin = L.law_linearization(sc, n, adjacency(n, topology), theta, veh.speed_mps)
         e = L.loop_response(lin, veh, h, W_GRID, "continuous", 0.01)["e"]
         ref = spacing_error_response(
-            Gains.from_params(sc.controller), adjacency(n, topology), W_GRID, theta, h
+            Gains.from_params(sc.section_params("consensus")), adjacency(n, topology), W_GRID,
+            theta, h,
         )
         np.testing.assert_allclose(e, ref, rtol=1e-8, atol=1e-9)  # round-off of 1/w^2 terms
 
@@ -148,7 +149,7 @@ def _held_rebuild(sc, law: str, n: int, omega: np.ndarray):
     def law_u(vec, i):
         x, v, a, up = (vec[k * n:(k + 1) * n] for k in range(4))
         if law == "consensus":
-            gg = Gains.from_params(sc.controller)
+            gg = Gains.from_params(sc.section_params("consensus"))
             hc = sc.controller.time_headway_s
             p = x - x[0] + hc * np.concatenate([[0.0], np.cumsum(v[1:])])
             ve = v - v[0]

@@ -384,7 +384,7 @@ def test_the_builtin_laws_pack_from_their_section_alone():
     sc = load_scenario(None, ["sim.seed=12345", "controller.sample_time_s=0.02"])
     for name in ("consensus", "acc", "cacc", "aeb"):
         law = get_law(name)
-        own = sc.controller if name == "consensus" else sc.section_params(name)
+        own = sc.section_params(name)
         np.testing.assert_array_equal(
             law.row_of(own, sc.engine_context()),
             pack_law_row(sc.replace(controller=sc.controller.replace(law=name))),

@@ -28,8 +28,8 @@ def test_deeply_nested_toml_is_an_input_error(tmp_path):
     assert_input_error(run_cli("run", str(deep)), "deep.toml", "nested too deeply")
 
 
-UNSTABLE = ("--set", "controller.cp=100", "--set", "controller.cp0=100", "--set",
-            "controller.cv=0", "--set", "controller.cv0=0")  # fmt: skip
+UNSTABLE = ("--set", "consensus.cp=100", "--set", "consensus.cp0=100", "--set",
+            "consensus.cv=0", "--set", "consensus.cv0=0")  # fmt: skip
 
 
 def test_unstable_gains_are_refused_unless_allowed():
@@ -38,7 +38,7 @@ def test_unstable_gains_are_refused_unless_allowed():
     for cmd in (("run",), ("bounds",), ("tune", "--max-slip", "0.1"),
                 ("sweep", "--param", "danger.lead_decel_mps2=3,5", "--runs", "1")):  # fmt: skip
         proc = run_cli(cmd[0], "scenarios/case2.toml", *cmd[1:], *UNSTABLE)
-        assert_input_error(proc, "controller.cp", "unstable closed loop",
+        assert_input_error(proc, "consensus.cp", "unstable closed loop",
                            "controller.allow_unstable")  # fmt: skip
     ok = run_cli("run", "scenarios/case2.toml", *UNSTABLE, "--allow-unstable")
     assert ok.returncode == 0, ok.stderr

@@ -314,7 +314,7 @@ def test_axle_loads_stay_in_range_and_sum_to_the_weight(
     assert np.all(np.isfinite(tr[:, 1 + k.S_PITCH]))
 
 
-GAIN = st.floats(0.0, 3.0)  # consensus gains per g (controller.gain_unit = "g")
+GAIN = st.floats(0.0, 3.0)  # consensus gains per g (consensus.gain_unit = "g")
 
 
 @settings(max_examples=40, deadline=None,
@@ -346,8 +346,8 @@ def test_random_platoons_stay_physical(
         f"tyre.surface={surface}", f"vehicle.wheel_inertia_front_kgm2={j}",
         f"vehicle.wheel_inertia_rear_kgm2={j}", f"vehicle.load_transfer={load_transfer}",
         f"abs.cycle={abs_cycle}",
-        f"controller.cp={cp}", f"controller.cv={cv}", f"controller.cp0={cp0}",
-        f"controller.cv0={cv0}", f"controller.delta_cp={dcp}", f"controller.delta_cv={dcv}",
+        f"consensus.cp={cp}", f"consensus.cv={cv}", f"consensus.cp0={cp0}",
+        f"consensus.cv0={cv0}", f"consensus.delta_cp={dcp}", f"consensus.delta_cv={dcv}",
         f"danger.lead_decel_mps2={lead_decel}", f"sim.dt_s={dt}", "sim.horizon_s=6.0",
         "sim.trace_every=1",
     ]  # fmt: skip

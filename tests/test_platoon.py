@@ -165,7 +165,7 @@ def test_reproducible_across_batch_size_order_and_threads(case2):
 
 def test_si_gains_cannot_stop(case2):
     """docs/assumptions.md: read literally in SI, the paper's gains collide under every scheme."""
-    sc = case2.replace(controller=case2.controller.replace(gain_unit="si"))
+    sc = case2.replace(consensus=case2.section_params("consensus").replace(gain_unit="si"))
     for scheme in ("NC", "V2I", "SV2I"):
         assert simulate_platoon(sc, scheme=scheme).metrics["collision"][0, 1] == 1.0, scheme
 

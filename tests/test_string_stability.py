@@ -21,7 +21,7 @@ from v2xsafety.control.consensus import (
     closed_loop_matrices,
     consensus_input,
 )
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams
 from v2xsafety.control.string_stability import (
     closed_loop_modes,
     predecessor_transfer,
@@ -30,7 +30,7 @@ from v2xsafety.control.string_stability import (
 )
 from v2xsafety.experiments import case_scenario, simulate_platoon
 
-PAPER = Gains.from_params(ControllerParams())  # the paper's gains, per g
+PAPER = Gains.from_params(ConsensusParams())  # the paper's gains, per g
 W_GRID = np.logspace(-2, 2, 400)
 
 
@@ -253,6 +253,6 @@ def test_stability_cli(tmp_path):
         assert (tmp_path / f"string_stability_continuous.{ext}").stat().st_size > 1000
     bad = run_cli("stability", "scenarios/case2.toml", "--vehicles", "1")
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and "--vehicles" in bad.stderr
-    txt = run_cli("stability", "scenarios/platoon5.toml", "--set", "controller.cp0=0",
-               "--set", "controller.cv0=0")  # fmt: skip
+    txt = run_cli("stability", "scenarios/platoon5.toml", "--set", "consensus.cp0=0",
+               "--set", "consensus.cv0=0")  # fmt: skip
     assert txt.returncode == 0 and "STRING UNSTABLE" in txt.stdout

@@ -43,7 +43,7 @@ def test_every_builtin_law_declares_its_response_through_one_interface():
     ``[aeb] warning_response`` field (aeb.py declares nothing else); none -> None."""
     sc = load_scenario(None)
     assert "add-on" in warning_response_of(sc)
-    off = load_scenario(None, ["controller.delta_cp=0", "controller.delta_cv=0"])
+    off = load_scenario(None, ["consensus.delta_cp=0", "consensus.delta_cv=0"])
     assert warning_response_of(off) is None
     for law in ("acc", "cacc"):
         text = warning_response_of(load_scenario(None, [f"controller.law={law}"]))

@@ -206,19 +206,19 @@ def position_gain(scenario: Scenario, scheme: str, dcp_si: float | None = None) 
     ------
     InputError
         K <= 0 (no position feedback: Sec. 4's standstill condition has no solution);
-        the message names the ``controller`` fields that make up K.
+        the message names the ``consensus`` fields that make up K.
     """
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(scenario.section_params("consensus"))
     d = g.delta_cp if dcp_si is None else dcp_si
     k = g.cp + g.cp0 + (d if _has_warning(scheme) else 0.0)
     if not (math.isfinite(k) and k > 0.0):
         if not _has_warning(scheme):
-            terms = f"controller.cp + controller.cp0 ({scheme}: no add-on)"
+            terms = f"consensus.cp + consensus.cp0 ({scheme}: no add-on)"
         elif dcp_si is None:
-            terms = "controller.cp + controller.delta_cp + controller.cp0"
+            terms = "consensus.cp + consensus.delta_cp + consensus.cp0"
         else:
-            terms = f"controller.cp + controller.cp0 + the add-on Delta c^p = {dcp_si!r} 1/s^2"
-        unit = scenario.controller.gain_unit
+            terms = f"consensus.cp + consensus.cp0 + the add-on Delta c^p = {dcp_si!r} 1/s^2"
+        unit = scenario.section_params("consensus").gain_unit
         value = f"{k / F.G:g} g/m" if unit == "g" else f"{k:g} 1/s^2"
         raise InputError(
             f"{terms} = {value} is out of range: allowed > 0 (the first follower's "
@@ -313,7 +313,7 @@ def scheme_bounds(
         [x0, xi], [k["v_lead"] - k["a_lead"] * tl, k["v_follow"]], k["spacing"], k["headway"]
     )
     p_start, v_start = float(p_err[1]), float(v_err[1])  # eq. (1)'s p^1, v^1 at k + r + tau_p
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(scenario.section_params("consensus"))
     dcp = (g.delta_cp if dcp_si is None else dcp_si) if _has_warning(scheme) else 0.0
     lit = float(
         F.final_relative_distance_literal(c_stiff, mass, kb, g.cp, dcp, g.cp0, n_steps, p_start,
@@ -359,5 +359,6 @@ def scenario_bounds(
     if scenario.controller.law == "consensus":  # Sec. 4 is about the consensus loop
         from v2xsafety.control.consensus import require_stable
 
-        require_stable(scenario.controller, scenario.platoon.n_vehicles)
+        gains = scenario.section_params("consensus")
+        require_stable(gains, scenario.controller, scenario.platoon.n_vehicles)
     return out

@@ -46,7 +46,7 @@ __all__ = ["TuneResult", "analytic_tune", "simulate_tune", "gain_scale", "is_sta
 
 def gain_scale(scenario: Scenario) -> float:
     """SI value of one unit of the scenario's gains (9.81 for ``gain_unit = "g"``)."""
-    return G if scenario.controller.gain_unit == "g" else 1.0
+    return G if scenario.section_params("consensus").gain_unit == "g" else 1.0
 
 
 def is_stable(scenario: Scenario, dcp_si: float, dcv_si: float) -> bool:
@@ -54,7 +54,7 @@ def is_stable(scenario: Scenario, dcp_si: float, dcv_si: float) -> bool:
 
     The loop has the scenario's spacing policy (``controller.time_headway_s``).
     """
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(scenario.section_params("consensus"))
     g2 = Gains(g.cp, g.cv, g.cp0, g.cv0, dcp_si, dcv_si)
     W = adjacency(scenario.platoon.n_vehicles, scenario.controller.topology)
     with warnings.catch_warnings():
@@ -88,7 +88,7 @@ def analytic_tune(
     model = delivery_model(scheme)
     scheme = model.name
     k = _kinematics(scenario)
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(scenario.section_params("consensus"))
     r = reception_steps_for(scenario, scheme)
     t_start = r * k["ts"] + k["tau_p"]
     a_cap = slip_limited_decel(scenario, max_slip, "axle")
@@ -187,7 +187,7 @@ def _evaluate(sc, scheme, dcp, dcv, draws, first_run=0):
     """Simulate every (dcp[k], dcv[k]) [SI] on ``draws`` runs; worst case per point."""
     from v2xsafety.experiments.platoon import simulate_platoon
 
-    g = Gains.from_params(sc.controller)
+    g = Gains.from_params(sc.section_params("consensus"))
     npt = dcp.size
     rows = np.empty((npt * draws, 6))
     rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3] = g.cp, g.cv, g.cp0, g.cv0
@@ -275,7 +275,7 @@ def simulate_tune(
     scheme, addon = model.name, model.has_warning
     t0 = time.monotonic()
     s = gain_scale(scenario)
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(scenario.section_params("consensus"))
     if draws is None:
         fixed = not addon and scenario.comm.reaction_time_model == "fixed"
         draws = 1 if fixed else 4

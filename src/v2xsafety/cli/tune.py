@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tune",
         help="tune Delta c^p, Delta c^v for a slip limit (analytic and simulated)",
         description=(
-            "Find the add-on gains Delta c^p, Delta c^v (in controller.gain_unit) that maximise "
+            "Find the add-on gains Delta c^p, Delta c^v (in consensus.gain_unit) that maximise "
             "the first follower's minimum bumper gap subject to simulated peak slip <= "
             "--max-slip (front and rear axles), no collision and, with --final-gap, a standstill "
             "gap >= P: a grid over [0, --max-gain]^2 in one batched simulation, each point on "

@@ -21,7 +21,7 @@ __getattr__, __dir__, __all__ = attach(
             "weighted_laplacian",
             "zoh_discretize",
         ],
-        "params": ["ControllerParams", "TOPOLOGIES"],
+        "params": ["ControllerParams", "ConsensusParams", "TOPOLOGIES"],
         "spacing": ["spacing_errors", "spacing_errors_array"],
         "trigger": ["trigger"],
     },

@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from v2xsafety.constants import G
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams, ControllerParams
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -56,8 +56,9 @@ __all__ = [
 class Gains:
     """Controller gains in SI units (position gains in 1/s^2, velocity gains in 1/s).
 
-    Built from :class:`ControllerParams` with :meth:`from_params`, which applies
-    ``gain_unit`` ("g": the paper's numbers are per g and multiplied by 9.81).
+    Built from the ``[consensus]`` section (:class:`ConsensusParams`) with
+    :meth:`from_params`, which applies ``gain_unit`` ("g": the paper's numbers are per g
+    and multiplied by 9.81).
     """
 
     cp: float
@@ -68,8 +69,12 @@ class Gains:
     delta_cv: float
 
     @classmethod
-    def from_params(cls, p: ControllerParams) -> Gains:
-        """The SI gains of ``[controller]`` (:meth:`ControllerParams.si_gains`)."""
+    def from_params(cls, p: ConsensusParams) -> Gains:
+        """The SI gains of ``[consensus]`` (:meth:`ConsensusParams.si_gains`).
+
+        A :class:`ControllerParams` (the section that held the gains before issue 22)
+        gives the gains it stands for, with a DeprecationWarning.
+        """
         return cls(*p.si_gains())
 
 
@@ -442,7 +447,9 @@ def consensus_input(i, p, v, W, theta_i, cp, cv, cp0, cv0, dcp, dcv) -> float:
     return float(consensus_law(int(i), obs, W, float(theta_i), row))
 
 
-def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
+def require_stable(
+    consensus: ConsensusParams, controller: ControllerParams, n_vehicles: int
+) -> None:
     """Refuse a consensus controller whose followers' closed loop is unstable.
 
     Checks :func:`check_stability` (lead exogenous, the scenario's time headway) without
@@ -452,12 +459,15 @@ def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
 
     Parameters
     ----------
+    consensus : ConsensusParams
+        The law's gains, ``[consensus]``.
     controller : ControllerParams
-        The ``[controller]`` section.
+        The engine's settings ``[controller]``: ``topology``, ``sample_time_s``,
+        ``time_headway_s`` and ``allow_unstable``.
     n_vehicles : int
         Vehicles of the platoon, the lead included.
     """
-    gains = Gains.from_params(controller)
+    gains = Gains.from_params(consensus)
     W = adjacency(n_vehicles, controller.topology)
     for theta in (0.0, 1.0):
         st = check_stability(
@@ -466,7 +476,7 @@ def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
         )  # fmt: skip
         if not st["stable"] and not controller.allow_unstable:
             raise InputError(
-                "controller.cp, cv, cp0, cv0, delta_cp, delta_cv give an unstable closed loop "
+                "consensus.cp, cv, cp0, cv0, delta_cp, delta_cv give an unstable closed loop "
                 f"{'with' if theta else 'without'} the add-on: max Re(eig) = "
                 f"{st['max_real_eig_per_s'] + 0.0:.4g} 1/s, spectral radius of the loop "
                 f"sampled at controller.sample_time_s = {st['sampled_spectral_radius']:.4g} "

@@ -31,8 +31,11 @@ u_i with respect to the observation columns of every vehicle,
 ``J[i, j, c] = d u_i / d obs[j, c]`` (shape (N, N, N_OBS), :mod:`v2xsafety.control.laws.base`)
 about the cruise, with the time gap of the spacing error the law regulates.  The
 built-ins' are closed forms here (:data:`BUILTIN`); a plugin law declares one with
-``register_law(..., linearization=...)``: a function ``f(scenario, n_vehicles, W, theta)``
-returning J or ``(J, time_gap_s)`` (a matrix function, as python-control's
+``register_law(..., linearization=...)``: a function ``f(params, ctx, controller, W,
+theta)`` of what the law is handed, never the scenario (its own section, the engine context
+:class:`~v2xsafety.context.EngineContext` with the analysed string's ``n_vehicles`` and
+``sample_time_s``, the engine's settings ``[controller]``, the neighbour matrix and the
+trigger), returning J or ``(J, time_gap_s)`` (a matrix function, as python-control's
 ``linearize`` gives the matrices of a system), or ``"numeric"``: central differences of
 its kernel about the cruise state, exact for a law affine in its observations.  A law
 without one (``aeb``: staged, latched, not linear) is refused by name.
@@ -114,11 +117,19 @@ class LinearLaw:
 
 
 # ------------------------------------------------------------------ built-in closed forms
-def _consensus(scenario, n: int, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
-    """Eq. (4): u_i = -c0p p^i - c0v v^i - sum_j W_ij (kp (p^i - p^j) + kv (v^i - v^j))."""
+# Each gets what the engine hands the law (issue 22): its own section ``p``, the engine
+# context ``ctx`` (``ctx.n_vehicles`` the analysed string's N), the engine's settings
+# ``controller`` ([controller]), the neighbour matrix W and the trigger theta.
+def _consensus(p, ctx, controller, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
+    """Eq. (4): u_i = -c0p p^i - c0v v^i - sum_j W_ij (kp (p^i - p^j) + kv (v^i - v^j)).
+
+    ``p`` is ``[consensus]``; the time gap is the engine's (``controller.time_headway_s``),
+    whose errors the law regulates.
+    """
     from v2xsafety.control.consensus import Gains
 
-    g = Gains.from_params(scenario.controller)
+    g = Gains.from_params(p)
+    n = int(ctx.n_vehicles)
     kp, kv = g.cp + theta * g.delta_cp, g.cv + theta * g.delta_cv
     J = np.zeros((n, n, N_OBS))
     for i in range(1, n):
@@ -130,13 +141,13 @@ def _consensus(scenario, n: int, W: np.ndarray, theta: float) -> tuple[np.ndarra
                 J[i, j, O_P] += W[i, j] * kp
                 J[i, i, O_VE] -= W[i, j] * kv
                 J[i, j, O_VE] += W[i, j] * kv
-    return J, float(scenario.controller.time_headway_s)
+    return J, float(controller.time_headway_s)
 
 
-def _acc(scenario, n: int, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
-    """(A.1): u_i = ((v_{i-1} - v_i) + lambda (g_i - s_0 - h v_i)) / h."""
-    p = scenario.section_params("acc")
+def _acc(p, ctx, controller, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
+    """(A.1): u_i = ((v_{i-1} - v_i) + lambda (g_i - s_0 - h v_i)) / h (``p``: ``[acc]``)."""
     h, lam = p.time_gap_s, p.gain_per_s
+    n = int(ctx.n_vehicles)
     J = np.zeros((n, n, N_OBS))
     for i in range(1, n):
         J[i, i - 1, O_V] = 1.0 / h
@@ -145,12 +156,13 @@ def _acc(scenario, n: int, W: np.ndarray, theta: float) -> tuple[np.ndarray, flo
     return J, float(h)
 
 
-def _cacc(scenario, n: int, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
+def _cacc(p, ctx, controller, W: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
     """(C.1) sampled: u_i = U_i + T_s (-U_i + k_p e_i + k_d de_i + U_{i-1}) / h with
-    e_i = g_i - r - h v_i and de_i = v_{i-1} - v_i - h a_i (U the previous requests)."""
-    p = scenario.section_params("cacc")
+    e_i = g_i - r - h v_i and de_i = v_{i-1} - v_i - h a_i (U the previous requests;
+    ``p``: ``[cacc]``, T_s: ``ctx.sample_time_s``)."""
     h, kp, kd = p.time_gap_s, p.kp_per_s2, p.kd_per_s
-    ts = scenario.controller.sample_time_s
+    ts = ctx.sample_time_s
+    n = int(ctx.n_vehicles)
     J = np.zeros((n, n, N_OBS))
     for i in range(1, n):
         J[i, i, O_U] = 1.0 - ts / h
@@ -292,7 +304,7 @@ def law_linearization(scenario, n: int, W: np.ndarray, theta: float, v_star: flo
         h = float(scenario.controller.time_headway_s)
         J = numeric_jacobian(law, scenario, n, W, theta, h, v_star, analysis)
         return LinearLaw(law.name, J, h, "numeric")
-    out = decl(scenario, n, W, theta)
+    out = _declared_jacobian(decl, law, scenario, n, W, theta)
     if isinstance(out, tuple):
         J, h = out
     else:
@@ -309,6 +321,25 @@ def law_linearization(scenario, n: int, W: np.ndarray, theta: float, v_star: flo
             "the lengths or its memory cells, which have no deviation about a cruise"
         )
     return LinearLaw(law.name, J, float(h), source)
+
+
+def _declared_jacobian(decl, law, scenario, n: int, W: np.ndarray, theta: float):
+    """Call a law's linearisation with what the engine hands the law, not the scenario.
+
+    ``decl(params, ctx, controller, W, theta)``: the law's own section, the engine context
+    with ``n_vehicles = n`` (the analysed string, which ``stability --vehicles`` may make
+    longer than the scenario's), ``[controller]``, W and theta.  A declared
+    ``decl(scenario, n_vehicles, W, theta)`` (four arguments, before issue 22; its
+    registration warned) gets the scenario.
+    """
+    from dataclasses import replace
+
+    from v2xsafety.control.laws.base import positional_arity
+
+    if positional_arity(decl) == 4:
+        return decl(scenario, n, W, theta)
+    ctx = replace(scenario.engine_context(), n_vehicles=int(n))
+    return decl(law.own_params(scenario), ctx, scenario.section_params("controller"), W, theta)
 
 
 # ------------------------------------------------------------------ vehicles

@@ -589,7 +589,8 @@ def stability_report(scenario, n_vehicles: int) -> dict:
 
     n = int(n_vehicles)
     law = get_law(scenario.controller.law)
-    c = scenario.controller
+    c = scenario.controller  # the engine's settings; the consensus gains: [consensus]
+    gains = scenario.section_params("consensus")
     W = adjacency(n, c.topology)
     veh = L.vehicle_lags(scenario, n)
     out: dict = {"vehicles": n, "law": law.name}
@@ -608,7 +609,7 @@ def stability_report(scenario, n_vehicles: int) -> dict:
                 topology=c.topology,
                 time_headway_s=c.time_headway_s,
                 sample_time_s=c.sample_time_s,
-                gain_unit=c.gain_unit,
+                gain_unit=gains.gain_unit,
                 scheme=scenario.comm.scheme,
                 addon_applies=bool(law.uses_trigger and delivery_model(scenario.comm.scheme)
                                    .has_warning),  # fmt: skip
@@ -623,7 +624,7 @@ def stability_report(scenario, n_vehicles: int) -> dict:
         if law.name == "consensus" and law.builtin_code >= 0:
             from v2xsafety.control.consensus import Gains
 
-            cm = closed_loop_modes(Gains.from_params(c), W, theta, c.sample_time_s,
+            cm = closed_loop_modes(Gains.from_params(gains), W, theta, c.sample_time_s,
                                    c.time_headway_s)  # fmt: skip
             r["sampled_spectral_radius"] = cm["sampled_spectral_radius"]
             r["zoh_spectral_radius"] = cm["zoh_spectral_radius"]

@@ -253,7 +253,7 @@ def simulate_platoon(
     n = sc.platoon.n_vehicles
     W = adjacency(n, sc.controller.topology)
     if law.name == "consensus":  # the closed loop (2) is the consensus law's
-        require_stable(sc.controller, n)
+        require_stable(sc.section_params("consensus"), sc.controller, n)
     law_row = pack_law_row(sc, law=law)  # its own section, registered or not
     law_batch = _law_batch(law, law_row, run_ids, gain_rows, law_rows)
     if warn:

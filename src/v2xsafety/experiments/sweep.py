@@ -15,6 +15,7 @@ import hashlib
 import itertools
 import json
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,8 +24,10 @@ from typing import Any
 import numpy as np
 
 from v2xsafety.comm.params import PAPER_SCHEMES
+from v2xsafety.control.params import DeprecatedKeyWarning, deprecated_key_note
 from v2xsafety.errors import InputError
 from v2xsafety.scenario import Scenario, scenario_from_dict
+from v2xsafety.scenario.loader import canonical_key
 
 __all__ = [
     "Axis",
@@ -129,6 +132,7 @@ class Axis:
                 raise InputError(
                     f"sweep axis {self.key!r} has a bad index: expected key[i]"
                 ) from None
+        path = canonical_key(path)  # a deprecated alias (controller.delta_cp): its key now
         sec, name = path.split(".")
         current = base.get(sec, {}).get(name)
         if idx is not None:
@@ -165,6 +169,8 @@ def parse_axis(text: str) -> Axis:
     key, spec = (t.strip() for t in text.split("=", 1))
     if key.split("[")[0].count(".") != 1:
         raise InputError(f"sweep axis {text!r} is malformed: expected section.key=start:stop:num")
+    if canonical_key(key) != key:  # the column keeps the key as given
+        warnings.warn(deprecated_key_note(key), DeprecatedKeyWarning, stacklevel=2)
     malformed = InputError(
         f"sweep axis {text!r} is malformed: expected section.key=start:stop:num or v1,v2,..."
     )
@@ -460,7 +466,7 @@ def run_sweep(
     if not schemes:
         raise InputError("schemes is empty: give at least one delivery model")
     keys = [k for a in axes for k in a.keys]
-    if len(set(keys)) != len(keys):
+    if len({canonical_key(k.split("[")[0]) + k[len(k.split("[")[0]):] for k in keys}) != len(keys):
         raise InputError("two sweep axes name the same key")
     from v2xsafety.cost import check_sweep_jobs
 

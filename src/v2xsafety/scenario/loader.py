@@ -12,15 +12,18 @@ import difflib
 import math
 import os
 import tomllib
+import warnings
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from v2xsafety.control.params import DEPRECATED_KEYS, DeprecatedKeyWarning, deprecated_key_note
 from v2xsafety.errors import InputError
 from v2xsafety.io import atomic_write_text
 from v2xsafety.scenario.schema import Scenario, section_types
 
 __all__ = [
+    "canonical_key",
     "load_scenario",
     "scenario_from_dict",
     "parse_override",
@@ -58,6 +61,74 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     except ValueError:  # not TOML (TOMLDecodeError), or an integer of > 4300 digits
         value = raw.strip()
     return parts[0], parts[1], value
+
+
+def canonical_key(path: str) -> str:
+    """``section.key`` with a deprecated alias replaced by its key now
+    (``controller.delta_cp`` -> ``consensus.delta_cp``); other keys as given."""
+    return DEPRECATED_KEYS.get(path, path)
+
+
+def _deprecated(old: str) -> None:
+    """The one-line deprecation note of the alias ``old`` (a DeprecatedKeyWarning,
+    printed by the command line as ``warning: ...``)."""
+    warnings.warn(deprecated_key_note(old), DeprecatedKeyWarning, stacklevel=4)
+
+
+def _move_deprecated_keys(data: dict[str, Any]) -> None:
+    """Move the deprecated keys of a scenario's tables to their sections now.
+
+    ``[controller] cp = 0.1`` becomes ``[consensus] cp = 0.1`` (with a deprecation note);
+    a key given both ways with different values is an InputError naming both.
+    """
+    for old, new in DEPRECATED_KEYS.items():
+        osec, key = old.split(".")
+        nsec, nkey = new.split(".")
+        table = data.get(osec)
+        if not isinstance(table, dict) or key not in table:
+            continue
+        value = table.pop(key)
+        target = data.setdefault(nsec, {})
+        if not isinstance(target, dict):
+            raise InputError(f"{nsec} has the wrong type: expected a table [{nsec}]")
+        if nkey in target and target[nkey] != value:
+            raise InputError(
+                f"{old} = {value!r} and {new} = {target[nkey]!r} disagree: give it once, "
+                f"as {new} ({old} is its deprecated alias)"
+            )
+        _deprecated(old)
+        target[nkey] = value
+
+
+def _canonical_overrides(overrides: list[str] | tuple[str, ...]) -> list[tuple[str, str, Any]]:
+    """The ``--set`` overrides parsed, deprecated keys spelled as they are now.
+
+    ``controller.cp=0.2`` becomes ``consensus.cp=0.2`` (with a deprecation note); the old
+    and the new key both given with different values is an InputError.  Overrides are
+    applied after the file, so they may change what it gives under either name.
+    """
+    out: list[tuple[str, str, Any]] = []
+    spelled: dict[str, tuple[str, Any]] = {}  # key now -> (as given, value) of the last
+    aliases: list[str] = []
+    for text in overrides:
+        sec, key, value = parse_override(text)
+        path = f"{sec}.{key}"
+        new = canonical_key(path)
+        if new != path:
+            aliases.append(path)
+        prev = spelled.get(new)
+        if prev is not None and prev[0] != path and prev[1] != value:
+            old = path if new != path else prev[0]
+            raise InputError(
+                f"override {prev[0]}={prev[1]!r} and {path}={value!r} disagree: give it "
+                f"once, as {new} ({old} is its deprecated alias)"
+            )
+        spelled[new] = (path, value)
+        nsec, nkey = new.split(".")
+        out.append((nsec, nkey, value))
+    for path in dict.fromkeys(aliases):  # after the checks: an error stays one line
+        _deprecated(path)
+    return out
 
 
 def _fill_presets(data: dict[str, Any]) -> None:
@@ -109,10 +180,10 @@ def scenario_from_dict(
     (:func:`v2xsafety.vehicle.params.preset_fields`); given values win.
     """
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    _move_deprecated_keys(data)  # [controller] cp -> [consensus] cp (issue 22)
     SECTION_TYPES = section_types()  # noqa: N806 - fixed sections and registered parts'
     scalars: dict[tuple[str, str], Any] = {}  # list fields set to one number: key -> old value
-    for text in overrides:
-        sec, key, value = parse_override(text)
+    for sec, key, value in _canonical_overrides(overrides):
         if sec not in SECTION_TYPES:
             raise _unknown("section", sec, list(SECTION_TYPES))
         table = data.setdefault(sec, {})

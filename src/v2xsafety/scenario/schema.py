@@ -5,14 +5,20 @@ key takes its default.  See ``scenarios/*.toml`` and ``v2xsafety scenario --help
 
 The scenario layer composes the sections and asks the registries of parts: it checks
 ``comm.scheme`` and ``controller.law`` against them (the sections themselves do not
-import a registry), holds the sections of registered parts (``[acc]``, ``[cacc]``,
-``[aeb]``, a user's law or delivery model) and hands each part only its own section
-and the engine context (:meth:`Scenario.engine_context`, :meth:`Scenario.delivery_part`,
-:meth:`v2xsafety.control.laws.base.ControlLaw.row`).
+import a registry), holds the sections of registered parts (``[consensus]``, ``[acc]``,
+``[cacc]``, ``[aeb]``, a user's law or delivery model) and hands each part only its own
+section and the engine context (:meth:`Scenario.engine_context`,
+:meth:`Scenario.delivery_part`, :meth:`v2xsafety.control.laws.base.ControlLaw.row`).
+
+The consensus gains given by their deprecated names in ``[controller]``
+(``ControllerParams(cp=...)``, :data:`v2xsafety.control.params.DEPRECATED_KEYS`) are
+moved into ``[consensus]`` here (:meth:`Scenario._move_legacy_gains`); the scenario's
+``controller`` then reads them back from it (``scenario.controller.cp``, deprecated).
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
@@ -20,7 +26,7 @@ from v2xsafety.comm.models.base import DeliveryModel
 from v2xsafety.comm.models.registry import delivery_model, model_sections
 from v2xsafety.comm.params import CommParams
 from v2xsafety.context import EngineContext
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams, ControllerParams
 from v2xsafety.cost import MAX_VEHICLES
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
@@ -204,6 +210,7 @@ class Scenario:
         for name, cls in part_sections().items():
             if name not in given:
                 given[name] = cls()
+        self._move_legacy_gains(given)
         object.__setattr__(self, "parts", tuple(sorted(given.items())))
         if self.platoon.start == "equilibrium":
             object.__setattr__(self, "platoon", self._equilibrium_platoon())
@@ -220,6 +227,37 @@ class Scenario:
         law = get_law(self.controller.law).name
         if law != self.controller.law:
             object.__setattr__(self, "controller", self.controller.replace(law=law))
+
+    def _move_legacy_gains(self, parts: dict[str, Params]) -> None:
+        """Move gains given as ``ControllerParams(cp=...)`` into ``parts["consensus"]``.
+
+        A gain given both ways with different values, the ``[consensus]`` one not its
+        default, is an InputError naming both keys.  The scenario keeps its own copy of
+        ``controller`` that reads the gains from ``[consensus]`` (the deprecated
+        ``controller.cp`` ...): a copy, since a section may be shared by scenarios.
+        """
+        sec = parts.get(ConsensusParams.section)
+        if not isinstance(sec, ConsensusParams):  # the consensus law replaced by a user's
+            return
+        ctrl = self.controller
+        legacy = dict(ctrl.legacy_gains)
+        if legacy:
+            defaults = ConsensusParams()
+            for key, value in legacy.items():
+                now = getattr(sec, key)
+                if now != value and now != getattr(defaults, key):
+                    raise InputError(
+                        f"controller.{key} = {value!r} and consensus.{key} = {now!r} "
+                        f"disagree: give it once, as consensus.{key} (controller.{key} is "
+                        "its deprecated alias)"
+                    )
+            sec = sec.replace(**legacy)
+            parts[ConsensusParams.section] = sec
+            ctrl = ctrl.replace(legacy_gains=())
+        else:
+            ctrl = copy.copy(ctrl)
+        object.__setattr__(ctrl, "_consensus", sec)
+        object.__setattr__(self, "controller", ctrl)
 
     def engine_context(self) -> EngineContext:
         """What the engine hands a part besides its own section (sample time, vehicles,
@@ -411,6 +449,12 @@ class Scenario:
         """A validated copy with some sections replaced (fixed or parts' sections)."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         parts = dict(self.parts)
+        ctrl = sections.get("controller")
+        legacy = dict(getattr(ctrl, "legacy_gains", ()))
+        if legacy and "consensus" not in sections and "consensus" in parts:
+            # gains given by their deprecated names replace this scenario's [consensus]
+            sections = {**sections, "controller": ctrl.replace(legacy_gains=()),
+                        "consensus": parts["consensus"].replace(**legacy)}  # fmt: skip
         for name, sec in sections.items():
             if name in parts:
                 parts[name] = sec

@@ -25,7 +25,6 @@ the one-line change.
 
 from __future__ import annotations
 
-import inspect
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import fields
@@ -35,6 +34,7 @@ import numpy as np
 
 from v2xsafety.control.laws import acc, aeb, cacc, consensus
 from v2xsafety.control.laws.base import N_OBS, ControlLaw
+from v2xsafety.control.laws.base import positional_arity as _positional_arity
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -75,21 +75,6 @@ def _default_pack(sec: Any, ctx: Any = None) -> np.ndarray:
         return np.zeros(1)
     vals = [float(getattr(sec, f.name)) for f in fields(sec) if f.metadata]
     return np.array(vals if vals else [0.0], dtype=float)
-
-
-def _positional_arity(fn: Callable[..., Any]) -> int | None:
-    """Positional parameters of ``fn`` (None: it takes ``*args`` or has no signature)."""
-    try:
-        sig = inspect.signature(fn)
-    except (TypeError, ValueError):
-        return None
-    kinds = [p.kind for p in sig.parameters.values()]
-    if inspect.Parameter.VAR_POSITIONAL in kinds:
-        return None
-    return sum(
-        k in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-        for k in kinds
-    )
 
 
 def register_law(
@@ -141,13 +126,19 @@ def register_law(
         Replace a law registered under the same name.
     linearization : callable or "numeric", optional
         Its linearisation about a cruise, for ``stability``
-        (:mod:`v2xsafety.control.linear`): ``f(scenario, n_vehicles, W, theta)`` returning
-        ``J[i, j, c] = d u_i / d obs[j, c]`` of shape (N, N, N_OBS), or ``(J, time_gap_s)``;
-        or ``"numeric"``: central differences of the kernel about the cruise (exact for a
-        law affine in its observations).  Without one ``stability`` refuses the law.
+        (:mod:`v2xsafety.control.linear`): ``f(params, ctx, controller, W, theta)`` of
+        the law's own section, the engine context (``ctx.n_vehicles``: the analysed
+        string's N, ``ctx.sample_time_s``), the engine's settings ``[controller]``, the
+        neighbour matrix and the trigger, returning ``J[i, j, c] = d u_i / d obs[j, c]``
+        of shape (N, N, N_OBS), or ``(J, time_gap_s)``; or ``"numeric"``: central
+        differences of the kernel about the cruise (exact for a law affine in its
+        observations).  Without one ``stability`` refuses the law.  The four-argument
+        ``f(scenario, n_vehicles, W, theta)`` of before issue 22 still runs, with a
+        DeprecationWarning.
     spacing : callable, optional
         ``spacing(params) -> SpacingPolicy``, the gap the law holds at rest (needed by
-        ``platoon.start = "equilibrium"``).
+        ``platoon.start = "equilibrium"``); ``spacing(params, controller)`` also gets
+        the engine's settings (a law following the engine's spacing policy).
     warning_response : callable, optional
         ``warning_response(params) -> str | None``: what a received warning does to the
         law, in one line (None: nothing); see :func:`warning_response_of`.
@@ -194,6 +185,15 @@ def register_law(
             "pack(params, ctx), which receives the law's own section and the engine "
             "context; spacing and warning_response then receive the section (README, "
             "'Parts')",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+    if callable(linearization) and _positional_arity(linearization) == 4:
+        warnings.warn(
+            f"control law {name!r}: linearization(scenario, n_vehicles, W, theta) is "
+            "deprecated (issue 22): define linearization(params, ctx, controller, W, theta), "
+            "which receives the law's own section, the engine context (n_vehicles, "
+            "sample_time_s) and [controller] (README, 'Parts')",
             DeprecationWarning,
             stacklevel=2,
         )
@@ -289,8 +289,8 @@ def law_names() -> tuple[str, ...]:
 
 
 def law_sections() -> dict[str, type]:
-    """Scenario sections owned by registered laws: section name -> Params class (a law
-    reading a fixed section, consensus's ``[controller]``, owns none)."""
+    """Scenario sections owned by registered laws: section name -> Params class
+    (``[consensus]``, ``[acc]``, ``[cacc]``, ``[aeb]``, a user's)."""
     return {
         law.params.section: law.params
         for law in _LAWS.values()

@@ -4,13 +4,13 @@ acceleration it requests (docs/model.md, section "Control laws as parts").
 A law is one module with
 
 * its frozen parameters: a :class:`~v2xsafety.params.Params` section of the scenario
-  (its TOML table is named after the law, e.g. ``[acc]``; the paper's consensus law reads
-  ``[controller]``), or none;
+  (its TOML table is named after the law: ``[consensus]``, ``[acc]``, ``[cacc]``), or none;
 * ``pack(params, ctx) -> row``: those parameters as one float64 row (SI units), from the
   law's own section ``params`` (None without one) and what the engine hands it, ``ctx``
   (:class:`~v2xsafety.context.EngineContext`: sample time, number of vehicles, seed).
-  A law never sees the whole scenario; nor do its ``spacing(params)`` and
-  ``warning_response(params)``;
+  A law never sees the whole scenario; nor do its ``spacing(params)`` (or
+  ``spacing(params, controller)``, which also gets the engine's settings ``[controller]``),
+  ``warning_response(params)`` and ``linearization(params, ctx, controller, W, theta)``;
 * one small numba kernel ``kernel(i, obs, W, theta_i, row) -> u`` [m/s^2] computing the
   requested acceleration of follower ``i`` from
 
@@ -43,6 +43,7 @@ the follower holds its speed, not yet knowing of the danger.  True: a sensor-bas
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -58,6 +59,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ControlLaw",
     "SpacingPolicy",
+    "positional_arity",
     "O_X",
     "O_V",
     "O_A",
@@ -94,6 +96,25 @@ N_OBS = O_MEM + N_MEM
 # built-in laws consensus and acc never read or write them; aeb does
 # (:mod:`v2xsafety.control.laws.aeb`), and cacc for its V2V link when it is not ideal
 # (:mod:`v2xsafety.control.laws.cacc`).
+
+
+def positional_arity(fn: Callable[..., Any]) -> int | None:
+    """Positional parameters of ``fn`` (None: it takes ``*args`` or has no signature).
+
+    How a part's callable says which interface it implements (``pack(scenario)`` or
+    ``pack(params, ctx)``, ``spacing(params)`` or ``spacing(params, controller)``, ...).
+    """
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return None
+    kinds = [p.kind for p in sig.parameters.values()]
+    if inspect.Parameter.VAR_POSITIONAL in kinds:
+        return None
+    return sum(
+        k in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for k in kinds
+    )
 
 
 @dataclass(frozen=True)
@@ -135,7 +156,8 @@ class ControlLaw:
         section (``params``, None without one) and the engine context (``legacy``:
         ``pack(scenario)``).
     params : type of Params or None
-        Its scenario section (TOML table ``[name]``; consensus: ``[controller]``), or None.
+        Its scenario section (TOML table ``[name]``: ``[consensus]``, ``[acc]``, ...), or
+        None.
     acts_before_informed : bool
         True for sensor-based laws that run at every step (module docstring).
     uses_trigger : bool
@@ -149,13 +171,18 @@ class ControlLaw:
         compiled for them on first use in each process).
     linearization : callable, "numeric" or None
         How ``stability`` linearises the law (:mod:`v2xsafety.control.linear`): a
-        function ``f(scenario, n_vehicles, W, theta)`` returning ``d u_i / d obs[j, c]``
-        (shape (N, N, N_OBS)) or that and the law's time gap; ``"numeric"`` for central
-        differences of the kernel about the cruise; None: none declared (the built-ins'
-        closed forms live in :data:`v2xsafety.control.linear.BUILTIN`).
+        function ``f(params, ctx, controller, W, theta)`` of the law's own section, the
+        engine context (its ``n_vehicles`` the analysed string's), the engine's settings
+        ``[controller]``, the neighbour matrix and the trigger, returning
+        ``d u_i / d obs[j, c]`` (shape (N, N, N_OBS)) or that and the law's time gap
+        (``f(scenario, n_vehicles, W, theta)``, the interface before issue 22, still runs,
+        deprecated); ``"numeric"`` for central differences of the kernel about the
+        cruise; None: none declared (the built-ins' closed forms live in
+        :data:`v2xsafety.control.linear.BUILTIN`).
     spacing : callable or None
-        ``spacing(params) -> SpacingPolicy``: the gap the law holds at rest (used by
-        ``platoon.start = "equilibrium"``); None for a law without one (aeb).
+        ``spacing(params) -> SpacingPolicy``, or ``spacing(params, controller)`` for a
+        law whose policy is the engine's (consensus): the gap the law holds at rest (used
+        by ``platoon.start = "equilibrium"``); None for a law without one (aeb).
     warning_response : callable or None
         ``warning_response(params) -> str | None``: one line saying what a received
         road-side warning (theta = 1) does to the law, None when it does nothing.  When
@@ -223,7 +250,11 @@ class ControlLaw:
         """The spacing policy for ``scenario``'s section (None: the law declares none)."""
         if self.spacing is None:
             return None
-        return self.spacing(scenario if self.legacy else self.own_params(scenario))
+        if self.legacy:
+            return self.spacing(scenario)
+        if positional_arity(self.spacing) == 2:  # the law follows the engine's policy
+            return self.spacing(self.own_params(scenario), scenario.section_params("controller"))
+        return self.spacing(self.own_params(scenario))
 
     def event_index(self, name: str) -> int:
         """Position of event ``name`` in :attr:`events` (InputError listing them)."""

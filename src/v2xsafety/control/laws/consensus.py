@@ -7,8 +7,10 @@
           - c_0^p p^i - c_0^v v^i                                   \\quad (1), (4)
 
 with the errors p^i, v^i of the spacing policy (:mod:`v2xsafety.control.spacing`,
-``obs[:, O_P]`` and ``obs[:, O_VE]``).  Parameters: the gains of ``[controller]``
-(:class:`~v2xsafety.control.params.ControllerParams`), in SI after ``gain_unit``.
+``obs[:, O_P]`` and ``obs[:, O_VE]``, of ``controller.standstill_spacing_m`` and
+``controller.time_headway_s``).  Parameters: the law's own section ``[consensus]``
+(:class:`~v2xsafety.control.params.ConsensusParams`), in SI after ``gain_unit``; the old
+keys ``controller.cp`` ... are its deprecated aliases.
 
 Reference: M. H. Mamduhi et al., "Event-triggered add-on safety for connected and
 automated vehicles using road-side network infrastructure", eqs. (1) and (4).
@@ -22,9 +24,9 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.control.laws.base import O_P, O_VE, ControlLaw, SpacingPolicy
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams, ControllerParams
 
-__all__ = ["LAW", "consensus_law", "pack", "spacing", "CODE", "ROW"]
+__all__ = ["LAW", "ConsensusParams", "consensus_law", "pack", "spacing", "CODE", "ROW"]
 
 CODE = 0  #: index of the law in the package's cached dispatch
 #: the packed row: code, then the SI gains (c^p, c^v, c_0^p, c_0^v, Delta c^p, Delta c^v)
@@ -58,17 +60,21 @@ def consensus_law(i, obs, W, theta_i, row):
     return u
 
 
-def pack(c: ControllerParams, ctx=None) -> np.ndarray:
-    """The row ``ROW`` of the ``[controller]`` gains, in SI (:meth:`~ControllerParams.si_gains`)."""
+def pack(c: ConsensusParams, ctx=None) -> np.ndarray:
+    """The row ``ROW`` of the ``[consensus]`` gains, in SI (:meth:`~ConsensusParams.si_gains`)."""
     return np.array([CODE, *c.si_gains()], dtype=float)
 
 
-def spacing(c: ControllerParams) -> SpacingPolicy:
-    """The spacing policy of eq. (1): ``d + h v`` centre of gravity to centre of gravity."""
-    return SpacingPolicy(c.standstill_spacing_m, c.time_headway_s, "cg")
+def spacing(c: ConsensusParams, controller: ControllerParams) -> SpacingPolicy:
+    """The spacing policy of eq. (1): ``d + h v`` centre of gravity to centre of gravity.
+
+    The law regulates the engine's errors p^i, v^i, so its policy is the engine's:
+    ``controller.standstill_spacing_m`` and ``controller.time_headway_s``.
+    """
+    return SpacingPolicy(controller.standstill_spacing_m, controller.time_headway_s, "cg")
 
 
-def warning_response(c: ControllerParams) -> str | None:
+def warning_response(c: ConsensusParams) -> str | None:
     """The paper's add-on (eq. (4)); None when both add-on gains are 0."""
     if c.delta_cp == 0.0 and c.delta_cv == 0.0:
         return None
@@ -82,11 +88,11 @@ LAW = ControlLaw(
     name="consensus",
     kernel=consensus_law,
     pack=pack,
-    params=ControllerParams,
+    params=ConsensusParams,
     acts_before_informed=False,
     uses_trigger=True,
     description="the paper's second-order consensus law with the event-triggered add-on, "
-    "eqs. (1)/(4); gains in [controller]",
+    "eqs. (1)/(4); gains in [consensus]",
     reference="Mamduhi et al., eqs. (1), (4)",
     builtin_code=CODE,
     spacing=spacing,
