@@ -17,7 +17,7 @@ import numpy as np
 
 from _timing import best_of  # benchmarks/_timing.py
 from v2xsafety.control.consensus import Gains
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams
 from v2xsafety.control.string_stability import string_stability
 from v2xsafety.traffic.params import TrafficParams
 from v2xsafety.traffic.sumo import _cell_load_cached, cell_load
@@ -67,7 +67,7 @@ def main() -> None:
             lambda: transient_queue(np.full(lam.size, 1.1 * mu), mu, tp.step_s), 1
         ),
     }
-    g = Gains.from_params(ControllerParams())
+    g = Gains.from_params(ConsensusParams())
     for n in (5, 20, 100):
         out["string_stability_s"][n] = best_of(
             lambda n=n: string_stability(g, n, "predecessor", 1.0), args.repeat

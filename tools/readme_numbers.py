@@ -65,7 +65,7 @@ def _brake(*sets: str) -> dict:
 def compute() -> dict[str, float]:
     """Every figure, by name (SI or a fraction; the snippets format them)."""
     from v2xsafety.control.consensus import Gains
-    from v2xsafety.control.params import ControllerParams
+    from v2xsafety.control.params import ConsensusParams
     from v2xsafety.control.string_stability import stability_report, string_stability
     from v2xsafety.experiments import case_scenario, simulate_platoon
     from v2xsafety.experiments.paper import reproduce
@@ -97,7 +97,7 @@ def compute() -> dict[str, float]:
     f["case2_sv2i_pitch_slip_rear"] = float(pitch.metrics["max_slip_rear"][0, 1])
     # stability: the README's Python line (continuous loop) and the CLI on case2
     f["stability_api_max_ratio"] = float(
-        string_stability(Gains.from_params(ControllerParams()), 5, theta=1.0).max_ratio
+        string_stability(Gains.from_params(ConsensusParams()), 5, theta=1.0).max_ratio
     )
     d = stability_report(case_scenario("case2"), 5)
     for key in ("base", "addon"):

@@ -22,6 +22,7 @@ receiving vehicle).
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 
@@ -447,6 +448,27 @@ def consensus_input(i, p, v, W, theta_i, cp, cv, cp0, cv0, dcp, dcv) -> float:
     return float(consensus_law(int(i), obs, W, float(theta_i), row))
 
 
+@functools.lru_cache(maxsize=512)
+def _known_stable(gains: Gains, topology: str, n: int, ts: float, h: float) -> bool:
+    """Whether the followers' loop is stable with and without the add-on (cached).
+
+    :func:`check_stability` runs ``scipy.linalg.expm`` and eigensolvers on matrices of a
+    few rows; with a multi-threaded BLAS each call kept its threads spinning for about
+    10 ms of CPU (measured: ``require_stable`` on Case 2, 11.6 ms CPU per call on the
+    shared 2-core machine, 0.5 ms with one BLAS thread), paid again by every
+    ``simulate_platoon`` call of a sweep, a search or a budget probe with the same
+    gains.  It is a pure function of the key, so nothing an output holds changes; a
+    failing key still runs the full check in :func:`require_stable` (which raises or
+    warns as before).
+    """
+    W = adjacency(n, topology)
+    return all(
+        check_stability(gains, W, ts, theta, warn=False, exogenous_lead=True,
+                        time_headway_s=h)["stable"]  # fmt: skip
+        for theta in (0.0, 1.0)
+    )
+
+
 def require_stable(
     consensus: ConsensusParams, controller: ControllerParams, n_vehicles: int
 ) -> None:
@@ -468,6 +490,10 @@ def require_stable(
         Vehicles of the platoon, the lead included.
     """
     gains = Gains.from_params(consensus)
+    key = (gains, controller.topology, int(n_vehicles), float(controller.sample_time_s),
+           float(controller.time_headway_s))  # fmt: skip
+    if _known_stable(*key):
+        return  # checked before: a stable loop neither raises nor warns
     W = adjacency(n_vehicles, controller.topology)
     for theta in (0.0, 1.0):
         st = check_stability(
