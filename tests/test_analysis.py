@@ -262,7 +262,7 @@ def test_zero_gains_error_names_the_controller_fields(scheme):
     assert ("consensus.delta_cp" in msg) == (scheme != "NC")
     assert "position gain K" not in msg
     if scheme == "NC":
-        with pytest.raises(InputError, match=r"controller\.cp \+ controller\.cp0"):
+        with pytest.raises(InputError, match=r"consensus\.cp \+ consensus\.cp0"):
             analytic_tune(sc, "NC", 0.1)
 
 

@@ -24,7 +24,7 @@ from v2xsafety.control.params import (
     DeprecatedKeyWarning,
 )
 from v2xsafety.errors import InputError
-from v2xsafety.scenario import Scenario, dump_scenario, load_scenario
+from v2xsafety.scenario import Scenario, dump_scenario, load_scenario, scenario_from_dict
 
 #: the paper's gains, neither the defaults' nor each other's values
 GAINS = {"cp": 0.12, "cv": 0.25, "cp0": 0.07, "cv0": 0.06, "delta_cp": 0.05,
@@ -276,3 +276,21 @@ def test_builtin_closed_forms_take_the_parts_data():
     cacc = load_scenario(None, ["controller.law=cacc"]).section_params("cacc")
     Jc, _ = L.BUILTIN["cacc"](cacc, ctx, None, W, 0.0)
     assert Jc[1, 1, O_U] == pytest.approx(1.0 - 0.02 / cacc.time_gap_s)  # T_s from ctx
+
+
+def test_the_legacy_storage_is_not_a_key():
+    """``legacy_gains`` holds gains given as ``ControllerParams(cp=...)``: no file or
+    override sets it, and nothing writes it."""
+    with pytest.raises(InputError, match=r"unknown key 'controller\.legacy_gains'"):
+        scenario_from_dict({"controller": {"legacy_gains": []}})
+    with pytest.raises(InputError, match=r"unknown key 'controller\.legacy_gains'"):
+        load_scenario(None, ["controller.legacy_gains=[]"])
+    assert "legacy_gains" not in dump_scenario(load_scenario(None))
+
+
+def test_a_user_law_cannot_take_a_registered_laws_section():
+    """[consensus] (and [acc], ...) belong to their law: a plugin naming its params after
+    one is refused instead of silently replacing the section."""
+    for cls in (ConsensusParams, get_law("acc").params):
+        with pytest.raises(InputError, match="needs a section name of its own"):
+            register_law("thief", _pd, params=cls, pack=lambda p, ctx: [0.0, 0.0, 1.0])

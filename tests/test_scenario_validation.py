@@ -28,8 +28,14 @@ def test_defaults_are_valid_and_round_trip(tmp_path):
 
 
 def test_every_field_has_unit_doc_and_range():
+    """Every field is a key declared with param(), but the ones a section names as not
+    keys (``[controller]``'s ``legacy_gains``: the gains given by their deprecated names,
+    which the scenario moves to ``[consensus]``; not settable from a file)."""
     for sec, cls in SECTION_TYPES.items():
         for f in fields(cls):
+            if f.name in getattr(cls, "NOT_KEYS", ()):
+                assert not f.metadata and not f.repr, f"{sec}.{f.name}"
+                continue
             assert f.metadata, f"{sec}.{f.name} is not declared with param()"
             assert f.metadata["doc"], f"{sec}.{f.name} has no description"
 

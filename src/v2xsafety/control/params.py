@@ -125,6 +125,9 @@ class ControllerParams(Params):
     """
 
     section: ClassVar[str] = "controller"
+    #: fields that are not keys of the section (no param(): not read from a file, not
+    #: written, not described)
+    NOT_KEYS: ClassVar[tuple[str, ...]] = ("legacy_gains",)
 
     law: str = param(
         "consensus",

@@ -162,7 +162,11 @@ def register_law(
         )
     if params is not None:
         sec = getattr(params, "section", "")
-        if not sec or sec in _BUILTIN_SECTIONS:
+        taken = {
+            law.params.section for key, law in _LAWS.items()
+            if law.params is not None and key != str(name).lower()
+        }  # fmt: skip
+        if not sec or sec in _BUILTIN_SECTIONS or sec in taken:
             raise InputError(
                 f"control law {name!r}: its params class needs a section name of its own, "
                 f"not {sec!r}"
