@@ -294,3 +294,16 @@ def test_a_user_law_cannot_take_a_registered_laws_section():
     for cls in (ConsensusParams, get_law("acc").params):
         with pytest.raises(InputError, match="needs a section name of its own"):
             register_law("thief", _pd, params=cls, pack=lambda p, ctx: [0.0, 0.0, 1.0])
+
+
+def test_require_stable_keeps_its_old_call():
+    from v2xsafety.control.consensus import require_stable
+
+    sc = load_scenario(None, ["consensus.cp=100", "consensus.cp0=100", "consensus.cv=0",
+                              "consensus.cv0=0"])  # fmt: skip
+    with pytest.raises(InputError, match="consensus.cp, cv, cp0"):
+        require_stable(sc.section_params("consensus"), sc.controller, 2)
+    with pytest.warns(DeprecationWarning, match="require_stable"):
+        with pytest.raises(InputError, match="unstable closed loop"):
+            require_stable(sc.controller, 2)
+    require_stable(ConsensusParams(), sc.controller, 2)  # the paper's gains: stable

@@ -470,7 +470,7 @@ def _known_stable(gains: Gains, topology: str, n: int, ts: float, h: float) -> b
 
 
 def require_stable(
-    consensus: ConsensusParams, controller: ControllerParams, n_vehicles: int
+    consensus: ConsensusParams, controller: ControllerParams, n_vehicles: int | None = None
 ) -> None:
     """Refuse a consensus controller whose followers' closed loop is unstable.
 
@@ -488,7 +488,18 @@ def require_stable(
         ``time_headway_s`` and ``allow_unstable``.
     n_vehicles : int
         Vehicles of the platoon, the lead included.
+
+    ``require_stable(controller, n_vehicles)``, the call before issue 22, still works
+    (the gains the ``[controller]`` section stands for), with a DeprecationWarning.
     """
+    if n_vehicles is None and isinstance(consensus, ControllerParams):
+        warnings.warn(
+            "require_stable(controller, n_vehicles) is deprecated (issue 22): call "
+            "require_stable(consensus, controller, n_vehicles) with the [consensus] section",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        consensus, controller, n_vehicles = consensus.gains_section(), consensus, controller
     gains = Gains.from_params(consensus)
     key = (gains, controller.topology, int(n_vehicles), float(controller.sample_time_s),
            float(controller.time_headway_s))  # fmt: skip
