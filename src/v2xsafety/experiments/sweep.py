@@ -466,7 +466,8 @@ def run_sweep(
     if not schemes:
         raise InputError("schemes is empty: give at least one delivery model")
     keys = [k for a in axes for k in a.keys]
-    if len({canonical_key(k.split("[")[0]) + k[len(k.split("[")[0]):] for k in keys}) != len(keys):
+    named = {canonical_key(k.partition("[")[0]) + "".join(k.partition("[")[1:]) for k in keys}
+    if len(named) != len(keys):  # a deprecated alias names its key now (controller.cp)
         raise InputError("two sweep axes name the same key")
     from v2xsafety.cost import check_sweep_jobs
 
