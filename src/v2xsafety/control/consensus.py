@@ -22,6 +22,7 @@ receiving vehicle).
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 
@@ -29,7 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from v2xsafety.constants import G
-from v2xsafety.control.params import ControllerParams
+from v2xsafety.control.params import ConsensusParams, ControllerParams
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -56,8 +57,9 @@ __all__ = [
 class Gains:
     """Controller gains in SI units (position gains in 1/s^2, velocity gains in 1/s).
 
-    Built from :class:`ControllerParams` with :meth:`from_params`, which applies
-    ``gain_unit`` ("g": the paper's numbers are per g and multiplied by 9.81).
+    Built from the ``[consensus]`` section (:class:`ConsensusParams`) with
+    :meth:`from_params`, which applies ``gain_unit`` ("g": the paper's numbers are per g
+    and multiplied by 9.81).
     """
 
     cp: float
@@ -68,8 +70,12 @@ class Gains:
     delta_cv: float
 
     @classmethod
-    def from_params(cls, p: ControllerParams) -> Gains:
-        """The SI gains of ``[controller]`` (:meth:`ControllerParams.si_gains`)."""
+    def from_params(cls, p: ConsensusParams) -> Gains:
+        """The SI gains of ``[consensus]`` (:meth:`ConsensusParams.si_gains`).
+
+        A :class:`ControllerParams` (the section that held the gains before issue 22)
+        gives the gains it stands for, with a DeprecationWarning.
+        """
         return cls(*p.si_gains())
 
 
@@ -442,7 +448,30 @@ def consensus_input(i, p, v, W, theta_i, cp, cv, cp0, cv0, dcp, dcv) -> float:
     return float(consensus_law(int(i), obs, W, float(theta_i), row))
 
 
-def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
+@functools.lru_cache(maxsize=512)
+def _known_stable(gains: Gains, topology: str, n: int, ts: float, h: float) -> bool:
+    """Whether the followers' loop is stable with and without the add-on (cached).
+
+    :func:`check_stability` runs ``scipy.linalg.expm`` and eigensolvers on matrices of a
+    few rows; with a multi-threaded BLAS each call kept its threads spinning for about
+    10 ms of CPU (measured: ``require_stable`` on Case 2, 11.6 ms CPU per call on the
+    shared 2-core machine, 0.5 ms with one BLAS thread), paid again by every
+    ``simulate_platoon`` call of a sweep, a search or a budget probe with the same
+    gains.  It is a pure function of the key, so nothing an output holds changes; a
+    failing key still runs the full check in :func:`require_stable` (which raises or
+    warns as before).
+    """
+    W = adjacency(n, topology)
+    return all(
+        check_stability(gains, W, ts, theta, warn=False, exogenous_lead=True,
+                        time_headway_s=h)["stable"]  # fmt: skip
+        for theta in (0.0, 1.0)
+    )
+
+
+def require_stable(
+    consensus: ConsensusParams, controller: ControllerParams, n_vehicles: int | None = None
+) -> None:
     """Refuse a consensus controller whose followers' closed loop is unstable.
 
     Checks :func:`check_stability` (lead exogenous, the scenario's time headway) without
@@ -452,12 +481,30 @@ def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
 
     Parameters
     ----------
+    consensus : ConsensusParams
+        The law's gains, ``[consensus]``.
     controller : ControllerParams
-        The ``[controller]`` section.
+        The engine's settings ``[controller]``: ``topology``, ``sample_time_s``,
+        ``time_headway_s`` and ``allow_unstable``.
     n_vehicles : int
         Vehicles of the platoon, the lead included.
+
+    ``require_stable(controller, n_vehicles)``, the call before issue 22, still works
+    (the gains the ``[controller]`` section stands for), with a DeprecationWarning.
     """
-    gains = Gains.from_params(controller)
+    if n_vehicles is None and isinstance(consensus, ControllerParams):
+        warnings.warn(
+            "require_stable(controller, n_vehicles) is deprecated (issue 22): call "
+            "require_stable(consensus, controller, n_vehicles) with the [consensus] section",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        consensus, controller, n_vehicles = consensus.gains_section(), consensus, controller
+    gains = Gains.from_params(consensus)
+    key = (gains, controller.topology, int(n_vehicles), float(controller.sample_time_s),
+           float(controller.time_headway_s))  # fmt: skip
+    if _known_stable(*key):
+        return  # checked before: a stable loop neither raises nor warns
     W = adjacency(n_vehicles, controller.topology)
     for theta in (0.0, 1.0):
         st = check_stability(
@@ -466,7 +513,7 @@ def require_stable(controller: ControllerParams, n_vehicles: int) -> None:
         )  # fmt: skip
         if not st["stable"] and not controller.allow_unstable:
             raise InputError(
-                "controller.cp, cv, cp0, cv0, delta_cp, delta_cv give an unstable closed loop "
+                "consensus.cp, cv, cp0, cv0, delta_cp, delta_cv give an unstable closed loop "
                 f"{'with' if theta else 'without'} the add-on: max Re(eig) = "
                 f"{st['max_real_eig_per_s'] + 0.0:.4g} 1/s, spectral radius of the loop "
                 f"sampled at controller.sample_time_s = {st['sampled_spectral_radius']:.4g} "
