@@ -100,6 +100,13 @@ SLOW: dict[str, str] = {
 }
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """``V2X_COMPILE_LOG=DIR``: record every numba compilation per test (tests/_compile_log.py)."""
+    from tests import _compile_log
+
+    _compile_log.register(config)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark the tests of :data:`SLOW` as ``slow`` (see the module docstring)."""
     slow = pytest.mark.slow
