@@ -56,7 +56,7 @@ def _trivial_engine():
             st[cv + j] = nv if live[j] else v
 
     step_c = engine.block_step_cfunc(kinematic_step, cache=False)
-    kernel = engine._make_kernel(engine._make_simulate(builtin_law, cache=False))
+    kernel = engine.make_kernel(builtin_law, cache=False)
     steps = [0]
 
     def run_kernel(state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,

@@ -1,0 +1,149 @@
+"""The engine's batch: the Python side of the kernel (:func:`run_kernel`), which packs
+the arrays, picks the kernel of the law and shares the blocks out over threads.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
+import numpy as np
+from numba import njit
+
+from v2xsafety.control.laws._dispatch import builtin_law
+from v2xsafety.experiments.engine.callback import _step_address
+from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
+from v2xsafety.experiments.engine.loop import make_kernel
+from v2xsafety.vehicle import kernels as vk
+from v2xsafety.vehicle.kernels import BS
+
+__all__ = ["init_rows", "run_kernel"]
+
+
+@njit(cache=True)
+def init_rows(state, v0, x0, vp, vrow):
+    """Every vehicle row r rolling freely at speed ``v0[r]`` [m/s] from ``x0[r]`` [m].
+
+    Row r is vehicle ``r % N`` of its scenario, whose parameters are ``vp[vrow[r % N]]``.
+    """
+    n = vrow.shape[0]
+    for r in range(state.shape[0]):
+        vk.init_state_row(state, r, v0[r], vp, vrow[r % n])
+        state[r, vk.S_X] = x0[r]
+
+
+#: The kernel of the built-in laws (one kernel, the law chosen by its code in each run's
+#: law row: :func:`v2xsafety.control.laws._dispatch.builtin_law`), in numba's cache.
+_kernel_builtin = make_kernel(builtin_law, cache=True)
+
+
+def _run_blocks(kernel, n_blocks, args):
+    """``kernel`` over the blocks, on ``numba.get_num_threads()`` threads: contiguous,
+    equal ranges of blocks (as a static prange schedules them); a block's result does not
+    depend on its thread."""
+    n_thr = max(1, min(numba.get_num_threads(), n_blocks))
+    if n_thr == 1:
+        kernel(0, n_blocks, *args)
+        return
+    edges = [n_blocks * t // n_thr for t in range(n_thr + 1)]
+    with ThreadPoolExecutor(n_thr) as pool:
+        jobs = [pool.submit(kernel, edges[t], edges[t + 1], *args) for t in range(n_thr)]
+        for job in jobs:
+            job.result()
+
+
+_user_kernels: dict[int, tuple[object, object]] = {}
+
+
+def _user_kernel(law_kernel):
+    """The (memoised) batch kernel of a user law; the law is kept alive beside it."""
+    k = _user_kernels.get(id(law_kernel))
+    if k is None:
+        k = (law_kernel, make_kernel(law_kernel, cache=False))
+        _user_kernels[id(law_kernel)] = k
+    return k[1]
+
+
+def run_kernel(
+    state: np.ndarray,
+    vp: np.ndarray,
+    vrow: np.ndarray,
+    lengths: np.ndarray,
+    timing: np.ndarray,
+    danger_k: np.ndarray,
+    W: np.ndarray,
+    law_rows: np.ndarray,
+    cfg: np.ndarray,
+    lead_t: np.ndarray,
+    lead_v: np.ndarray,
+    seed: int,
+    scen_ids: np.ndarray,
+    n_trace: int,
+    law_kernel=None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run the batched platoon kernel (arrays in, arrays out); see :func:`simulate_platoon`.
+
+    Parameters
+    ----------
+    state : ndarray (B*N, NS)
+        One row per vehicle, scenario-major (:mod:`v2xsafety.vehicle.kernels`).
+    vp : ndarray (U, NP)
+        One parameter row per distinct vehicle; ``vrow`` (N,) the row of each vehicle.
+    lengths : ndarray (N,)
+        Body lengths [m] (bumper gaps: CG to CG minus half of both lengths).
+    timing : ndarray of int64 (B, N, 2)
+        Per run and vehicle the controller step at which it is informed (starts to act)
+        and the step from which its add-on is on (theta = 1, the warning's reception;
+        a huge value if never).
+    danger_k : ndarray of int64 (B,)
+        Controller step of the danger.
+    W : ndarray (N, N)
+        Neighbour graph.
+    law_rows : ndarray (B, L)
+        Each run's packed law row (so one batch can sweep a law's parameters).
+    cfg : ndarray (NCFG,)
+        The configuration row, fields :data:`CFG`.
+    lead_t, lead_v : ndarray (K,)
+        The lead's program (:class:`v2xsafety.scenario.lead.LeadProgram`).
+    seed : int
+        Seed of the acceleration noise.
+    scen_ids : ndarray of int64 (B,)
+        Monte Carlo indices of the runs.
+    n_trace : int
+        Trace the first ``n_trace`` runs.
+    law_kernel : numba dispatcher, optional
+        A user law's kernel; None runs the built-in law coded in ``law_rows[:, 0]``.
+
+    Returns
+    -------
+    metrics : ndarray (B, N, len(KERNEL_METRICS))
+    trace : ndarray (n_trace, N, samples, NCH)
+    """
+    nb, n = timing.shape[0], timing.shape[1]
+    n_ctrl, substeps, every = int(cfg[C_NCTRL]), int(cfg[C_SUB]), int(cfg[C_EVERY])
+    n_samples = (n_ctrl * substeps) // every + 1
+    trace = np.full((max(n_trace, 1), n, n_samples if n_trace > 0 else 1, NCH), np.nan)
+    out = np.zeros((nb, n, NM))
+    args = (
+        state,
+        vp,
+        np.ascontiguousarray(vrow, dtype=np.int64),
+        np.ascontiguousarray(lengths, dtype=np.float64),
+        np.ascontiguousarray(timing, dtype=np.int64),
+        np.ascontiguousarray(danger_k, dtype=np.int64),
+        W,
+        np.ascontiguousarray(law_rows, dtype=np.float64),
+        np.ascontiguousarray(cfg, dtype=np.float64),
+        np.ascontiguousarray(lead_t, dtype=np.float64),
+        np.ascontiguousarray(lead_v, dtype=np.float64),
+        np.uint64(seed),
+        scen_ids,
+        trace,
+        int(n_trace),
+        out,
+        np.int64(_step_address()),
+    )
+    n_blocks = (nb + BS - 1) // BS
+    kernel = _kernel_builtin if law_kernel is None else _user_kernel(law_kernel)
+    _run_blocks(kernel, n_blocks, args)
+    return out, trace

@@ -1,0 +1,133 @@
+"""The engine's glue to compiled code: views without reference counts, and the vehicle's
+block step behind a C function pointer.
+
+* :func:`_row` and :func:`_plane` are ``a[i]`` of a C array as a view that carries no
+  reference count (numba's views increment and decrement their parent's count
+  atomically, several times the engine's own work per lane).
+* :func:`block_step_cfunc` compiles a block step (the signature of
+  :func:`v2xsafety.vehicle.kernels.step_block`) as a C callback, and :func:`_call_step`
+  calls it through its address from inside a kernel: the engine's compiled code holds no
+  copy of the vehicle step, so a user's plugin law compiles only the engine's loop.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+from llvmlite import ir
+from numba import carray, cfunc, njit, types
+from numba.extending import intrinsic
+
+from v2xsafety.vehicle import kernels as vk
+from v2xsafety.vehicle.kernels import BS, NPL, step_block
+
+__all__ = ["block_step_cfunc"]
+
+
+@intrinsic
+def _sub_ptr(typingctx, arr, i):
+    """Pointer to ``arr[i]`` of a C-contiguous array (its first element)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C" and arr.ndim >= 2):
+        return None
+    if not isinstance(i, types.Integer):
+        return None
+    sig = types.CPointer(arr.dtype)(arr, i)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        size = context.get_constant(types.intp, 1)
+        for d in range(1, signature.args[0].ndim):
+            size = builder.mul(size, builder.extract_value(ary.shape, d))
+        return builder.gep(ary.data, [builder.mul(args[1], size)])
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _row(a, i):
+    """``a[i]`` of a 2-D C array as a view without a reference count (numba's views
+    increment and decrement the parent's count atomically, several times the cost of the
+    engine's own work per lane); only for immediate use while ``a`` is alive."""
+    return carray(_sub_ptr(a, i), (a.shape[1],))
+
+
+@njit(cache=True, inline="always")
+def _plane(a, i):
+    """``a[i]`` of a 3-D C array as a 2-D view without a reference count (see _row)."""
+    return carray(_sub_ptr(a, i), (a.shape[1], a.shape[2]))
+
+
+# The block step behind a C function pointer: the engine calls it through its address
+# (an argument of the kernel), so the engine's compiled code holds no copy of the vehicle
+# step (numba would link the step's IR into every caller and optimise it there again) and
+# the engine's cache entries do not depend on the vehicle kernel's source.
+_STEP_C_SIG = types.void(
+    types.voidptr, types.voidptr, types.voidptr, types.intp, types.intp, types.voidptr,
+    types.voidptr, types.float64, types.voidptr,
+)  # fmt: skip
+
+
+_STEP_C_SRC = """
+def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, dt, live):
+    step(carray(st, (NSL,), float64), carray(pl, (NPLL,), float64),
+         carray(vp, (n_vp, n_cols), float64), carray(krow, (BS,), int64),
+         carray(a_req, (BS,), float64), dt, carray(live, (BS,), bool_))
+"""
+
+
+def block_step_cfunc(step, cache=True):
+    """``step`` (a block step with the signature of ``step_block``) as a C callback
+    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, dt, live*)`` for the engine.
+
+    The callback is compiled as if it were written in ``step``'s own source file, so
+    numba keys its cache entry on that file (a change of the vehicle kernel recompiles
+    it; numba checks only the file a function is written in).
+    """
+    ns = {"__name__": step.py_func.__module__, "step": step, "carray": carray,
+          "float64": np.float64, "int64": np.int64, "bool_": np.bool_, "NSL": vk.NS * BS,
+          "NPLL": NPL * BS, "BS": BS}  # fmt: skip
+    exec(compile(_STEP_C_SRC, inspect.getfile(step.py_func), "exec"), ns)
+    return cfunc(_STEP_C_SIG, cache=cache)(ns["_step_c"])
+
+
+@intrinsic
+def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live):
+    """Call the block step at address ``addr`` (:func:`block_step_cfunc`) on these arrays."""
+    if not isinstance(addr, types.Integer):
+        return None
+    sig = types.void(addr, st, pl, vp, krow, a_req, dt, live)
+
+    def codegen(context, builder, signature, args):
+        a = signature.args
+        vp_ = context.make_array(a[3])(context, builder, args[3])
+        i8p = ir.IntType(8).as_pointer()
+        i64 = ir.IntType(64)
+
+        def ptr(k):
+            ary = context.make_array(a[k])(context, builder, args[k])
+            return builder.bitcast(ary.data, i8p)
+
+        fnty = ir.FunctionType(
+            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, ir.DoubleType(), i8p]
+        )
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        dt_ = context.cast(builder, args[6], a[6], types.float64)
+        builder.call(
+            fn,
+            [ptr(1), ptr(2), builder.bitcast(vp_.data, i8p), builder.extract_value(vp_.shape, 0),
+             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), dt_, ptr(7)],
+        )  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_step_c_cache: list = []
+
+
+def _step_address() -> int:
+    """Address of the package's block step as a C callback (compiled or loaded once)."""
+    if not _step_c_cache:
+        _step_c_cache.append(block_step_cfunc(step_block))
+    return _step_c_cache[0].address
