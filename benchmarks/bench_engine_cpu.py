@@ -14,10 +14,10 @@ parallel speed-up is the rate of ``--threads 2`` over that of ``--wall`` (on an 
 machine).
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
-a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane) in an engine compiled for
-it (uncached, about 10 CPU-s), so the rate is that of the engine's own loops (controller,
-contact test, per-step metrics, bookkeeping); it also prints the engine's cost per
-scenario-step (all vehicles of one scenario advanced by one dt) [ns].
+a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback the
+engine's cached kernel calls as it calls the vehicle's, so the rate is that of the
+engine's own loops (controller, contact test, per-step metrics, bookkeeping); it also
+prints the engine's cost per scenario-step (all vehicles of one scenario advanced by one dt) [ns].
 """
 
 from __future__ import annotations
@@ -56,7 +56,6 @@ def _trivial_engine():
             st[cv + j] = nv if live[j] else v
 
     step_c = engine.block_step_cfunc(kinematic_step, cache=False)
-    kernel = engine.make_kernel(builtin_law, cache=False)
     steps = [0]
 
     def run_kernel(state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
@@ -67,9 +66,11 @@ def _trivial_engine():
             np.ascontiguousarray(a, np.float64) for a in (lengths, law_rows, cfg, lead_t, lead_v)
         ]
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
+        W = np.ascontiguousarray(W, np.float64)
         args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
-                np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address))  # fmt: skip
-        engine._run_blocks(kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
+                np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address),
+                np.int64(engine._law_address(law_kernel or builtin_law)))  # fmt: skip
+        engine._run_blocks(engine.kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
         horizon = cfg[engine.C_NCTRL] * cfg[engine.C_SUB] * cfg[engine.C_DT]

@@ -21,11 +21,11 @@ The package, one concern a module (every name importable from here):
 
 * :mod:`.layout`: the metric columns, trace channels and configuration row (``M_*``,
   ``C_*``) the kernel and its Python shell share;
-* :mod:`.callback`: the vehicle's block step as a C callback, and views without
-  reference counts;
+* :mod:`.callback`: the vehicle's block step and the control law as C callbacks, and
+  views without reference counts;
 * :mod:`.lanes`: the steps on a block's lanes (the contact test, the per-step metrics,
   impacts, trace samples, a lane's end, set-up and final metrics);
-* :mod:`.loop`: the time loop, compiled around a control law (:func:`make_kernel`);
+* :mod:`.loop`: the time loop (:func:`kernel`), one cached kernel for every law;
 * :mod:`.batch`: the batch's Python side (:func:`run_kernel`): arrays in, the blocks
   shared out over threads, arrays out.
 
@@ -62,18 +62,19 @@ Semantics (docs/assumptions.md, "Controller and scenario"):
 from __future__ import annotations
 
 from v2xsafety.experiments.engine.batch import (  # noqa: F401  (re-exported)
-    _kernel_builtin,
     _run_blocks,
-    _user_kernel,
     init_rows,
     run_kernel,
 )
 from v2xsafety.experiments.engine.callback import (  # noqa: F401  (re-exported)
+    _call_law,
     _call_step,
+    _law_address,
     _plane,
     _row,
     _step_address,
     block_step_cfunc,
+    law_cfunc,
 )
 from v2xsafety.experiments.engine.lanes import limit_request  # noqa: F401
 from v2xsafety.experiments.engine.layout import (  # noqa: F401  (re-exported)
@@ -124,7 +125,7 @@ from v2xsafety.experiments.engine.layout import (  # noqa: F401  (re-exported)
     SLIP_MIN_SPEED,
     TRACE_CHANNELS,
 )
-from v2xsafety.experiments.engine.loop import make_kernel  # noqa: F401
+from v2xsafety.experiments.engine.loop import kernel  # noqa: F401
 
 # The vehicle kernel's block step, imported by the engine in one place (issue 20): BS
 # lanes per block, NPL scalar parameter columns per lane, lane_params, init_lanes,
@@ -139,7 +140,8 @@ __all__ = [
     "init_rows",
     "run_kernel",
     "limit_request",
-    "make_kernel",
+    "kernel",
     "block_step_cfunc",
+    "law_cfunc",
     "CFG",
 ]

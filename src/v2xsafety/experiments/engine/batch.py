@@ -1,5 +1,6 @@
 """The engine's batch: the Python side of the kernel (:func:`run_kernel`), which packs
-the arrays, picks the kernel of the law and shares the blocks out over threads.
+the arrays, takes the addresses of the law's and the vehicle step's C callbacks and
+shares the blocks out over threads.
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.control.laws._dispatch import builtin_law
-from v2xsafety.experiments.engine.callback import _step_address
+from v2xsafety.experiments.engine.callback import _law_address, _step_address
 from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
-from v2xsafety.experiments.engine.loop import make_kernel
+from v2xsafety.experiments.engine.loop import kernel
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.kernels import BS
 
@@ -32,11 +33,6 @@ def init_rows(state, v0, x0, vp, vrow):
         state[r, vk.S_X] = x0[r]
 
 
-#: The kernel of the built-in laws (one kernel, the law chosen by its code in each run's
-#: law row: :func:`v2xsafety.control.laws._dispatch.builtin_law`), in numba's cache.
-_kernel_builtin = make_kernel(builtin_law, cache=True)
-
-
 def _run_blocks(kernel, n_blocks, args):
     """``kernel`` over the blocks, on ``numba.get_num_threads()`` threads: contiguous,
     equal ranges of blocks (as a static prange schedules them); a block's result does not
@@ -50,18 +46,6 @@ def _run_blocks(kernel, n_blocks, args):
         jobs = [pool.submit(kernel, edges[t], edges[t + 1], *args) for t in range(n_thr)]
         for job in jobs:
             job.result()
-
-
-_user_kernels: dict[int, tuple[object, object]] = {}
-
-
-def _user_kernel(law_kernel):
-    """The (memoised) batch kernel of a user law; the law is kept alive beside it."""
-    k = _user_kernels.get(id(law_kernel))
-    if k is None:
-        k = (law_kernel, make_kernel(law_kernel, cache=False))
-        _user_kernels[id(law_kernel)] = k
-    return k[1]
 
 
 def run_kernel(
@@ -113,6 +97,8 @@ def run_kernel(
         Trace the first ``n_trace`` runs.
     law_kernel : numba dispatcher, optional
         A user law's kernel; None runs the built-in law coded in ``law_rows[:, 0]``.
+        Either is called through its C callback (:func:`.callback.law_cfunc`, compiled
+        once per process for a user's law), by the one cached :func:`.loop.kernel`.
 
     Returns
     -------
@@ -131,7 +117,7 @@ def run_kernel(
         np.ascontiguousarray(lengths, dtype=np.float64),
         np.ascontiguousarray(timing, dtype=np.int64),
         np.ascontiguousarray(danger_k, dtype=np.int64),
-        W,
+        np.ascontiguousarray(W, dtype=np.float64),
         np.ascontiguousarray(law_rows, dtype=np.float64),
         np.ascontiguousarray(cfg, dtype=np.float64),
         np.ascontiguousarray(lead_t, dtype=np.float64),
@@ -142,8 +128,8 @@ def run_kernel(
         int(n_trace),
         out,
         np.int64(_step_address()),
+        np.int64(_law_address(builtin_law if law_kernel is None else law_kernel)),
     )
     n_blocks = (nb + BS - 1) // BS
-    kernel = _kernel_builtin if law_kernel is None else _user_kernel(law_kernel)
     _run_blocks(kernel, n_blocks, args)
     return out, trace

@@ -19,10 +19,11 @@ from llvmlite import ir
 from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
+from v2xsafety.control.laws._dispatch import builtin_law
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.kernels import BS, NPL, step_block
 
-__all__ = ["block_step_cfunc"]
+__all__ = ["block_step_cfunc", "law_cfunc"]
 
 
 @intrinsic
@@ -131,3 +132,76 @@ def _step_address() -> int:
     if not _step_c_cache:
         _step_c_cache.append(block_step_cfunc(step_block))
     return _step_c_cache[0].address
+
+
+# The control law behind a C function pointer, as the block step: the engine's kernel is
+# the same for every law (one cached kernel; a user's law compiles only its callback).
+_LAW_C_SIG = types.float64(
+    types.intp, types.voidptr, types.intp, types.intp, types.voidptr, types.float64,
+    types.voidptr, types.intp,
+)  # fmt: skip
+
+_LAW_C_SRC = """
+def _law_c(i, obs, n, n_obs, w, theta_i, row, n_row):
+    return law(i, carray(obs, (n, n_obs), float64), carray(w, (n, n), float64), theta_i,
+               carray(row, (n_row,), float64))
+"""
+
+
+def law_cfunc(law, cache=False):
+    """The control law ``law`` (a numba kernel ``law(i, obs, W, theta_i, row) -> u``,
+    :mod:`v2xsafety.control.laws.base`) as a C callback
+    ``(i, obs*, N, N_OBS, W*, theta_i, row*, len(row)) -> u`` for the engine.
+
+    With ``cache`` (the package's built-in laws) it is compiled as if written in the
+    law's own source file, so numba keys its cache entry on that file; a user's law is
+    compiled once per process.
+    """
+    ns = {"__name__": law.py_func.__module__, "law": law, "carray": carray,
+          "float64": np.float64}  # fmt: skip
+    where = inspect.getfile(law.py_func) if cache else "<v2xsafety law callback>"
+    exec(compile(_LAW_C_SRC, where, "exec"), ns)
+    return cfunc(_LAW_C_SIG, cache=cache)(ns["_law_c"])
+
+
+@intrinsic
+def _call_law(typingctx, addr, i, obs, w, theta_i, row):
+    """The law at address ``addr`` (:func:`law_cfunc`): ``law(i, obs, W, theta_i, row)``."""
+    if not (isinstance(addr, types.Integer) and isinstance(i, types.Integer)):
+        return None
+    sig = types.float64(addr, i, obs, w, theta_i, row)
+
+    def codegen(context, builder, signature, args):
+        a = signature.args
+        i8p = ir.IntType(8).as_pointer()
+        i64 = ir.IntType(64)
+        obs_ = context.make_array(a[2])(context, builder, args[2])
+        w_ = context.make_array(a[3])(context, builder, args[3])
+        row_ = context.make_array(a[5])(context, builder, args[5])
+        fnty = ir.FunctionType(
+            ir.DoubleType(), [i64, i8p, i64, i64, i8p, ir.DoubleType(), i8p, i64]
+        )
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(
+            fn,
+            [context.cast(builder, args[1], a[1], types.intp),
+             builder.bitcast(obs_.data, i8p), builder.extract_value(obs_.shape, 0),
+             builder.extract_value(obs_.shape, 1), builder.bitcast(w_.data, i8p),
+             context.cast(builder, args[4], a[4], types.float64),
+             builder.bitcast(row_.data, i8p), builder.extract_value(row_.shape, 0)],
+        )  # fmt: skip
+
+    return sig, codegen
+
+
+_law_c_cache: dict[int, tuple[object, object]] = {}
+
+
+def _law_address(law) -> int:
+    """Address of ``law``'s C callback, compiled (or, for the built-in laws, loaded from
+    numba's cache) once per process; the law is kept alive beside it."""
+    c = _law_c_cache.get(id(law))
+    if c is None:
+        c = (law, law_cfunc(law, cache=law is builtin_law))
+        _law_c_cache[id(law)] = c
+    return c[1].address
