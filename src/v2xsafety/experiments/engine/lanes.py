@@ -27,9 +27,17 @@ from v2xsafety.control.spacing import spacing_errors
 from v2xsafety.experiments.engine.layout import (
     _PENDING_OVERLAP_M,
     _STOP_SPEED,
-    M_ABS,
-    M_COLL,
-    M_DECEL,
+    A_ABS,
+    A_COLL,
+    A_DECEL,
+    A_MINGAP,
+    A_SLIPF,
+    A_SLIPR,
+    A_TCOLL,
+    A_TCROSS,
+    A_VIMP,
+    ACC_COLS,
+    ACC_START,
     M_DELAY,
     M_DVIMP,
     M_FINGAP,
@@ -37,14 +45,11 @@ from v2xsafety.experiments.engine.layout import (
     M_NIMP,
     M_REQ,
     M_SDIST,
-    M_SLIPF,
-    M_SLIPR,
     M_STOPPED,
     M_TBRAKE,
-    M_TCOLL,
-    M_TCROSS,
     M_TSTOP,
-    M_VIMP,
+    NACC,
+    NCH,
     SLIP_MIN_SPEED,
 )
 from v2xsafety.rng import STREAM_NOISE, key
@@ -53,6 +58,16 @@ from v2xsafety.vehicle.contact import resolve_contacts_lane
 from v2xsafety.vehicle.kernels import BS, init_lanes, lane_params
 
 __all__ = ["limit_request"]
+
+_ACC_COL = np.array(ACC_COLS, dtype=np.int64)
+_ACC_START = np.array(ACC_START)
+#: the state field of each trace channel, -1 for the channels that are not one
+#: (requested_accel_mps2, theta, full_braking)
+_TRACE_FIELD = np.array(
+    [vk.S_X, vk.S_V, vk.S_A, -1, vk.S_KAPPA_F, vk.S_KAPPA_R, vk.S_OMEGA_F, vk.S_OMEGA_R,
+     vk.S_TB_F, vk.S_TB_R, vk.S_ABS_F, vk.S_ABS_R, -1, -1, vk.S_FZ_F, vk.S_FZ_R, vk.S_PITCH],
+    dtype=np.int64,
+)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -79,24 +94,15 @@ def _write_trace(trace, b, s, st, j, n, u_ctrl, theta):
     """Trace sample ``s`` of run ``b`` from lane ``j`` of its block (every vehicle)."""
     for i in range(n):
         row = st[i]
-        trace[b, i, s, 0] = row[vk.S_X * BS + j]
-        trace[b, i, s, 1] = row[vk.S_V * BS + j]
-        trace[b, i, s, 2] = row[vk.S_A * BS + j]
+        tr = trace[b, i, s]
+        for c in range(NCH):
+            f = _TRACE_FIELD[c]
+            if f >= 0:
+                tr[c] = row[f * BS + j]
         full = u_ctrl[i, j] <= vk.FULL_BRAKE_MPS2  # as the vehicle kernel reads a_req
-        trace[b, i, s, 3] = np.nan if full else u_ctrl[i, j]
-        trace[b, i, s, 4] = row[vk.S_KAPPA_F * BS + j]
-        trace[b, i, s, 5] = row[vk.S_KAPPA_R * BS + j]
-        trace[b, i, s, 6] = row[vk.S_OMEGA_F * BS + j]
-        trace[b, i, s, 7] = row[vk.S_OMEGA_R * BS + j]
-        trace[b, i, s, 8] = row[vk.S_TB_F * BS + j]
-        trace[b, i, s, 9] = row[vk.S_TB_R * BS + j]
-        trace[b, i, s, 10] = row[vk.S_ABS_F * BS + j]
-        trace[b, i, s, 11] = row[vk.S_ABS_R * BS + j]
-        trace[b, i, s, 12] = theta[i, j]
-        trace[b, i, s, 13] = 1.0 if full else 0.0
-        trace[b, i, s, 14] = row[vk.S_FZ_F * BS + j]
-        trace[b, i, s, 15] = row[vk.S_FZ_R * BS + j]
-        trace[b, i, s, 16] = row[vk.S_PITCH * BS + j]
+        tr[3] = np.nan if full else u_ctrl[i, j]
+        tr[12] = theta[i, j]
+        tr[13] = 1.0 if full else 0.0
 
 
 @njit(cache=True, inline="always")
@@ -150,12 +156,17 @@ def load_block(st, pl, krow, state, vp, vrow, b0, nl):
 
 
 @njit(cache=True)
-def start_lanes(live, traced, t_lead0, keys, out, b0, nl, n_trace, lead_start, danger_k,
-                ts, seed, scen_ids):  # fmt: skip
+def start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace, lead_start,
+                danger_k, ts, seed, scen_ids):  # fmt: skip
     """Mark lanes ``0 .. nl - 1`` live (and traced when their run is among the first
-    ``n_trace``), set each lane's lead clock origin [s], noise keys and the metrics that
-    start at NaN or 0; returns the number of traced lanes."""
+    ``n_trace``), set each lane's lead clock origin [s], noise keys, the metrics that
+    start at NaN or 0, and the accumulators ``acc`` (NACC, N, BS) at their start values;
+    returns the number of traced lanes."""
     n = keys.shape[0]
+    for q in range(NACC):
+        for i in range(n):
+            for j in range(BS):
+                acc[q, i, j] = _ACC_START[q]
     n_traced = 0
     for j in range(nl):
         live[j] = True
@@ -189,8 +200,7 @@ def count_contacts(st, live, n, gap_len):
 
 
 @njit(cache=True, inline="always")
-def accumulate_metrics(st, live, n, gap_len, dt, tt, m_slipf, m_slipr, m_decel, m_abs,
-                       m_mingap, m_tcross):  # fmt: skip
+def accumulate_metrics(st, live, n, gap_len, dt, tt, acc):
     """The per-step metrics of every live lane at time ``tt`` [s], one select loop over
     the lanes per accumulator: the largest slips (above ``SLIP_MIN_SPEED``) and
     deceleration, the time with an ABS active, the least bumper gap and the first time
@@ -199,33 +209,32 @@ def accumulate_metrics(st, live, n, gap_len, dt, tt, m_slipf, m_slipr, m_decel, 
         for j in range(BS):
             kf = abs(st[i, vk.S_KAPPA_F * BS + j])
             upd = live[j] & (st[i, vk.S_V * BS + j] >= SLIP_MIN_SPEED)
-            m_slipf[i, j] = kf if upd & (kf > m_slipf[i, j]) else m_slipf[i, j]
+            acc[A_SLIPF, i, j] = kf if upd & (kf > acc[A_SLIPF, i, j]) else acc[A_SLIPF, i, j]
         for j in range(BS):
             kr = abs(st[i, vk.S_KAPPA_R * BS + j])
             upd = live[j] & (st[i, vk.S_V * BS + j] >= SLIP_MIN_SPEED)
-            m_slipr[i, j] = kr if upd & (kr > m_slipr[i, j]) else m_slipr[i, j]
+            acc[A_SLIPR, i, j] = kr if upd & (kr > acc[A_SLIPR, i, j]) else acc[A_SLIPR, i, j]
         for j in range(BS):
             dec = -st[i, vk.S_A * BS + j]
-            m_decel[i, j] = dec if live[j] & (dec > m_decel[i, j]) else m_decel[i, j]
+            acc[A_DECEL, i, j] = dec if live[j] & (dec > acc[A_DECEL, i, j]) else acc[A_DECEL, i, j]
         for j in range(BS):
             on = (st[i, vk.S_ABS_F * BS + j] != 0.0) | (st[i, vk.S_ABS_R * BS + j] != 0.0)
-            m_abs[i, j] = m_abs[i, j] + dt if live[j] & on else m_abs[i, j]
+            acc[A_ABS, i, j] = acc[A_ABS, i, j] + dt if live[j] & on else acc[A_ABS, i, j]
     for i in range(1, n):
         gl = gap_len[i]
         for j in range(BS):
             gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gl
-            low = live[j] & (gap < m_mingap[i, j])
-            m_mingap[i, j] = gap if low else m_mingap[i, j]
+            low = live[j] & (gap < acc[A_MINGAP, i, j])
+            acc[A_MINGAP, i, j] = gap if low else acc[A_MINGAP, i, j]
         for j in range(BS):
             gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gl
-            cross = live[j] & (gap + gl <= 0.0) & np.isnan(m_tcross[i, j])
-            m_tcross[i, j] = tt if cross else m_tcross[i, j]
+            cross = live[j] & (gap + gl <= 0.0) & np.isnan(acc[A_TCROSS, i, j])
+            acc[A_TCROSS, i, j] = tt if cross else acc[A_TCROSS, i, j]
 
 
 # ----------------------------------------------------------------------------- rarely
 @njit(cache=True)
-def contacts(st, live, n, gap_len, mass, contact, e, count_speed, tt, m_coll, m_tcoll,
-             m_vimp, n_imp, dv_imp):  # fmt: skip
+def contacts(st, live, n, gap_len, mass, contact, e, count_speed, tt, acc, n_imp, dv_imp):
     """The live lanes whose bumpers meet, lane by lane (called only when some do): each
     vehicle's first contact at ``tt`` [s] (before the impact is resolved: its time and
     closing speed), then, with ``contact``, the impacts resolved in place (eq. (C.2),
@@ -238,10 +247,10 @@ def contacts(st, live, n, gap_len, mass, contact, e, count_speed, tt, m_coll, m_
             gap = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gap_len[i]
             if gap < 0.0:
                 touching = True
-            if gap <= 0.0 and m_coll[i, j] == 0.0:
-                m_coll[i, j] = 1.0
-                m_tcoll[i, j] = tt
-                m_vimp[i, j] = st[i, vk.S_V * BS + j] - st[i - 1, vk.S_V * BS + j]
+            if gap <= 0.0 and acc[A_COLL, i, j] == 0.0:
+                acc[A_COLL, i, j] = 1.0
+                acc[A_TCOLL, i, j] = tt
+                acc[A_VIMP, i, j] = st[i, vk.S_V * BS + j] - st[i - 1, vk.S_V * BS + j]
         if contact and touching:
             resolve_contacts_lane(st, BS, j, n, gap_len, mass, e, count_speed, n_imp[j], dv_imp[j])
 
@@ -289,8 +298,7 @@ def retire_lanes(st, live, held, traced, t_end, t_now, contact, gap_len, trace, 
 
 @njit(cache=True)
 def final_metrics(out, state, st, b0, nl, gap_len, held, standing, x_brake, t_end,
-                  n_imp, dv_imp, m_coll, m_tcoll, m_vimp, m_mingap, m_slipf, m_slipr,
-                  m_decel, m_abs, m_tcross):  # fmt: skip
+                  n_imp, dv_imp, acc):  # fmt: skip
     """Each run's final metrics from its lane's accumulators, and its final state back
     into its rows of ``state``."""
     n = st.shape[0]
@@ -299,15 +307,8 @@ def final_metrics(out, state, st, b0, nl, gap_len, held, standing, x_brake, t_en
         r0 = b * n
         for i in range(n):
             vx = st[i, vk.S_V * BS + j]
-            out[b, i, M_COLL] = m_coll[i, j]
-            out[b, i, M_TCOLL] = m_tcoll[i, j]
-            out[b, i, M_VIMP] = m_vimp[i, j]
-            out[b, i, M_MINGAP] = m_mingap[i, j]
-            out[b, i, M_SLIPF] = m_slipf[i, j]
-            out[b, i, M_SLIPR] = m_slipr[i, j]
-            out[b, i, M_DECEL] = m_decel[i, j]
-            out[b, i, M_ABS] = m_abs[i, j]
-            out[b, i, M_TCROSS] = m_tcross[i, j]
+            for q in range(NACC):
+                out[b, i, _ACC_COL[q]] = acc[q, i, j]
             out[b, i, M_STOPPED] = 1.0 if vx < _STOP_SPEED else 0.0
             if held[i, j] and not standing[i, j] and out[b, i, M_STOPPED] == 1.0:
                 # came to rest again within the last step (the next would have seen it)

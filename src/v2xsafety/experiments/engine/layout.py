@@ -51,6 +51,13 @@ M_STOPPED = 15  # 1.0 if the vehicle stands still (speed below _STOP_SPEED) at t
 M_NIMP = 16  # impacts the vehicle took part in (vehicle.contact, eq. (C.2))
 M_DVIMP = 17  # largest speed change of the vehicle in an impact [m/s]
 NM = len(KERNEL_METRICS)
+#: The kernel's per-step accumulators, planes of one (NACC, N, BS) array: the metric
+#: column each one ends in (A_* the planes).
+ACC_COLS = (M_COLL, M_TCOLL, M_VIMP, M_MINGAP, M_SLIPF, M_SLIPR, M_DECEL, M_ABS, M_TCROSS)
+A_COLL, A_TCOLL, A_VIMP, A_MINGAP, A_SLIPF, A_SLIPR, A_DECEL, A_ABS, A_TCROSS = range(9)
+#: each accumulator's start value (no contact yet, no crossing, no gap seen, ...)
+ACC_START = (0.0, float("nan"), float("nan"), float("inf"), 0.0, 0.0, 0.0, 0.0, float("nan"))
+NACC = len(ACC_COLS)
 #: Metrics derived after the kernel from its columns: the least lateral reserve of each axle,
 #: eq. (1.13) at the peak braking slip (v2xsafety.vehicle.combined_slip).
 DERIVED_METRICS = ("lateral_reserve_front", "lateral_reserve_rear")

@@ -49,6 +49,7 @@ from v2xsafety.experiments.engine.layout import (
     M_SDIST,
     M_TBRAKE,
     M_TSTOP,
+    NACC,
 )
 from v2xsafety.rng import normal
 from v2xsafety.scenario.lead import lead_request
@@ -130,18 +131,10 @@ def kernel(
         # when pushed); standing: held and standing still now (the metrics' "stopped")
         held = np.zeros((n, BS), dtype=np.bool_)
         standing = np.zeros((n, BS), dtype=np.bool_)
-        # the per-step metrics, lanes innermost
-        m_coll = np.zeros((n, BS))
-        m_tcoll = np.full((n, BS), np.nan)
-        m_vimp = np.full((n, BS), np.nan)
-        m_mingap = np.full((n, BS), np.inf)
-        m_slipf = np.zeros((n, BS))
-        m_slipr = np.zeros((n, BS))
-        m_decel = np.zeros((n, BS))
-        m_abs = np.zeros((n, BS))
-        m_tcross = np.full((n, BS), np.nan)
+        # the per-step metrics' accumulators, planes A_* (lanes innermost)
+        acc = np.empty((NACC, n, BS))
         n_traced = start_lanes(
-            live, traced, t_lead0, keys, out, b0, nl, n_trace, lead_start, danger_k, ts,
+            live, traced, t_lead0, keys, out, acc, b0, nl, n_trace, lead_start, danger_k, ts,
             seed, scen_ids,
         )  # fmt: skip
         step = 0
@@ -219,12 +212,9 @@ def kernel(
                 if count_contacts(st, live, n, gap_len) > 0:
                     contacts(
                         st, live, n, gap_len, mass, contact, cfg[C_REST], cfg[C_IMPV], tt,
-                        m_coll, m_tcoll, m_vimp, n_imp, dv_imp,
+                        acc, n_imp, dv_imp,
                     )  # fmt: skip
-                accumulate_metrics(
-                    st, live, n, gap_len, dt, tt, m_slipf, m_slipr, m_decel, m_abs,
-                    m_mingap, m_tcross,
-                )  # fmt: skip
+                accumulate_metrics(st, live, n, gap_len, dt, tt, acc)
                 if n_traced > 0 and step % trace_every == 0:
                     trace_sample(
                         trace, b0, step // trace_every, st, nl, n, u_ctrl, theta, live,
@@ -240,6 +230,5 @@ def kernel(
         # --- the final metrics of each run, and its final state ---
         final_metrics(
             out, state, st, b0, nl, gap_len, held, standing, x_brake, t_end, n_imp,
-            dv_imp, m_coll, m_tcoll, m_vimp, m_mingap, m_slipf, m_slipr, m_decel, m_abs,
-            m_tcross,
+            dv_imp, acc,
         )  # fmt: skip
