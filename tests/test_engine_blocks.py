@@ -246,3 +246,59 @@ def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
                   ctypes.c_void_p(a_req.ctypes.data), 0.001,
                   ctypes.c_void_p(live.ctypes.data))  # fmt: skip
     np.testing.assert_array_equal(_bits(blk), _bits(direct))
+
+
+def _law_rows(name):
+    """The law rows and neighbour graph the engine gets for config ``name`` (small batch)."""
+    calls = []
+
+    def spy(state, vp, vrow, lengths, timing, danger_k, W, law_rows, *args, **kw):
+        calls.append((W.copy(), law_rows.copy(), kw.get("law_kernel")))
+        return engine.run_kernel(state, vp, vrow, lengths, timing, danger_k, W, law_rows,
+                                 *args, **kw)  # fmt: skip
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(platoon_mod, "run_kernel", spy)
+    try:
+        _run(name, 0, 3)
+    finally:
+        mp.undo()
+    return calls[0]
+
+
+@pytest.mark.parametrize("name", ["consensus", "acc", "cacc", "aeb", "plugin"])
+def test_the_law_through_its_c_callback_is_the_direct_call(name):
+    """The engine calls every law through its C callback (law_cfunc): on the same
+    observations (memory cells included), graph, trigger and row it returns the direct
+    call's request bit for bit, and leaves ``obs`` as the direct call does."""
+    import ctypes
+
+    from v2xsafety.control.laws._dispatch import builtin_law
+    from v2xsafety.control.laws.base import N_OBS
+
+    W, law_rows, law_kernel = _law_rows(name)
+    law = builtin_law if law_kernel is None else law_kernel
+    cb = engine.law_cfunc(law)
+    rng = np.random.default_rng(11)
+    n = W.shape[0]
+    W = np.ascontiguousarray(W, dtype=np.float64)
+    row = np.ascontiguousarray(law_rows[0], dtype=np.float64)
+    for _ in range(20):
+        obs = rng.normal(scale=10.0, size=(n, N_OBS))
+        obs_c = obs.copy()
+        for i in range(1, n):
+            theta = float(rng.integers(0, 2))
+            u = law(i, obs, W, theta, row)
+            u_c = cb.ctypes(i, ctypes.c_void_p(obs_c.ctypes.data), n, N_OBS,
+                            ctypes.c_void_p(W.ctypes.data), theta,
+                            ctypes.c_void_p(row.ctypes.data), row.shape[0])  # fmt: skip
+            assert _bits(np.array([u_c])) == _bits(np.array([u])), (i, u, u_c)
+        np.testing.assert_array_equal(_bits(obs_c), _bits(obs))
+
+
+def test_one_engine_kernel_serves_every_law():
+    """Built-in laws and a user's plugin law all run in the one cached engine kernel (a
+    law is a C callback): running them compiles no second specialisation of it."""
+    for name in ("consensus", "acc", "plugin"):
+        _run(name, 0, 2)
+    assert len(engine.kernel.signatures) == 1
