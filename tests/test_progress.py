@@ -108,9 +108,9 @@ def test_a_cold_cache_is_detected_from_the_index_files(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     seconds = COMPILE_KERNELS["run"][1]
     assert cold_kernels("run") == seconds  # nothing cached
-    _fake_index(tmp_path, "experiments/engine.py", "_kernel_builtin", newer=False)
+    _fake_index(tmp_path, "experiments/engine/loop.py", "kernel", newer=False)
     assert cold_kernels("run") == seconds  # stale: older than its source
-    _fake_index(tmp_path, "experiments/engine.py", "_kernel_builtin", newer=True)
+    _fake_index(tmp_path, "experiments/engine/loop.py", "kernel", newer=True)
     assert cold_kernels("run") is None
     assert cold_kernels("scenario") is None  # compiles nothing
 

@@ -28,7 +28,7 @@ __all__ = ["progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_n
 #: other simulating commands compile the run's kernels, counted as the run's; run 41 s
 #: once the prange index is int64, benchmarks/bench_compile.py, 2026-12-18; with the
 #: block kernels of issue 20, bench_compile.py 2026-12-18: brake 15.2, run 25.5 CPU-s).
-_ENGINE = (("experiments/engine.py", "_kernel_builtin"),)
+_ENGINE = (("experiments/engine/loop.py", "kernel"),)
 COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "latency": ((("comm/delivery.py", "_fallback"),), 3.0),
     "traffic": ((("comm/delivery.py", "_fallback"),), 3.0),
