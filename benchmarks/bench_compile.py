@@ -47,7 +47,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # A user's plugin law, as tests/test_laws.py writes one (compiled once per process,
-# uncached: it rebuilds the engine's kernel around the law).
+# uncached, as a C callback the engine's one cached kernel calls).
 PLUGIN = textwrap.dedent(
     """
     from numba import njit
