@@ -48,7 +48,9 @@ def test_impact_conserves_momentum_and_restitutes(m0, m1, v0, closing, overlap, 
     assert state[0, vk.S_X] - state[1, vk.S_X] - length >= -1e-9
     x_cm_new = (m0 * state[0, vk.S_X] + m1 * state[1, vk.S_X]) / (m0 + m1)
     assert x_cm_new == pytest.approx(x_cm, abs=1e-9)
-    assert n_imp.tolist() == ([1.0, 1.0] if closing > 0.1 else [0.0, 0.0])
+    # counted above the count speed, compared as the kernel sees the closing speed: the
+    # difference of the two speeds (v0 = 1, closing = 0.1 gives 0.10000000000000009)
+    assert n_imp.tolist() == ([1.0, 1.0] if v1 - v0 > 0.1 else [0.0, 0.0])
 
 
 def _pileup(n=10, contact=True):
