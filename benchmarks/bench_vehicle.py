@@ -11,10 +11,16 @@ contention does not enter it) and takes the best of ``--repeat`` runs.
 operations of its assembly as LLVM compiles it into a caller (docs/model.md, "Which loops
 vectorize").
 
+``--fast-actuators`` instead prints the CPU-seconds per simulated second of stops with fast
+actuators (``brakes.tau_p_s = 0.001``, ``brakes.max_torque_rate_nmps = 1e7``), with and
+without ABS, against the default stop, and their ratio (docs/model.md, (1.11b): the fast
+brake lag is updated exactly and forces no internal steps; the issue's target: at most 3).
+
 Usage::
 
     python benchmarks/bench_vehicle.py [--runs 10000] [--repeat 3] [--threads N]
     python benchmarks/bench_vehicle.py --vectorization
+    python benchmarks/bench_vehicle.py --fast-actuators [--runs 2000] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -91,6 +97,40 @@ def vectorization() -> None:
         print(f"{name:30s} {packed:7d} {scalar:7d} {divp:7d}")
 
 
+def fast_actuators(runs: int, repeat: int, dt: float) -> None:
+    """CPU-s per simulated second of fast-actuator stops against default stops."""
+    from v2xsafety.vehicle import AbsParams, BrakeParams
+
+    fast = BrakeParams(tau_p_s=0.001, max_torque_rate_nmps=1e7)
+    cases = {
+        "default": {},
+        "default, ABS off": {"abs": AbsParams(enabled=False)},
+        "fast actuators": {"brakes": fast},
+        "fast actuators, ABS off": {"brakes": fast, "abs": AbsParams(enabled=False)},
+    }
+    v0 = np.full(runs, 100.0 / 3.6)
+    a_req = np.full(runs, -np.inf)
+    rows = {name: pack_vehicle_params(**kw)[None, :] for name, kw in cases.items()}
+    for vp in rows.values():
+        run_braking_batch(vp, v0[:2], a_req[:2], dt)  # compile / load cache
+    best = dict.fromkeys(rows, np.inf)
+    for _ in range(repeat):  # the cases alternately, the best of each
+        for name, vp in rows.items():
+            c0 = time.process_time()
+            out = run_braking_batch(vp, v0, a_req, dt)
+            cpu = time.process_time() - c0
+            best[name] = min(best[name], cpu / float(out[:, k.M_STEPS].sum() * dt))
+    print(f"{'stop (100 km/h, dry, dt = ' + str(dt * 1e3) + ' ms)':34s} {'h_max':>9s} "
+          f"{'CPU-s / simulated s':>20s} {'ratio':>6s}")  # fmt: skip
+    ref = {"default": best["default"], "default, ABS off": best["default, ABS off"]}
+    for name, vp in rows.items():
+        base = ref["default, ABS off" if "ABS off" in name else "default"]
+        h = vp[0, k.P_H_MAX]
+        print(f"{name:34s} {h * 1e3:7.3f}ms {best[name]:20.3e} {best[name] / base:6.2f}")
+    print(f"({runs} stops per batch, {numba.get_num_threads()} threads, best of {repeat}; "
+          "ratio against the default stop with the same ABS setting)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10_000)
@@ -98,11 +138,15 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS)
     ap.add_argument("--dt", type=float, default=0.001)
     ap.add_argument("--vectorization", action="store_true")
+    ap.add_argument("--fast-actuators", action="store_true")
     args = ap.parse_args()
     if args.vectorization:
         vectorization()
         return
     numba.set_num_threads(args.threads)
+    if args.fast_actuators:
+        fast_actuators(args.runs, args.repeat, args.dt)
+        return
 
     row = pack_vehicle_params()
     vp = row[None, :]  # identical vehicles share one parameter row

@@ -219,7 +219,7 @@ def test_bosch_frequency_converges_in_dt(surface, lt):
 
 
 def test_packed_columns():
-    assert k.P_TAB > k.P_HOLD_LOW and k.NP == k.P_TAB + 2 * (k.N_TAB + 1)
+    assert k.P_TAB > k.P_HOLD_LOW and k.P_EXACT_P == k.P_TAB + 2 * (k.N_TAB + 1)
     assert len(k.STATE_NAMES) == k.NS and k.STATE_NAMES[k.S_AW_F] == "wheel_accel_front_mps2"
     ab = AbsParams(cycle="bosch")
     row = pack_vehicle_params(scen(BOSCH))

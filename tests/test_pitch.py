@@ -97,10 +97,12 @@ def test_packed_columns_and_internal_step():
     assert (row[k.P_K_PITCH], row[k.P_C_PITCH], row[k.P_EPS_AD]) == (k_p, c_p, 0.25)
     assert row[k.P_MH_PITCH] == pytest.approx(0.75 * 1580.0 * 0.55)
     assert row[k.P_AD_MH_L] == pytest.approx(0.25 * 1580.0 * 0.55 / 2.34)
-    assert pack_vehicle_params(vehicle=VehicleParams(load_transfer="quasi_static"))[
-        k.P_PITCH_ON
-    ] == 0.0
-    assert k.P_TAB > k.P_INV_L and k.NP == k.P_TAB + 2 * (k.N_TAB + 1)
+    assert (
+        pack_vehicle_params(vehicle=VehicleParams(load_transfer="quasi_static"))[k.P_PITCH_ON]
+        == 0.0
+    )
+    assert k.P_TAB > k.P_INV_L and k.P_EXACT_P == k.P_TAB + 2 * (k.N_TAB + 1)
+    assert k.NP == k.P_EXACT_D + 1 == k.P_EXACT_P + 2
     assert k.STATE_NAMES[k.S_PITCH] == "pitch_rad" and len(k.STATE_NAMES) == k.NS
     # (1.11b): the default pitch mode (1.32 Hz) never binds; a stiff one does
     parts = (BrakeParams(), AbsParams(), TyreParams())
@@ -190,8 +192,9 @@ def _step_peak(i_y, k_p, c_p):
     return yp, tp
 
 
-@pytest.mark.parametrize("extra", [(), ("vehicle.pitch_inertia_kgm2=3000",
-                                        "vehicle.suspension_damping_rear_nspm=6000")])
+@pytest.mark.parametrize(
+    "extra", [(), ("vehicle.pitch_inertia_kgm2=3000", "vehicle.suspension_damping_rear_nspm=6000")]
+)
 def test_step_in_deceleration_overshoots_as_the_second_order_mode(extra):
     """(b): a near-step of the deceleration (fast brakes, 4 m/s^2, eps = 0) dips the rear
     load by M |a| h / L times the step response of H(s); the default car overshoots 45 %

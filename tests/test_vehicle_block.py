@@ -61,6 +61,21 @@ def _rows() -> np.ndarray:
     ]
     vp = np.vstack(rows)
     vp[6, k.P_ACCEL_CAP] = 2.0  # the engine's automatic-acceleration ceiling (ISO 15622)
+    return _as_packed_before(vp)
+
+
+def _as_packed_before(vp: np.ndarray) -> np.ndarray:
+    """The rows as packed before the exact lags (1.11b): explicit lags, and the internal
+    step the frozen oracle was packed with, ``min(h_max, tau_p / 10, tau_d / 10,
+    R_e M g / (40 rate_max))`` (the pool's reapply rates are below rate_max).  The oracle
+    cannot know the exact update; it is tested in tests/test_vehicle_fast_actuators.py."""
+    vp = vp.copy()
+    h_rate = vp[:, k.P_RE] * vp[:, k.P_MASS] * k.G / (40.0 * vp[:, k.P_TB_RATE])
+    h = np.minimum(np.minimum(vp[:, k.P_H_MAX], h_rate),
+                   np.minimum(vp[:, k.P_TAU_P], vp[:, k.P_TAU_D]) / 10.0)  # fmt: skip
+    vp[:, k.P_H_MAX] = h
+    vp[:, k.P_EXACT_P] = 0.0
+    vp[:, k.P_EXACT_D] = 0.0
     return vp
 
 
@@ -245,7 +260,10 @@ def test_init_lanes_is_init_state_row_per_lane():
     for j in range(BS):
         ref.init_state_row(state, j, v0[j], VP, krow[j])
     assert np.array_equal(st.reshape(k.NS, BS).T, state)
-    assert np.array_equal(pl.reshape(k.NPL, BS).T, VP[krow, : k.NPL])
+    cols = [k.param_column(c) for c in range(k.NPL)]
+    assert np.array_equal(pl.reshape(k.NPL, BS).T, VP[krow][:, cols])
+    assert cols[: k.P_TAB] == list(range(k.P_TAB))
+    assert cols[k.L_EXACT_P] == k.P_EXACT_P and cols[k.L_EXACT_D] == k.P_EXACT_D
 
 
 # --------------------------------------------------------------------------- drivers

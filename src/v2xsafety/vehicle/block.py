@@ -6,9 +6,9 @@ Layout (docs/model.md, "The vehicle kernel in blocks"):
     the states of ``BS`` lanes, field ``c`` (the ``S_*`` columns) of lane ``j`` at
     ``st[c * BS + j]``: the lane index innermost, at a distance fixed at compile time;
 ``pl[NPL * BS]``
-    the scalar parameter columns (``P_*`` before the Magic Formula table) per lane, filled
-    once per block by :func:`lane_params`; the table itself is read from ``vp[krow[j]]``
-    by a separate scalar gather loop.
+    the scalar parameter columns (``P_*`` before the Magic Formula table, then the flags
+    after it, ``L_*``) per lane, filled once per block by :func:`lane_params`; the table
+    itself is read from ``vp[krow[j]]`` by a separate scalar gather loop.
 
 :func:`step_block` performs, for every lane ``j`` with ``live[j]``, exactly the
 floating-point operations of one row step of the same lane (:func:`.kernels.vehicle_step_row`,
@@ -42,8 +42,11 @@ from v2xsafety.vehicle.layout import (
     ABS_STEP,
     CAP_TOL,
     FULL_BRAKE_MPS2,
+    L_EXACT_D,
+    L_EXACT_P,
     MAX_SUBSTEPS,
     N_TAB,
+    NPL,
     NS,
     P_ABS_A_END,
     P_ABS_BOSCH,
@@ -59,6 +62,7 @@ from v2xsafety.vehicle.layout import (
     P_DRAG,
     P_EBD_KEEP,
     P_EBD_ON,
+    P_EXACT_P,
     P_FZ0_F,
     P_FZ_NOM,
     P_H_MAX,
@@ -134,7 +138,6 @@ from v2xsafety.vehicle.layout import (
 from v2xsafety.vehicle.tyre import magic_formula, pac_mu
 
 BS = 32  #: lanes per block (a compile-time constant: fixed distances between fields)
-NPL = P_TAB  #: scalar parameter columns copied per lane (the columns before the MF table)
 
 # fields of the work array ws[NW * BS] (field w of lane j at ws[w * BS + j])
 W_NF = 0  #: internal steps of this dt, as a float (1.11b)
@@ -159,7 +162,9 @@ W_KP_F = 18  #: kappa* / lambda_B of the front axle, the guard's bound (1.11c)
 W_KP_R = 19
 W_RARE = 20  #: 1.0 where the step needs its rare branches (see :func:`_lanes_step`)
 W_INV_H = 21  #: 1 / h [1/s]
-W_G0 = 22  #: first gathered tyre field; per axle (front, then rear) the fields below
+W_LAG_P = 22  #: the brake lag's share of T_req - T_b applied per internal step (1.9), (1.11b)
+W_LAG_D = 23  #: the powertrain lag's share of T_d,cmd - T_d per internal step (1.8), (1.11b)
+W_G0 = 24  #: first gathered tyre field; per axle (front, then rear) the fields below
 G_T = 0  #: position t in the table interval [-]
 G_Y0 = 1  #: mu at the interval's left node
 G_M0 = 2  #: its slope times the node spacing
@@ -183,8 +188,15 @@ _inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", i
 
 # ----------------------------------------------------------------------------- set-up
 @_jit
+def param_column(c):
+    """Column of a packed row (``vp``) that per-lane parameter column ``c`` is taken from:
+    ``c`` before the table (``P_*``), the flags after the table for ``L_*``."""
+    return c if c < P_TAB else c - P_TAB + P_EXACT_P
+
+
+@_jit
 def lane_params(pl, vp, krow):
-    """Fill the per-lane parameter block: ``pl[c * BS + j] = vp[krow[j], c]``, c < NPL.
+    """Fill the per-lane parameter block: ``pl[c * BS + j] = vp[krow[j], param_column(c)]``.
 
     Parameters
     ----------
@@ -198,7 +210,7 @@ def lane_params(pl, vp, krow):
     for j in range(BS):
         k = krow[j]
         for c in range(NPL):
-            pl[c * BS + j] = vp[k, c]
+            pl[c * BS + j] = vp[k, param_column(c)]
 
 
 @_jit
@@ -228,7 +240,8 @@ def init_lanes(st, v0, pl):
 
 @_jit
 def block_flags(pl, live, nl):
-    """(any live lane with a load-dependent tyre (1.6b), any with the Bosch cycle (1.10b)).
+    """(any live lane with a load-dependent tyre (1.6b), any with the Bosch cycle (1.10b),
+    any with an exactly updated lag (1.11b)).
 
     The features with transcendental functions or long phase machines run only when some
     lane of the block needs them; decided once per block (the flags do not change within
@@ -236,11 +249,13 @@ def block_flags(pl, live, nl):
     """
     ld = False
     bo = False
+    ex = False
     for j in range(nl):
         if live[j]:
             ld |= pl[P_LOAD_DEP * BS + j] >= 0.5
             bo |= pl[P_ABS_BOSCH * BS + j] >= 0.5
-    return ld, bo
+            ex |= (pl[L_EXACT_P * BS + j] >= 0.5) | (pl[L_EXACT_D * BS + j] >= 0.5)
+    return ld, bo, ex
 
 
 # ------------------------------------------------------------------ the phase machines
@@ -382,8 +397,25 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         h = dt / nf
         ws[W_H * BS + j] = h
         ws[W_INV_H * BS + j] = 1.0 / h
+        ws[W_LAG_P * BS + j] = h * pl[P_INV_TAU_P * BS + j]
+        ws[W_LAG_D * BS + j] = 0.0
         nmax = nf if (live[j] & (nf > nmax)) else nmax
     return nmax
+
+
+@_jit
+def _lanes_exact_lags(pl, ws, nl):
+    """(1.11b) the lags updated exactly over an internal step: the shares 1 - exp(-h / tau)
+    of the brake lag (1.9) and the powertrain lag (1.8), for the lanes whose flags
+    ``L_EXACT_P``, ``L_EXACT_D`` are set (scalar ``expm1`` calls: run only for blocks with
+    such lanes)."""
+    for j in range(nl):
+        h = ws[W_H * BS + j]
+        ex_p = pl[L_EXACT_P * BS + j] >= 0.5
+        ex_d = pl[L_EXACT_D * BS + j] >= 0.5
+        lag_p = -math.expm1(-h * pl[P_INV_TAU_P * BS + j]) if ex_p else ws[W_LAG_P * BS + j]
+        ws[W_LAG_P * BS + j] = lag_p
+        ws[W_LAG_D * BS + j] = -math.expm1(-h * pl[P_INV_TAU_D * BS + j]) if ex_d else 0.0
 
 
 @_jit
@@ -690,8 +722,9 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
         treq_f = ws[W_TREQ_F * BS + j]
         treq_r = ws[W_TREQ_R * BS + j]
         t_ebd = ws[W_T_EBD * BS + j]
-        # (1.9) hydraulics under the ABS's torque law
-        lag = dt * pl[P_INV_TAU_P * BS + j]
+        # (1.9) hydraulics under the ABS's torque law (the lag's share per step: explicit
+        # h / tau_p, or exactly 1 - exp(-h / tau_p) for a fast lag, (1.11b))
+        lag = ws[W_LAG_P * BS + j]
         rate = pl[P_TB_RATE * BS + j]
         release = pl[P_ABS_REL_RATE * BS + j]
         reapply = ws[W_REAPPLY * BS + j]
@@ -704,7 +737,9 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
         capped = t_ebd if t_ebd > lo else lo
         tb_r = capped if ((pl[P_EBD_ON * BS + j] > 0.5) & (tb_r > t_ebd)) else tb_r
         # (1.8) drive torque through the powertrain lag, its ceilings (1.8b)-(1.8d)
-        td = td0 + (ws[W_TD_CMD * BS + j] - td0) * dt * pl[P_INV_TAU_D * BS + j]
+        e_d = ws[W_TD_CMD * BS + j] - td0
+        exact_d = pl[L_EXACT_D * BS + j] >= 0.5
+        td = td0 + (e_d * ws[W_LAG_D * BS + j] if exact_d else e_d * dt * pl[P_INV_TAU_D * BS + j])
         td = 0.0 if td < 0.0 else td
         td_cap = (pl[P_MEFF * BS + j] * pl[P_ACCEL_CAP * BS + j] + f_res) * r_e
         td = td_cap if td > td_cap else td
@@ -851,10 +886,12 @@ def _lanes_step_rare(st, pl, ws, live, sub, nl):
 
 # ----------------------------------------------------------------------------- the step
 @_jit
-def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch):
+def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch, any_exact):
     """:func:`step_block` on the first ``nl`` lanes, with a caller's work array
     ``ws[NW * BS]`` and the block's feature flags (:func:`block_flags`) given."""
     nmax = _lanes_substeps(pl, ws, dt, live, nl)
+    if any_exact:
+        _lanes_exact_lags(pl, ws, nl)
     n = np.int64(nmax)
     for sub in range(n):
         fsub = float(sub)
@@ -900,5 +937,5 @@ def step_block(st, pl, vp, krow, a_req, dt, live):
     is bit-identical to :func:`.kernels.vehicle_step_row` of the same state and row.
     """
     ws = np.empty(NW * BS)
-    any_ld, any_bosch = block_flags(pl, live, BS)
-    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, BS, any_ld, any_bosch)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, BS)
+    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, BS, any_ld, any_bosch, any_exact)

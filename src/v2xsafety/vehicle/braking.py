@@ -142,6 +142,7 @@ def pack_vehicle_params(
     _pack_brakes(row, brk, ab, kp)
     row[k.P_WHEEL_V_MAX] = veh.max_wheel_speed_mps
     row[k.P_H_MAX] = internal_step(veh, brk, ab, tyr)
+    row[k.P_EXACT_P], row[k.P_EXACT_D] = (float(e) for e in exact_lags(veh, brk, ab, tyr))
     return row
 
 
@@ -273,7 +274,8 @@ def pitch_mode(veh: VehicleParams) -> tuple[float, float, float]:
 
 #: Internal steps per full-scale torque change, eq. (1.11b): a torque rate may move the
 #: brake torque by at most R_e M g / STEPS_PER_TORQUE (1/40 of the torque of a 1 g stop)
-#: per internal step, and the hydraulic and powertrain lags get >= STEPS_PER_LAG steps.
+#: per internal step, and the hydraulic and powertrain lags updated explicitly get
+#: >= STEPS_PER_LAG steps per time constant (faster ones are updated exactly).
 STEPS_PER_TORQUE = 40.0
 STEPS_PER_LAG = 10.0
 WHEEL_V_REF = 30.0  #: speed at which the wheel time constant of eq. (1.11b) is taken [m/s]
@@ -286,45 +288,75 @@ def internal_step(
 ) -> float:
     """Largest internal step h_max [s] of the kernels for one vehicle, eq. (1.11b).
 
-    ``h_max = min(tau_p / 10, tau_d / 10, R_e M g / (40 max(rate_max, reapply_rate)),
-    min(J_f, J_r) v_ref / (R_e^2 B C D M g))``: the ABS reacts once per internal step, so
-    one step may dump or build at most 1/40 of the torque of a 1 g stop; the first-order
-    lags (1.9) and the powertrain get at least 10 steps per time constant; and the step
-    resolves the wheel's own time constant J v / (R_e^2 K F_z) (slip stiffness
-    K = B C D, eq. 1.6) with the whole weight on the axle at v_ref = 30 m/s (below that
-    speed the linearly implicit step (1.11) keeps the linear part stable, and the ABS and
-    the tyre's peak are met at speeds of that order).  With the pitch mode (1.3b) also
+    ``h_max = min(R_e M g / (40 max(min(rate_max, release_rate), reapply_rate)),
+    min(J_f, J_r) v_ref / (R_e^2 B C D M g), tau_p / 10, tau_d / 10)``.  The first term:
+    the ABS (1.10) and EBD (1.9b) react once per internal step, so a gradient they command
+    (the release, executed at most at the actuator's rate, and the reapply) may dump or
+    build at most 1/40 of the torque of a 1 g stop per step; the actuator's own faster
+    build-up is the lag (1.9), which the wheel and the tyre's bound (1.11a) follow.  The
+    Bosch cycle (1.10b) interrupts the build-up itself (phase 2, on the wheel's
+    deceleration), so there ``max(rate_max, reapply_rate)`` as before this term changed,
+    which it did only for an actuator faster than the release (87 internal steps per ms
+    at 1e7 N m/s without the Bosch cycle before).  The second resolves the
+    wheel's own time constant J v / (R_e^2 K F_z) (slip stiffness K = B C D, eq. 1.6)
+    with the whole weight on the axle at v_ref = 30 m/s (below that speed the linearly
+    implicit step (1.11) keeps the linear part stable, and the ABS and the tyre's peak
+    are met at speeds of that order).  A first-order lag, the brake's (1.9) or the
+    powertrain's (1.8), enters only when it is slow, tau / 10 at least the other terms:
+    then it gets >= 10 explicit steps per time constant and does not lower h_max; a faster
+    lag is updated exactly over the step (:func:`exact_lags`) and forces no internal
+    steps (so h_max is the minimum of the other terms).  With the Bosch cycle (1.10b)
+    also its step rate and 2 steps per pulse; with the pitch mode (1.3b) also
     ``h_max <= 2 pi / (20 omega_p)``, ``omega_p = sqrt(K / I_y)``: 20 steps per undamped
-    period (its semi-implicit Euler step is stable for h omega_p < 2; the defaults'
-    37.8 ms never binds).  A larger ``dt`` is integrated in ``ceil(dt / h_max)`` equal
-    internal steps.  The defaults give h_max = 1.16 ms (the torque rate), so the default
-    dt = 1 ms is one step.
+    period (its semi-implicit Euler step is stable for h omega_p < 2; the defaults' 37.8 ms
+    never binds).  A larger ``dt`` is integrated in
+    ``ceil(dt / h_max)`` equal internal steps.  The defaults give h_max = 1.16 ms (the
+    torque rate), so the default dt = 1 ms is one step.
     """
-    tyr = tyr or TyreParams()
+    return _stiff_step(veh, brk, ab, tyr or TyreParams())
+
+
+def exact_lags(
+    veh: VehicleParams, brk: BrakeParams, ab: AbsParams, tyr: TyreParams | None = None
+) -> tuple[bool, bool]:
+    """Whether the brake lag (1.9) and the powertrain lag (1.8) are updated exactly.
+
+    A lag with ``tau / STEPS_PER_LAG`` below the internal step the rest of the model needs
+    (:func:`internal_step` without the lags) would force internal steps of its own; it is
+    instead advanced exactly over each internal step h, its share of the gap ``1 - exp(-h
+    / tau)`` (eq. 1.11b), and the rate limit of (1.9) clips the step's change as before.
+    A slower lag keeps the explicit update ``h / tau`` (bit for bit the earlier kernel).
+    """
+    h = _stiff_step(veh, brk, ab, tyr or TyreParams())
+    return brk.tau_p_s / STEPS_PER_LAG < h, veh.powertrain_tau_s / STEPS_PER_LAG < h
+
+
+def _stiff_step(veh: VehicleParams, brk: BrakeParams, ab: AbsParams, tyr: TyreParams) -> float:
+    """:func:`internal_step` (whose lag terms never bind: see there)."""
     b, c, d, _e = tyr.coefficients
     mg = veh.mass_kg * k.G
     t_ref = veh.wheel_radius_m * mg
-    rate = max(brk.max_torque_rate_nmps, ab.reapply_rate_nmps)
+    # the gradients the controllers command: the release (ABS, EBD), at most the
+    # actuator's rate, and the reapply; the actuator's own build-up is the lag (1.9),
+    # except under the Bosch cycle, whose phase 2 interrupts the build-up itself on the
+    # wheel's deceleration -a (1.10b)
+    bosch = ab.enabled and ab.cycle == "bosch"
+    build = brk.max_torque_rate_nmps if bosch else ab.release_rate_nmps
+    rate = max(min(brk.max_torque_rate_nmps, build), ab.reapply_rate_nmps)
     j_min = min(veh.wheel_inertia_front_kgm2, veh.wheel_inertia_rear_kgm2)
     tau_w = j_min * WHEEL_V_REF / (veh.wheel_radius_m**2 * b * c * d * mg)
-    h_max = min(
-        brk.tau_p_s / STEPS_PER_LAG,
-        veh.powertrain_tau_s / STEPS_PER_LAG,
-        t_ref / (STEPS_PER_TORQUE * rate),
-        tau_w,
-    )
-    if ab.enabled and ab.cycle == "bosch":
+    terms = [tau_w, t_ref / (STEPS_PER_TORQUE * rate)]
+    if bosch:
         # (1.10b): the step rate is a torque rate too, and every re-increase pulse gets
         # at least STEPS_PER_PULSE internal steps
-        h_max = min(
-            h_max,
-            t_ref / (STEPS_PER_TORQUE * ab.step_rate_nmps),
-            ab.step_on_s / STEPS_PER_PULSE,
-        )
+        terms.append(t_ref / (STEPS_PER_TORQUE * ab.step_rate_nmps))
+        terms.append(ab.step_on_s / STEPS_PER_PULSE)
     if veh.load_transfer == "pitch":
         i_y, k_p, _c_p = pitch_mode(veh)
-        h_max = min(h_max, 2.0 * math.pi / (STEPS_PER_PITCH * math.sqrt(k_p / i_y)))
-    return h_max
+        terms.append(2.0 * math.pi / (STEPS_PER_PITCH * math.sqrt(k_p / i_y)))
+    # a lag enters as min(h, tau / STEPS_PER_LAG) only when slow, tau / STEPS_PER_LAG >= h
+    # (then it does not bind); a faster one is updated exactly (exact_lags)
+    return min(terms)
 
 
 def check_load_dependence(tyr: TyreParams, veh: VehicleParams) -> None:

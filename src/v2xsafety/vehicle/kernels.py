@@ -29,6 +29,7 @@ from v2xsafety.vehicle.block import (  # noqa: F401  (re-exported)
     block_flags,
     init_lanes,
     lane_params,
+    param_column,
     step_block,
     step_lanes,
 )
@@ -46,6 +47,8 @@ from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     ABS_STEP,
     CAP_TOL,
     FULL_BRAKE_MPS2,
+    L_EXACT_D,
+    L_EXACT_P,
     LOCK_SLIP,
     M_ABS_S,
     M_AVG_DECEL,
@@ -78,6 +81,8 @@ from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     P_EBD_KEEP,
     P_EBD_ON,
     P_EPS_AD,
+    P_EXACT_D,
+    P_EXACT_P,
     P_FZ0_F,
     P_FZ_NOM,
     P_H,
@@ -250,12 +255,12 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
     for c in range(NS):
         st[c * BS] = state[i, c]
     for c in range(NPL):
-        pl[c * BS] = vp[k, c]
+        pl[c * BS] = vp[k, param_column(c)]
     krow[0] = k
     ab[0] = a_req
     live[0] = True
-    any_ld, any_bosch = block_flags(pl, live, 1)
-    step_lanes(st, pl, vp, krow, ab, dt, live, ws, 1, any_ld, any_bosch)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, 1)
+    step_lanes(st, pl, vp, krow, ab, dt, live, ws, 1, any_ld, any_bosch, any_exact)
     for c in range(NS):
         state[i, c] = st[c * BS]
 
@@ -315,7 +320,7 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
         stopped[j] = v_s <= 0.0
         live[j] = (not stopped[j]) and max_steps > 0
         nlive += live[j]
-    any_ld, any_bosch = block_flags(pl, live, nl)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, nl)
     n_tr = 0
     n_keep = trace.shape[0] if nl == 1 else 0
     if n_keep > 0:
@@ -327,7 +332,7 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
         for j in range(nl):
             x_old[j] = st[S_X * BS + j]
             v_old[j] = st[S_V * BS + j]
-        step_lanes(st, pl, vp, krow, ab, dt, live, ws, nl, any_ld, any_bosch)
+        step_lanes(st, pl, vp, krow, ab, dt, live, ws, nl, any_ld, any_bosch, any_exact)
         nlive = 0
         n_hits = 0
         for j in range(nl):

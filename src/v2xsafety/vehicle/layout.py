@@ -139,7 +139,15 @@ P_PVX2 = 79  #: PVX2 LVX LMUX (x friction_scale), (1.6c)
 P_ABS_A_END = 80  #: slip cycle: wheel acceleration that ends a release [m/s^2] (inf: none), (1.10)
 P_TAB = P_ABS_A_END + 1  #: first column of the tabulated Magic Formula, eq. (1.6a)
 N_TAB = 256  #: intervals of the table on |kappa| in [0, 1]
-NP = P_TAB + 2 * (N_TAB + 1)  #: number of parameter columns (value, slope per node)
+P_EXACT_P = P_TAB + 2 * (N_TAB + 1)  #: 1.0: the brake lag (1.9) is updated exactly, (1.11b)
+P_EXACT_D = P_EXACT_P + 1  #: 1.0: the powertrain lag (1.8) is updated exactly, (1.11b)
+NP = P_EXACT_D + 1  #: number of parameter columns (value, slope per node, then the flags)
+
+# columns of a block's per-lane parameters pl (:func:`.block.lane_params`): the P_* before
+# the table, then the columns after it
+L_EXACT_P = P_TAB  #: pl column of P_EXACT_P
+L_EXACT_D = P_TAB + 1  #: pl column of P_EXACT_D
+NPL = P_TAB + 2  #: scalar parameter columns per lane
 
 FULL_BRAKE_MPS2 = -1.0e3  #: a_req at or below this means full braking [m/s^2]
 _KAPPA_EPS = 1.0e-6  #: R omega, v below this [m/s]: slip defined as 0 (standstill)

@@ -297,8 +297,10 @@ def fill_tyre_curve(tyre: dict[str, Any]) -> dict[str, Any]:
         bases: Any = (t["b"], t["c"], t["d"], t["e"])
     elif isinstance(surf, str) and surf in MAGIC_FORMULA:
         bases = MAGIC_FORMULA[surf]
-    elif isinstance(surf, list) and surf and all(
-        isinstance(x, str) and x in MAGIC_FORMULA for x in surf
+    elif (
+        isinstance(surf, list)
+        and surf
+        and all(isinstance(x, str) and x in MAGIC_FORMULA for x in surf)
     ):
         bases = [MAGIC_FORMULA[x] for x in surf]
     else:
@@ -491,8 +493,10 @@ class VehicleParams(Params):
                 f"allowed (0, wheelbase_m = {self.wheelbase_m!r}) m"
             )
         if self.pitch_inertia_kgm2 != 0.0:
-            ref = self.mass_kg * self.cg_to_front_axle_m * (
-                self.wheelbase_m - self.cg_to_front_axle_m
+            ref = (
+                self.mass_kg
+                * self.cg_to_front_axle_m
+                * (self.wheelbase_m - self.cg_to_front_axle_m)
             )
             lo, hi = DYNAMIC_INDEX_RANGE[0] * ref, DYNAMIC_INDEX_RANGE[1] * ref
             if not lo <= self.pitch_inertia_kgm2 <= hi:
