@@ -264,6 +264,7 @@ def test_init_lanes_is_init_state_row_per_lane():
     assert np.array_equal(pl.reshape(k.NPL, BS).T, VP[krow][:, cols])
     assert cols[: k.P_TAB] == list(range(k.P_TAB))
     assert cols[k.L_EXACT_P] == k.P_EXACT_P and cols[k.L_EXACT_D] == k.P_EXACT_D
+    assert cols[k.L_MU1] == k.P_TAB + 2 * k.N_TAB  # mu(1), the table's last node
 
 
 # --------------------------------------------------------------------------- drivers

@@ -44,6 +44,7 @@ from v2xsafety.vehicle.layout import (
     FULL_BRAKE_MPS2,
     L_EXACT_D,
     L_EXACT_P,
+    L_MU1,
     MAX_SUBSTEPS,
     N_TAB,
     NPL,
@@ -157,7 +158,7 @@ W_PH_R = 13
 W_TPH_F = 14  #: the torque law of the phase (ABS_OFF .. ABS_RELEASE), front
 W_TPH_R = 15
 W_REAPPLY = 16  #: ABS reapply rate of the lane's cycle [N m/s]
-W_MU1 = 17  #: mu(1) of the table (traction control past the peak, 1.8c)
+W_FREE = 17  #: (unused)
 W_KP_F = 18  #: kappa* / lambda_B of the front axle, the guard's bound (1.11c)
 W_KP_R = 19
 W_RARE = 20  #: 1.0 where the step needs its rare branches (see :func:`_lanes_step`)
@@ -190,8 +191,11 @@ _inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", i
 @_jit
 def param_column(c):
     """Column of a packed row (``vp``) that per-lane parameter column ``c`` is taken from:
-    ``c`` before the table (``P_*``), the flags after the table for ``L_*``."""
-    return c if c < P_TAB else c - P_TAB + P_EXACT_P
+    ``c`` before the table (``P_*``); for the ``L_*``, the flags after the table and the
+    table's last node mu(1)."""
+    if c < P_TAB:
+        return c
+    return P_TAB + 2 * N_TAB if c == L_MU1 else c - P_TAB + P_EXACT_P
 
 
 @_jit
@@ -631,19 +635,22 @@ def _lanes_index(st, pl, ws, nl):
 @_jit
 def _gather(ws, vp, krow, live, sub, nl):
     """The scalar loop of table look-ups (kept out of the vectorized lane loops: a gather
-    in a loop that stores stops LLVM's vectorizer)."""
+    in a loop that stores stops LLVM's vectorizer).
+
+    Branch-free over all ``nl`` lanes: every lane's row ``krow[j]`` is a valid row (the
+    block was filled from it, :func:`lane_params`) and :func:`_lanes_index` keeps every
+    interval in the table, so the inactive lanes read in bounds (their fields are not
+    used); unsigned indices spare numba's negative-index wrap-around."""
     hh = 1.0 / N_TAB
+    tab = np.uint64(P_TAB)
     for j in range(nl):
-        if not (live[j] and sub < ws[W_NF * BS + j]):
-            continue
-        k = krow[j]
+        k = np.uint64(krow[j])
         for g0 in (W_G0, W_G0 + NG):
-            base = P_TAB + 2 * np.int64(ws[(g0 + G_J) * BS + j])
+            base = tab + np.uint64(2) * np.uint64(ws[(g0 + G_J) * BS + j])
             ws[(g0 + G_Y0) * BS + j] = vp[k, base]
-            ws[(g0 + G_M0) * BS + j] = vp[k, base + 1] * hh
-            ws[(g0 + G_Y1) * BS + j] = vp[k, base + 2]
-            ws[(g0 + G_M1) * BS + j] = vp[k, base + 3] * hh
-        ws[W_MU1 * BS + j] = vp[k, P_TAB + 2 * N_TAB]
+            ws[(g0 + G_M0) * BS + j] = vp[k, base + np.uint64(1)] * hh
+            ws[(g0 + G_Y1) * BS + j] = vp[k, base + np.uint64(2)]
+            ws[(g0 + G_M1) * BS + j] = vp[k, base + np.uint64(3)] * hh
 
 
 @_jit
@@ -748,7 +755,7 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
         td = (p_max / wf if full else td) if pw else td
         past = kf * lb_f > pl[P_KAPPA_PEAK * BS + j]
         td_tc = (
-            TC_CUT * r_e * fz_f * ws[W_MU1 * BS + j] * ld_f
+            TC_CUT * r_e * fz_f * pl[L_MU1 * BS + j] * ld_f
             if past
             else r_e * fz_f * pl[P_MF_D * BS + j] * ld_f
         )
@@ -889,9 +896,28 @@ def _lanes_step_rare(st, pl, ws, live, sub, nl):
 def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch, any_exact):
     """:func:`step_block` on the first ``nl`` lanes, with a caller's work array
     ``ws[NW * BS]`` and the block's feature flags (:func:`block_flags`) given."""
+    nmax = prepare_lanes(pl, ws, dt, live, nl, any_exact)
+    step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)
+
+
+@_jit
+def prepare_lanes(pl, ws, dt, live, nl, any_exact):
+    """The internal steps of a step ``dt`` (1.11b) and the lags' shares per lane into
+    ``ws``; returns the largest number of internal steps of the live lanes.
+
+    The fields it writes stay valid for every later step of the same ``dt`` and rows, so
+    a driver of a fixed ``dt`` calls it once per run (hoisted out of the time loop), then
+    :func:`step_prepared` per step, with lanes only ever leaving ``live``."""
     nmax = _lanes_substeps(pl, ws, dt, live, nl)
     if any_exact:
         _lanes_exact_lags(pl, ws, nl)
+    return nmax
+
+
+@_jit
+def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
+    """:func:`step_lanes` after :func:`prepare_lanes` (``nmax`` its result): the lanes'
+    internal steps, the finished lanes masked."""
     n = np.int64(nmax)
     for sub in range(n):
         fsub = float(sub)

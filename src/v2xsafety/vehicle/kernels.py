@@ -30,8 +30,10 @@ from v2xsafety.vehicle.block import (  # noqa: F401  (re-exported)
     init_lanes,
     lane_params,
     param_column,
+    prepare_lanes,
     step_block,
     step_lanes,
+    step_prepared,
 )
 from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     _JAC_EPS,
@@ -49,6 +51,7 @@ from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     FULL_BRAKE_MPS2,
     L_EXACT_D,
     L_EXACT_P,
+    L_MU1,
     LOCK_SLIP,
     M_ABS_S,
     M_AVG_DECEL,
@@ -328,11 +331,15 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
         for c in range(NS):
             trace[0, c + 1] = st[c * BS]
         n_tr = 1
+    # the internal steps of dt, once per run (the lanes only leave ``live``)
+    nmax = prepare_lanes(pl, ws, dt, live, nl, any_exact)
+    for j in range(nl):
+        x_old[j] = st[S_X * BS + j]
+        v_old[j] = st[S_V * BS + j]
+    x_cur = np.zeros(BS)
+    v_cur = np.zeros(BS)
     while nlive > 0:
-        for j in range(nl):
-            x_old[j] = st[S_X * BS + j]
-            v_old[j] = st[S_V * BS + j]
-        step_lanes(st, pl, vp, krow, ab, dt, live, ws, nl, any_ld, any_bosch, any_exact)
+        step_prepared(st, pl, vp, krow, ab, live, ws, nl, nmax, any_ld, any_bosch)
         nlive = 0
         n_hits = 0
         for j in range(nl):
@@ -340,6 +347,8 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
             steps[j] += 1 if lv else 0
             v = st[S_V * BS + j]
             x = st[S_X * BS + j]
+            x_cur[j] = x
+            v_cur[j] = v
             hit_b = lv & (v <= v_b[j]) & (x_b[j] < 0.0)
             hit_e = lv & (v <= v_e[j]) & (x_e[j] < 0.0)
             hits[j] = (1 if hit_b else 0) + (2 if hit_e else 0)
@@ -368,6 +377,8 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
                     x_b[j] = xo + (x - xo) * (vo - v_b[j]) / (vo - v)
                 if hits[j] & 2:
                     x_e[j] = xo + (x - xo) * (vo - v_e[j]) / (vo - v)
+        x_old, x_cur = x_cur, x_old  # this step's state is the next step's start
+        v_old, v_cur = v_cur, v_old
         if n_tr < n_keep and (steps[0] % every == 0 or stopped[0]):
             trace[n_tr, 0] = steps[0] * dt
             for c in range(NS):

@@ -147,7 +147,8 @@ NP = P_EXACT_D + 1  #: number of parameter columns (value, slope per node, then 
 # the table, then the columns after it
 L_EXACT_P = P_TAB  #: pl column of P_EXACT_P
 L_EXACT_D = P_TAB + 1  #: pl column of P_EXACT_D
-NPL = P_TAB + 2  #: scalar parameter columns per lane
+L_MU1 = P_TAB + 2  #: pl column of mu(1), the table's last node (traction control, 1.8c)
+NPL = P_TAB + 3  #: scalar parameter columns per lane
 
 FULL_BRAKE_MPS2 = -1.0e3  #: a_req at or below this means full braking [m/s^2]
 _KAPPA_EPS = 1.0e-6  #: R omega, v below this [m/s]: slip defined as 0 (standstill)
