@@ -7,9 +7,9 @@ shared, it also prints the rate per CPU-second of this process (wall-clock
 contention does not enter it) and takes the best of ``--repeat`` runs.
 
 ``--vectorization`` instead prints, per lane loop of the block step
-(:mod:`v2xsafety.vehicle.block`), the packed (``ymm``/``zmm``) and scalar double
+(:mod:`v2xsafety.vehicle.block`), the packed (``zmm``, ``ymm``) and scalar double
 operations of its assembly as LLVM compiles it into a caller (docs/model.md, "Which loops
-vectorize").
+vectorize"); ``V2XSAFETY_SIMD=256`` gives LLVM's default width (v2xsafety/vehicle/simd.py).
 
 ``--fast-actuators`` instead prints the CPU-seconds per simulated second of stops with fast
 actuators (``brakes.tau_p_s = 0.001``, ``brakes.max_torque_rate_nmps = 1e7``), with and
@@ -86,15 +86,19 @@ def vectorization() -> None:
             (st, pl, ws, live),
         ),
     }
-    print(f"{'loop':30s} {'packed':>7s} {'scalar':>7s} {'vdivpd':>7s}")
+    feats = numba.config.CPU_FEATURES or ""
+    width = "512-bit preferred" if "-prefer-256-bit" in feats else "LLVM's default width"
+    print(f"({width}; packed = ymm (4 doubles) and zmm (8 doubles) operations)")
+    print(f"{'loop':30s} {'zmm':>7s} {'ymm':>7s} {'scalar':>7s} {'vdivpd':>7s}")
     for name, (call, args) in loops.items():
         caller = numba.njit(call)
         caller(*args)
         asm = next(iter(caller.inspect_asm().values()))
-        packed = len(re.findall(r"\bv\w+pd\s+[^\n]*%[yz]mm", asm))
+        zmm = len(re.findall(r"\bv\w+pd\s+[^\n]*%zmm", asm))
+        ymm = len(re.findall(r"\bv\w+pd\s+[^\n]*%ymm", asm))
         scalar = len(re.findall(r"\bv(?:mul|add|sub|div|max|min|sqrt)sd\b", asm))
         divp = len(re.findall(r"\bvdivpd\b", asm))
-        print(f"{name:30s} {packed:7d} {scalar:7d} {divp:7d}")
+        print(f"{name:30s} {zmm:7d} {ymm:7d} {scalar:7d} {divp:7d}")
 
 
 def fast_actuators(runs: int, repeat: int, dt: float) -> None:

@@ -165,7 +165,8 @@ def test_block_step_is_the_row_step_lane_by_lane(seed, steps, load):
     v0 = rng.uniform(0.0, 40.0, BS)
     pl = np.zeros(NPL * BS)
     lane_params(pl, vp, krow)
-    np.testing.assert_array_equal(pl.reshape(NPL, BS).T, vp[krow, :NPL])
+    cols = [vk.param_column(c) for c in range(NPL)]  # the P_* before the table, the L_*
+    np.testing.assert_array_equal(pl.reshape(NPL, BS).T, vp[krow][:, cols])
     blk = np.zeros(vk.NS * BS)
     init_lanes(blk, v0, pl)
     rows = np.zeros((BS, vk.NS))

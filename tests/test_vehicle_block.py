@@ -228,6 +228,24 @@ def test_a_stop_of_every_row_is_bit_identical_over_its_whole_course():
     assert np.array_equal(_bits(got), _bits(want))
 
 
+def test_step_block_ws_is_step_block():
+    """The caller's work array (any contents) gives step_block's lanes bit for bit."""
+    rng = np.random.default_rng(5)
+    krow = rng.integers(0, N_ROWS, BS).astype(np.int64)
+    state = _random_states(rng, krow, VP)
+    st1 = np.ascontiguousarray(state.T).reshape(-1).copy()
+    st2 = st1.copy()
+    pl = np.empty(k.NPL * BS)
+    k.lane_params(pl, VP, krow)
+    ws = np.full(k.NW * BS, np.nan)
+    live = rng.random(BS) < 0.8
+    for s in range(50):
+        a = np.full(BS, [-np.inf, -3.0, 1.0][s % 3])
+        k.step_block(st1, pl, VP, krow, a, 0.002, live)
+        k.step_block_ws(st2, pl, VP, krow, a, 0.002, live, ws)
+    assert np.array_equal(_bits(st1), _bits(st2))
+
+
 def test_the_row_api_is_one_lane_of_a_block():
     """vehicle_step_row / vehicle_step / init_state (thin wrappers) equal the oracle."""
     rng = np.random.default_rng(3)

@@ -962,6 +962,15 @@ def step_block(st, pl, vp, krow, a_req, dt, live):
     the block loops to its largest ``n`` with the finished lanes masked.  Every live lane
     is bit-identical to :func:`.kernels.vehicle_step_row` of the same state and row.
     """
-    ws = np.empty(NW * BS)
+    step_block_ws(st, pl, vp, krow, a_req, dt, live, np.empty(NW * BS))
+
+
+@_jit
+def step_block_ws(st, pl, vp, krow, a_req, dt, live, ws):
+    """:func:`step_block` with the caller's work array ``ws``, shape (NW * BS,), any
+    contents (one per block being stepped concurrently): no allocation per call.
+
+    The same lanes, bit for bit, as :func:`step_block`, which is this with a fresh
+    ``np.empty(NW * BS)``."""
     any_ld, any_bosch, any_exact = block_flags(pl, live, BS)
     step_lanes(st, pl, vp, krow, a_req, dt, live, ws, BS, any_ld, any_bosch, any_exact)

@@ -32,6 +32,7 @@ from v2xsafety.vehicle.block import (  # noqa: F401  (re-exported)
     param_column,
     prepare_lanes,
     step_block,
+    step_block_ws,
     step_lanes,
     step_prepared,
 )
