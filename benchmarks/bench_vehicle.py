@@ -9,7 +9,7 @@ contention does not enter it) and takes the best of ``--repeat`` runs.
 ``--vectorization`` instead prints, per lane loop of the block step
 (:mod:`v2xsafety.vehicle.block`), the packed (``zmm``, ``ymm``) and scalar double
 operations of its assembly as LLVM compiles it into a caller (docs/model.md, "Which loops
-vectorize"); ``V2XSAFETY_SIMD=256`` gives LLVM's default width (v2xsafety/vehicle/simd.py).
+vectorize"); ``V2XSAFETY_SIMD=256`` gives LLVM's default width (v2xsafety/_simd.py).
 
 ``--fast-actuators`` instead prints the CPU-seconds per simulated second of stops with fast
 actuators (``brakes.tau_p_s = 0.001``, ``brakes.max_torque_rate_nmps = 1e7``), with and

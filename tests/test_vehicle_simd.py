@@ -1,4 +1,4 @@
-"""The vector width setting of the kernels (v2xsafety/vehicle/simd.py, issue 20).
+"""The vector width setting of the kernels (v2xsafety/_simd.py, issue 20).
 
 On an AVX-512 CPU ``import v2xsafety`` sets numba's CPU features to the host's plus
 ``-prefer-256-bit``; never over a user's own ``NUMBA_CPU_FEATURES`` / ``NUMBA_CPU_NAME``,
@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from v2xsafety.vehicle import simd
+from v2xsafety import _simd as simd
 
 PROBE = (
     "import os, v2xsafety, numba; "

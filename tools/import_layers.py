@@ -46,7 +46,7 @@ PACKAGE = "v2xsafety"
 #: layer of each first-level name under the package (the root itself is layer 0)
 LAYERS: dict[str, int] = {
     "constants": 0, "errors": 0, "rng": 0, "params": 0, "context": 0,
-    "_lazy": 0, "_cache": 0, "tables": 0, "io": 0, "progress": 0, "outdir": 0,
+    "_lazy": 0, "_cache": 0, "_simd": 0, "tables": 0, "io": 0, "progress": 0, "outdir": 0,
     "vehicle": 1, "comm": 1, "control": 1, "traffic": 1, "cost": 1,
     "scenario": 2,
     "experiments": 3, "analysis": 3,

@@ -14,10 +14,10 @@ from v2xsafety import _cache
 
 _cache.configure()
 
-# 512-bit vectors where the CPU has AVX-512 (bit-identical results; v2xsafety/vehicle/simd.py)
-from v2xsafety.vehicle import simd  # noqa: E402
+# 512-bit vectors where the CPU has AVX-512 (bit-identical results; v2xsafety/_simd.py)
+from v2xsafety import _simd  # noqa: E402
 
-simd.configure()
+_simd.configure()
 
 from v2xsafety import _lazy  # noqa: E402
 from v2xsafety.errors import InputError  # noqa: E402
