@@ -29,8 +29,12 @@ from v2xsafety.vehicle.block import (  # noqa: F401  (re-exported)
     block_flags,
     init_lanes,
     lane_params,
+    param_column,
+    prepare_lanes,
     step_block,
+    step_block_ws,
     step_lanes,
+    step_prepared,
 )
 from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     _JAC_EPS,
@@ -46,6 +50,9 @@ from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     ABS_STEP,
     CAP_TOL,
     FULL_BRAKE_MPS2,
+    L_EXACT_D,
+    L_EXACT_P,
+    L_MU1,
     LOCK_SLIP,
     M_ABS_S,
     M_AVG_DECEL,
@@ -78,6 +85,8 @@ from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     P_EBD_KEEP,
     P_EBD_ON,
     P_EPS_AD,
+    P_EXACT_D,
+    P_EXACT_P,
     P_FZ0_F,
     P_FZ_NOM,
     P_H,
@@ -250,12 +259,12 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
     for c in range(NS):
         st[c * BS] = state[i, c]
     for c in range(NPL):
-        pl[c * BS] = vp[k, c]
+        pl[c * BS] = vp[k, param_column(c)]
     krow[0] = k
     ab[0] = a_req
     live[0] = True
-    any_ld, any_bosch = block_flags(pl, live, 1)
-    step_lanes(st, pl, vp, krow, ab, dt, live, ws, 1, any_ld, any_bosch)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, 1)
+    step_lanes(st, pl, vp, krow, ab, dt, live, ws, 1, any_ld, any_bosch, any_exact)
     for c in range(NS):
         state[i, c] = st[c * BS]
 
@@ -315,7 +324,7 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
         stopped[j] = v_s <= 0.0
         live[j] = (not stopped[j]) and max_steps > 0
         nlive += live[j]
-    any_ld, any_bosch = block_flags(pl, live, nl)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, nl)
     n_tr = 0
     n_keep = trace.shape[0] if nl == 1 else 0
     if n_keep > 0:
@@ -323,11 +332,15 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
         for c in range(NS):
             trace[0, c + 1] = st[c * BS]
         n_tr = 1
+    # the internal steps of dt, once per run (the lanes only leave ``live``)
+    nmax = prepare_lanes(pl, ws, dt, live, nl, any_exact)
+    for j in range(nl):
+        x_old[j] = st[S_X * BS + j]
+        v_old[j] = st[S_V * BS + j]
+    x_cur = np.zeros(BS)
+    v_cur = np.zeros(BS)
     while nlive > 0:
-        for j in range(nl):
-            x_old[j] = st[S_X * BS + j]
-            v_old[j] = st[S_V * BS + j]
-        step_lanes(st, pl, vp, krow, ab, dt, live, ws, nl, any_ld, any_bosch)
+        step_prepared(st, pl, vp, krow, ab, live, ws, nl, nmax, any_ld, any_bosch)
         nlive = 0
         n_hits = 0
         for j in range(nl):
@@ -335,6 +348,8 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
             steps[j] += 1 if lv else 0
             v = st[S_V * BS + j]
             x = st[S_X * BS + j]
+            x_cur[j] = x
+            v_cur[j] = v
             hit_b = lv & (v <= v_b[j]) & (x_b[j] < 0.0)
             hit_e = lv & (v <= v_e[j]) & (x_e[j] < 0.0)
             hits[j] = (1 if hit_b else 0) + (2 if hit_e else 0)
@@ -363,6 +378,8 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
                     x_b[j] = xo + (x - xo) * (vo - v_b[j]) / (vo - v)
                 if hits[j] & 2:
                     x_e[j] = xo + (x - xo) * (vo - v_e[j]) / (vo - v)
+        x_old, x_cur = x_cur, x_old  # this step's state is the next step's start
+        v_old, v_cur = v_cur, v_old
         if n_tr < n_keep and (steps[0] % every == 0 or stopped[0]):
             trace[n_tr, 0] = steps[0] * dt
             for c in range(NS):
