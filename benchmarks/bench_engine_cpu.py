@@ -45,7 +45,7 @@ def _trivial_engine():
     cx, cv, ca = vk.S_X * bs, vk.S_V * bs, vk.S_A * bs
 
     @njit
-    def kinematic_step(st, pl, vp, krow, a_req, dt, live):
+    def kinematic_step(st, pl, vp, krow, a_req, dt, live, ws):
         for j in range(bs):  # selects, no branch: a vector loop
             v = st[cv + j]
             a = a_req[j] if a_req[j] > -8.0 else -8.0

@@ -227,8 +227,9 @@ def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
     import ctypes
 
     from v2xsafety.experiments.engine import NPL, block_step_cfunc, lane_params, step_block
+    from v2xsafety.vehicle.kernels import NW, step_block_ws
 
-    cb = block_step_cfunc(step_block)
+    cb = block_step_cfunc(step_block_ws)
     assert cb._pyfunc.__code__.co_filename == step_block.py_func.__code__.co_filename
     rng = np.random.default_rng(3)
     vp = np.vstack([pack_vehicle_params(), pack_vehicle_params()])
@@ -240,12 +241,13 @@ def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
     a_req = rng.choice([-np.inf, -4.0, 0.0, 1.0], BS)
     live = rng.random(BS) < 0.8
     direct = blk.copy()
+    ws = np.full(NW * BS, np.nan)  # any contents: the step writes before it reads
     for _ in range(30):
         step_block(direct, pl, vp, krow, a_req, 0.001, live)
         p = [ctypes.c_void_p(a.ctypes.data) for a in (blk, pl, vp)]
         cb.ctypes(*p, vp.shape[0], vp.shape[1], ctypes.c_void_p(krow.ctypes.data),
                   ctypes.c_void_p(a_req.ctypes.data), 0.001,
-                  ctypes.c_void_p(live.ctypes.data))  # fmt: skip
+                  ctypes.c_void_p(live.ctypes.data), ctypes.c_void_p(ws.ctypes.data))  # fmt: skip
     np.testing.assert_array_equal(_bits(blk), _bits(direct))
 
 

@@ -21,7 +21,7 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import builtin_law
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.kernels import BS, NPL, step_block
+from v2xsafety.vehicle.kernels import BS, NPL, NW, step_block_ws
 
 __all__ = ["block_step_cfunc", "law_cfunc"]
 
@@ -65,21 +65,23 @@ def _plane(a, i):
 # the engine's cache entries do not depend on the vehicle kernel's source.
 _STEP_C_SIG = types.void(
     types.voidptr, types.voidptr, types.voidptr, types.intp, types.intp, types.voidptr,
-    types.voidptr, types.float64, types.voidptr,
+    types.voidptr, types.float64, types.voidptr, types.voidptr,
 )  # fmt: skip
 
 
 _STEP_C_SRC = """
-def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, dt, live):
+def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, dt, live, ws):
     step(carray(st, (NSL,), float64), carray(pl, (NPLL,), float64),
          carray(vp, (n_vp, n_cols), float64), carray(krow, (BS,), int64),
-         carray(a_req, (BS,), float64), dt, carray(live, (BS,), bool_))
+         carray(a_req, (BS,), float64), dt, carray(live, (BS,), bool_),
+         carray(ws, (NWL,), float64))
 """
 
 
 def block_step_cfunc(step, cache=True):
-    """``step`` (a block step with the signature of ``step_block``) as a C callback
-    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, dt, live*)`` for the engine.
+    """``step`` (a block step with the signature of ``step_block_ws``: the arrays of
+    ``step_block`` and the caller's work array ``ws``, NW * BS floats) as a C callback
+    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, dt, live*, ws*)`` for the engine.
 
     The callback is compiled as if it were written in ``step``'s own source file, so
     numba keys its cache entry on that file (a change of the vehicle kernel recompiles
@@ -87,17 +89,18 @@ def block_step_cfunc(step, cache=True):
     """
     ns = {"__name__": step.py_func.__module__, "step": step, "carray": carray,
           "float64": np.float64, "int64": np.int64, "bool_": np.bool_, "NSL": vk.NS * BS,
-          "NPLL": NPL * BS, "BS": BS}  # fmt: skip
+          "NPLL": NPL * BS, "NWL": NW * BS, "BS": BS}  # fmt: skip
     exec(compile(_STEP_C_SRC, inspect.getfile(step.py_func), "exec"), ns)
     return cfunc(_STEP_C_SIG, cache=cache)(ns["_step_c"])
 
 
 @intrinsic
-def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live):
-    """Call the block step at address ``addr`` (:func:`block_step_cfunc`) on these arrays."""
+def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live, ws):
+    """Call the block step at address ``addr`` (:func:`block_step_cfunc`) on these arrays
+    (``ws``: the caller's work array, NW * BS floats, any contents)."""
     if not isinstance(addr, types.Integer):
         return None
-    sig = types.void(addr, st, pl, vp, krow, a_req, dt, live)
+    sig = types.void(addr, st, pl, vp, krow, a_req, dt, live, ws)
 
     def codegen(context, builder, signature, args):
         a = signature.args
@@ -110,14 +113,14 @@ def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live):
             return builder.bitcast(ary.data, i8p)
 
         fnty = ir.FunctionType(
-            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, ir.DoubleType(), i8p]
+            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, ir.DoubleType(), i8p, i8p]
         )
         fn = builder.inttoptr(args[0], fnty.as_pointer())
         dt_ = context.cast(builder, args[6], a[6], types.float64)
         builder.call(
             fn,
             [ptr(1), ptr(2), builder.bitcast(vp_.data, i8p), builder.extract_value(vp_.shape, 0),
-             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), dt_, ptr(7)],
+             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), dt_, ptr(7), ptr(8)],
         )  # fmt: skip
         return context.get_dummy_value()
 
@@ -130,7 +133,7 @@ _step_c_cache: list = []
 def _step_address() -> int:
     """Address of the package's block step as a C callback (compiled or loaded once)."""
     if not _step_c_cache:
-        _step_c_cache.append(block_step_cfunc(step_block))
+        _step_c_cache.append(block_step_cfunc(step_block_ws))
     return _step_c_cache[0].address
 
 

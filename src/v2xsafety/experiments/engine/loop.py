@@ -101,6 +101,7 @@ def kernel(
         if i > 0:
             gap_len[i] = 0.5 * (lengths[i - 1] + lengths[i])
         mass[i] = vp[vrow[i], vk.P_MASS]
+    ws = np.empty(vk.NW * BS)  # the vehicle step's work array, reused by every step
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
@@ -205,7 +206,7 @@ def kernel(
                 for i in range(n):
                     _call_step(
                         step_addr, _row(st, i), _row(pl, i), vp, _row(krow, i),
-                        _row(a_req, i), dt, live,
+                        _row(a_req, i), dt, live, ws,
                     )  # fmt: skip
                 step += 1
                 tt = step * dt
