@@ -97,14 +97,37 @@ SLOW: dict[str, str] = {
     "tests/test_vehicle_block.py::test_brake_trace_is_the_oracle": (
         "test_vehicle_golden.py::test_a_stop_of_every_row_matches_the_oracle_over_its_whole_course"
     ),
+    # The exact lags against the old explicit scheme at 10 us, run by the frozen oracle
+    # (its cold compile ~25 CPU-s per worker).  Default tier: the closed forms of the same
+    # file (test_step_response_of_the_lag_is_the_closed_form,
+    # test_ramp_under_the_rate_limit_then_the_exponential_approach) and its property test.
+    "tests/test_vehicle_fast_actuators.py::test_exact_lags_at_1_ms_match_the_old_scheme_at_10_us": (
+        "test_step_response_of_the_lag_is_the_closed_form"
+    ),
+    "tests/test_vehicle_fast_actuators.py::test_a_fast_powertrain_matches_the_old_scheme": (
+        "test_ramp_under_the_rate_limit_then_the_exponential_approach"
+    ),
 }
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """``V2X_COMPILE_LOG=DIR``: record every numba compilation per test (tests/_compile_log.py)."""
+    """``V2X_COMPILE_LOG=DIR``: record every numba compilation per test (tests/_compile_log.py).
+
+    On the xdist controller of two or more workers, before they start: compile the
+    package's kernels once, in two processes side by side (tests/_warm.py), instead of
+    once per worker (``V2X_TEST_WARM=0`` skips it)."""
+    import os
+
     from tests import _compile_log
 
     _compile_log.register(config)
+    workers = len(getattr(config.option, "tx", None) or [])
+    is_worker = hasattr(config, "workerinput")
+    if workers >= 2 and not is_worker and not config.option.collectonly:
+        if os.environ.get("V2X_TEST_WARM", "1") != "0":
+            from tests import _warm
+
+            _warm.warm()
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
