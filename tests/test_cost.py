@@ -282,7 +282,7 @@ def test_readers_refuse_devices(tmp_path, capsys, field, extra, name):
 
 
 def test_a_large_tir_file_is_refused(tmp_path, capsys, monkeypatch):
-    import v2xsafety.vehicle.params as vp
+    import v2xsafety.vehicle.tir as vp  # the .tir reader (vehicle/tir.py)
 
     big = tmp_path / "big.tir"
     big.write_text("[LONGITUDINAL_COEFFICIENTS]\n" + "PCX1 = 1.6\n" * 2000)

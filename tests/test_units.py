@@ -86,3 +86,12 @@ def test_outdir_runs_as_a_module():
     out = subprocess.run([sys.executable, "-m", "v2xsafety.outdir"], capture_output=True,
                          text=True, timeout=60)  # fmt: skip
     assert out.returncode == 2 and "usage: python -m v2xsafety.outdir DIR" in out.stderr
+
+
+def test_the_tir_reader_is_importable_from_vehicle_params():
+    """The .tir reader moved to vehicle/tir.py; vehicle.params re-exports the same objects."""
+    from v2xsafety.vehicle import params, tir
+
+    for name in ("read_tir", "MAX_TIR_BYTES", "TIR_USED", "TIR_NEUTRAL", "TIR_SCALING_USED",
+                 "TIR_SCALING_REFUSED", "_read_tir_cached"):  # fmt: skip
+        assert getattr(params, name) is getattr(tir, name), name
