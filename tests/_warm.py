@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -50,11 +51,10 @@ def _vehicle() -> None:
 
     vp = pack_vehicle_params()[None, :]
     run_braking_batch(vp, np.full(64, 27.0), np.full(64, -np.inf), 0.001)  # the parallel one
-    with contextlib.redirect_stdout(io.StringIO()):
+    with contextlib.redirect_stdout(io.StringIO()), tempfile.TemporaryDirectory() as tmp:
         main(["brake", "--json"])
-        main(["brake", "--json", "--surface", "wet", "--trace", str(ROOT / ".warm-trace.csv")])
+        main(["brake", "--json", "--surface", "wet", "--trace", str(Path(tmp) / "trace.csv")])
         main(["ncap", "--protocol", "r152", "--runs", "1", "--phases", "1", "--json"])
-    (ROOT / ".warm-trace.csv").unlink(missing_ok=True)
 
 
 def warm(timeout_s: float = 600.0) -> float:
