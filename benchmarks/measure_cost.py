@@ -173,6 +173,7 @@ def measure_sweep_jobs() -> float:
 
     base = load_scenario("scenarios/case2.toml")
     stub = {s: 0.5 for s in sw.SWEEP_STATS}
+    stub["followers"] = [{s: 0.5 for s in sw.FOLLOWER_STATS}]  # the per-follower table
     real = sw._point_stats
     sw._point_stats = lambda *a, **k: dict(stub)
     try:

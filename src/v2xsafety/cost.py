@@ -89,16 +89,18 @@ TRACE_BYTES_PER_SAMPLE = 350.0
 #: [B] per vehicle squared: the neighbour graph (float64) and its copies.
 BYTES_PER_VEHICLE2 = 24.0
 #: [B] per sweep job (grid point x scheme): the job with its resolved scenario text, its
-#: statistics row and its columns (measured 4,983 B with case 2).
-SWEEP_BYTES_PER_JOB = 5_000.0
+#: statistics row and its columns (measured 4,983 B with case 2; 5,868 B once the resolved
+#: scenario carries its [consensus] section, benchmarks/measure_cost.py, 2026-12-18).
+SWEEP_BYTES_PER_JOB = 6_000.0
 #: [B] per ``latency`` sample: the run indices, the drawn delivery (times, attempts), the
 #: first delays and the percentiles' sorted copy (measured 48 B for NC, 56 B for V2I and
 #: SV2I with 10^6 samples, benchmarks/measure_cost.py --parts latency).
 LATENCY_BYTES_PER_SAMPLE = 60.0
 #: [s] CPU time per run, vehicle and integration step of the platoon kernel (measured
 #: 4.3e-8 with 8 vehicles, the larger of 2 and 8; 3.39e-8 with the block kernels of
-#: issue 20, benchmarks/measure_cost.py --parts time, 2026-12-18).
-RUN_SECONDS_PER_VEHICLE_STEP = 3.4e-8
+#: issue 20; 2.9e-8 with the engine's work array and the exact fast lags,
+#: benchmarks/measure_cost.py --quick, 2026-12-18).
+RUN_SECONDS_PER_VEHICLE_STEP = 2.9e-8
 #: [s] CPU time per slot of the slotted queue's warm-up (``comm.slot_warmup``), per draw
 #: (measured 3.2e-9).
 SECONDS_PER_WARMUP_SLOT = 3.2e-9
