@@ -5,9 +5,11 @@ block step behind a C function pointer.
   reference count (numba's views increment and decrement their parent's count
   atomically, several times the engine's own work per lane).
 * :func:`block_step_cfunc` compiles a block step (the signature of
-  :func:`v2xsafety.vehicle.kernels.step_block`) as a C callback, and :func:`_call_step`
-  calls it through its address from inside a kernel: the engine's compiled code holds no
-  copy of the vehicle step, so a user's plugin law compiles only the engine's loop.
+  :func:`v2xsafety.vehicle.kernels.step_block_ws`: the block's arrays and the caller's
+  work array) as a C callback, and :func:`_call_step` calls it through its address from
+  inside a kernel: the engine's compiled code holds no copy of the vehicle step.
+* :func:`law_cfunc` does the same for a control law (:func:`_call_law`), so one cached
+  engine kernel serves every law and a user's plugin law compiles only its callback.
 """
 
 from __future__ import annotations
