@@ -136,7 +136,7 @@ from v2xsafety.vehicle.layout import (
     TC_CUT,
     G,
 )
-from v2xsafety.vehicle.tyre import magic_formula, pac_mu
+from v2xsafety.vehicle.tyre import hermite, magic_formula, pac_mu
 
 BS = 32  #: lanes per block (a compile-time constant: fixed distances between fields)
 
@@ -337,19 +337,6 @@ def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt
     t_new = t_ap if phase == ABS_APPLY else t_new
     t_new = t_off if phase == ABS_OFF else t_new
     return 0.0 if t_new < 0.0 else (t_max if t_new > t_max else t_new)
-
-
-@_jit
-def hermite(x, t, y0, m0, y1, m1):
-    """mu and d mu / d kappa of one table interval (1.6a) at position ``t``; mu odd in x."""
-    t2 = t * t
-    t3 = t2 * t
-    val = (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0
-    val += (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * m1
-    der = (6.0 * t2 - 6.0 * t) * (y0 - y1) + (3.0 * t2 - 4.0 * t + 1.0) * m0
-    der += (3.0 * t2 - 2.0 * t) * m1
-    der *= N_TAB
-    return (-val if x < 0.0 else val), der
 
 
 @_jit

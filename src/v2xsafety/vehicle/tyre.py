@@ -72,6 +72,19 @@ def magic_formula(kappa, b, c, d, e):
 
 
 @_jit
+def hermite(x, t, y0, m0, y1, m1):
+    """mu and d mu / d kappa of one table interval (1.6a) at position ``t``; mu odd in x."""
+    t2 = t * t
+    t3 = t2 * t
+    val = (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0
+    val += (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * m1
+    der = (6.0 * t2 - 6.0 * t) * (y0 - y1) + (3.0 * t2 - 4.0 * t + 1.0) * m0
+    der += (3.0 * t2 - 2.0 * t) * m1
+    der *= N_TAB
+    return (-val if x < 0.0 else val), der
+
+
+@_jit
 def mf_table(vp, i, kappa):
     """mu(kappa) and d mu / d kappa from row ``i``'s Magic Formula table, eq. (1.6a).
 
@@ -92,16 +105,7 @@ def mf_table(vp, i, kappa):
     m0 = vp[i, base + 1] * hh
     y1 = vp[i, base + 2]
     m1 = vp[i, base + 3] * hh
-    t2 = t * t
-    t3 = t2 * t
-    val = (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0
-    val += (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * m1
-    der = (6.0 * t2 - 6.0 * t) * (y0 - y1) + (3.0 * t2 - 4.0 * t + 1.0) * m0
-    der += (3.0 * t2 - 2.0 * t) * m1
-    der *= N_TAB
-    if kappa < 0.0:
-        val = -val
-    return val, der
+    return hermite(kappa, t, y0, m0, y1, m1)
 
 
 @_jit
