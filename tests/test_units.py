@@ -36,7 +36,90 @@ FORMER = {
         "failure_by_cause", "DEFAULT_CAUSE_RUNS", "latency_budget", "simulate_delays",
         "warning_schemes", "_follower_budget",
     ],
+    # issue 22 item 5, second round: sweep.py became a package; the rest split in place
+    "v2xsafety.experiments.sweep": [
+        "Axis", "parse_axis", "parse_tie", "FOLLOWER_STATS", "start_request",
+        "start_gap_error", "FAR_GAP_FRACTION", "equilibrium_note", "SweepResult", "run_sweep",
+        "part_key", "check_dask_address", "SWEEP_STATS", "DASK_CONNECT_TIMEOUT_S",
+        "_GAP_STATS", "_Job", "_far_reason", "_finished_parts", "_follower_stats",
+        "_grid_jobs", "_mean_ci", "_nan_free", "_point_stats", "_read_part", "_run_dask",
+        "_submit", "_tables", "_write_part",
+    ],
+    "v2xsafety.analysis.tuning": [
+        "TuneResult", "analytic_tune", "simulate_tune", "gain_scale", "is_stable",
+        "_evaluate", "_score",
+    ],
+    "v2xsafety.analysis.bounds": [
+        "KPH", "delay_summary", "expected_delay", "reception_steps_for", "stiffness",
+        "slip_limited_decel", "scheme_bounds", "scenario_bounds", "require_paper_parts",
+        "position_gain", "DECEL_LIMITS", "FOLLOWER", "SAMPLED_DELAY_RUNS", "_kinematics",
+        "_follower", "_has_warning",
+    ],
+    "v2xsafety.control.laws": [
+        "ControlLaw", "N_OBS", "register_law", "unregister_law", "get_law", "law_names",
+        "law_sections", "pack_law_row", "warning_response_of", "spacing_policy_of",
+        "_default_pack", "_add", "_LAWS", "_BUILTIN_SECTIONS",
+    ],
+    "v2xsafety.vehicle.tir": [
+        "TIR_USED", "TIR_NEUTRAL", "TIR_SCALING_USED", "TIR_SCALING_REFUSED", "read_tir",
+        "MAX_TIR_BYTES", "_TIR_CACHE", "_read_tir_cached",
+    ],
+    "v2xsafety.control.linear": [
+        "BUILTIN", "LinearLaw", "VehicleLag", "law_linearization", "require_linearization",
+        "numeric_jacobian", "vehicle_lags", "state_feedback", "loop_response", "Loop",
+        "loop_modes", "describe", "_cruise_obs",
+    ],
+    "v2xsafety.analysis.exceedance": ["exceed_probability", "closed_form_exceedance"],
 }  # fmt: skip
+
+#: the functions this round split (they had 96-148 lines), and the most lines of code each
+#: may have now: the function without its docstring
+SPLIT = {
+    "v2xsafety.analysis.tuning:simulate_tune": 60,
+    "v2xsafety.control.laws:register_law": 60,
+    "v2xsafety.vehicle.tir:_read_tir_cached": 60,
+    "v2xsafety.analysis.bounds:scheme_bounds": 60,
+    "v2xsafety.experiments.sweep:run_sweep": 60,
+    "v2xsafety.analysis.exceedance:exceed_probability": 60,
+    "v2xsafety.control.linear:numeric_jacobian": 60,
+}
+
+
+def _code_lines(fn) -> int:
+    """Lines of ``fn``'s source, its docstring left out."""
+    import ast
+    import inspect
+    import textwrap
+
+    node = ast.parse(textwrap.dedent(inspect.getsource(fn))).body[0]
+    n = node.end_lineno - node.lineno + 1
+    first = node.body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+        n -= first.end_lineno - first.lineno + 1
+    return n
+
+
+@pytest.mark.parametrize("name", sorted(SPLIT))
+def test_a_split_unit_fits_on_a_screen(name):
+    module, _, attr = name.partition(":")
+    n = _code_lines(getattr(importlib.import_module(module), attr))
+    assert n <= SPLIT[name], f"{name} has {n} lines of code"
+
+
+def test_the_sweep_package_has_one_reason_to_change_per_module():
+    """grid, start, stats, parts, cluster, result: each below 300 lines, the package's
+    objects are the modules' own (no copies)."""
+    from pathlib import Path
+
+    import v2xsafety.experiments.sweep as sw
+    from v2xsafety.experiments.sweep import cluster, grid, parts, result, start, stats
+
+    for mod in (grid, start, stats, parts, cluster, result):
+        n = len(Path(mod.__file__).read_text().splitlines())
+        assert n < 300, f"{mod.__name__} has {n} lines"
+    assert sw.Axis is grid.Axis and sw._point_stats is stats._point_stats
+    assert sw._read_part is parts._read_part and sw.check_dask_address is cluster.check_dask_address
+    assert sw.SweepResult is result.SweepResult and sw.start_request is start.start_request
 
 
 @pytest.mark.parametrize("module", sorted(FORMER))

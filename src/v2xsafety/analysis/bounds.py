@@ -280,16 +280,40 @@ def scheme_bounds(
     kb = scenario.analysis.max_slip if max_slip is None else float(max_slip)
     pf = scenario.analysis.final_gap_m if final_gap_m is None else float(final_gap_m)
     k = _kinematics(scenario)
-    mass = _follower(scenario).vehicle.mass_kg
-    c_stiff = stiffness(scenario)
     if delay_s is None:
         ds = delay_summary(scenario, scheme)
     else:
         ds = {"delay_s": float(delay_s), "delay_statistic": "given", "delay_p99_s": None}
-    delay = ds["delay_s"]
-    r = reception_step(delay, k["ts"])
-    t_start = r * k["ts"] + k["tau_p"]
+    r = reception_step(ds["delay_s"], k["ts"])
+    k["t_start"] = r * k["ts"] + k["tau_p"]
     kp = position_gain(scenario, scheme, dcp_si)
+    out = {
+        "r_steps": int(r),
+        "delay_s": ds["delay_s"],
+        "delay_statistic": ds["delay_statistic"],
+        "delay_p99_s": ds["delay_p99_s"],
+        "position_gain_si": kp,
+    }
+    out.update(_corrected_bounds(scenario, k, kp, kb, pf))
+    dcp = _addon_gain(scenario, scheme, dcp_si)
+    a_used = min(out["max_decel_mps2"], out["slip_limited_decel_mps2"])
+    out.update(_literal_bounds(scenario, k, kb, pf, dcp, a_used))
+    return out
+
+
+def _addon_gain(scenario: Scenario, scheme: str, dcp_si: float | None) -> float:
+    """Delta c^p [1/s^2] the first follower applies under ``scheme`` (0 without a warning)."""
+    g = Gains.from_params(scenario.section_params("consensus"))
+    return (g.delta_cp if dcp_si is None else dcp_si) if _has_warning(scheme) else 0.0
+
+
+def _corrected_bounds(scenario: Scenario, k: dict, kp: float, kb: float, pf: float) -> dict:
+    """The corrected Sec. 4 quantities (docs/model.md, section 5) for position gain ``kp``,
+    slip limit ``kb`` and desired gap ``pf``; ``k`` is :func:`_kinematics` with the
+    braking start ``t_start`` [s]."""
+    t_start = k["t_start"]
+    c_stiff = stiffness(scenario)
+    mass = _follower(scenario).vehicle.mass_kg
     common = (k["gap0"], k["spacing"], k["v_lead"], k["a_lead"], k["v_follow"], t_start, k["tau_p"])
     a_star = float(F.consistent_decel(kp, *common))
     a_lin = slip_limited_decel(scenario, kb, "linear")
@@ -303,8 +327,23 @@ def scheme_bounds(
     req = F.required_decel(
         pf + k["length"], k["gap0"], k["v_lead"], k["a_lead"], k["v_follow"], t_start, k["tau_p"]
     )
-    # literal forms: horizon n = k_bar - k - r - tau_p in steps, errors at k + r + tau_p
-    a_used = min(a_star, a_lin)
+    return {
+        "max_decel_mps2": a_star,
+        "max_slip": float(F.accel_to_slip(a_star, c_stiff, mass)),
+        "slip_limited_decel_mps2": a_lin,
+        "tyre_limited_decel_mps2": a_tyre,
+        "axle_limited_decel_mps2": a_axle,
+        "final_distance_bound_m": bound,
+        "final_distance_envelope_m": envelope,
+        "required_decel_mps2": float(req),
+    }
+
+
+def _literal_bounds(scenario: Scenario, k: dict, kb: float, pf: float, dcp: float,
+                    a_used: float) -> dict:  # fmt: skip
+    """The paper's literal forms: horizon n = k_bar - k - r - tau_p in steps (at the
+    deceleration ``a_used``), the errors at k + r + tau_p, add-on ``dcp`` [1/s^2]."""
+    t_start = k["t_start"]
     n_steps = k["v_follow"] / a_used / k["ts"]
     tl = max(t_start - k["tau_p"], 0.0)
     x0 = k["v_lead"] * t_start - 0.5 * k["a_lead"] * tl * tl
@@ -314,7 +353,8 @@ def scheme_bounds(
     )
     p_start, v_start = float(p_err[1]), float(v_err[1])  # eq. (1)'s p^1, v^1 at k + r + tau_p
     g = Gains.from_params(scenario.section_params("consensus"))
-    dcp = (g.delta_cp if dcp_si is None else dcp_si) if _has_warning(scheme) else 0.0
+    c_stiff = stiffness(scenario)
+    mass = _follower(scenario).vehicle.mass_kg
     lit = float(
         F.final_relative_distance_literal(c_stiff, mass, kb, g.cp, dcp, g.cp0, n_steps, p_start,
                                           v_start)
@@ -323,19 +363,6 @@ def scheme_bounds(
     pf_err = -(pf + k["length"] - k["spacing"])
     lit_req = float(F.max_accel_literal(pf_err, g.cp, dcp, g.cp0, n_steps, p_start, v_start))
     return {
-        "r_steps": int(r),
-        "delay_s": delay,
-        "delay_statistic": ds["delay_statistic"],
-        "delay_p99_s": ds["delay_p99_s"],
-        "position_gain_si": kp,
-        "max_decel_mps2": a_star,
-        "max_slip": float(F.accel_to_slip(a_star, c_stiff, mass)),
-        "slip_limited_decel_mps2": a_lin,
-        "tyre_limited_decel_mps2": a_tyre,
-        "axle_limited_decel_mps2": a_axle,
-        "final_distance_bound_m": bound,
-        "final_distance_envelope_m": envelope,
-        "required_decel_mps2": float(req),
         "final_distance_literal": lit,
         "required_decel_literal": lit_req,
         "horizon_steps_literal": float(n_steps),

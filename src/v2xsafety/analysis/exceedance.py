@@ -227,24 +227,9 @@ def exceed_probability(
         raise InputError(f"budgets_s has {len(budgets)} entries: one per follower ({n_f}) needed")
     runs = np.arange(int(n_samples), dtype=np.int64)
     x = warning_delivery(sc, runs, n_f, model)[0].warning_delay_s
-    emp, ci = [], []
-    for m, b in enumerate(budgets):
-        k = int(n_samples) if b is None else int(np.count_nonzero(x[:, m] > b))
-        emp.append(k / int(n_samples))
-        ci.append(list(clopper_pearson(k, int(n_samples))))
+    emp, ci = _empirical_exceedance(x, budgets, int(n_samples))
     closed = closed_form_exceedance(sc, model.name, budgets)
-    agree = None
-    if closed is not None:
-        # a 99.9 % interval for the check, so that a correct law rarely trips it
-        wide = [clopper_pearson(round(e * n_samples), int(n_samples), 0.999) for e in emp]
-        agree = [lo - 1e-12 <= p <= hi + 1e-12 for p, (lo, hi) in zip(closed, wide, strict=True)]
-        if not all(agree):
-            warnings.warn(
-                f"comm.scheme = {model.name!r}: the closed-form exceedance probability "
-                f"{closed} lies outside the 99.9 % interval of {n_samples} draws ({emp}): "
-                "the model's law may have changed",
-                stacklevel=2,
-            )
+    agree = None if closed is None else _closed_form_agrees(closed, emp, int(n_samples), model)
     out = {
         "p_exceed": closed if closed is not None else emp,
         "method": "closed form" if closed is not None else "empirical",
@@ -255,3 +240,29 @@ def exceed_probability(
         "budget_s": budgets,
     }
     return out
+
+
+def _empirical_exceedance(x: np.ndarray, budgets: list, n: int) -> tuple[list, list]:
+    """Share of the ``n`` sampled delays ``x[:, m]`` above follower m's budget (all of
+    them for None), with its Clopper-Pearson 95 % interval."""
+    emp, ci = [], []
+    for m, b in enumerate(budgets):
+        k = n if b is None else int(np.count_nonzero(x[:, m] > b))
+        emp.append(k / n)
+        ci.append(list(clopper_pearson(k, n)))
+    return emp, ci
+
+
+def _closed_form_agrees(closed: list, emp: list, n: int, model) -> list[bool]:
+    """Per follower: the closed form lies in the 99.9 % Clopper-Pearson interval of the
+    ``n`` draws (a wide interval, so that a correct law rarely trips it); warns when not."""
+    wide = [clopper_pearson(round(e * n), n, 0.999) for e in emp]
+    agree = [lo - 1e-12 <= p <= hi + 1e-12 for p, (lo, hi) in zip(closed, wide, strict=True)]
+    if not all(agree):
+        warnings.warn(
+            f"comm.scheme = {model.name!r}: the closed-form exceedance probability "
+            f"{closed} lies outside the 99.9 % interval of {n} draws ({emp}): "
+            "the model's law may have changed",
+            stacklevel=3,
+        )
+    return agree

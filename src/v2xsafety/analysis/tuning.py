@@ -222,6 +222,80 @@ def _score(ev, max_slip, final_gap_m, stable):
     return ok
 
 
+def _check_tune_inputs(scenario: Scenario, max_slip, final_gap_m, n_grid) -> None:
+    """One-line ``InputError`` for a tuning input out of range (and the paper's parts)."""
+    from v2xsafety.analysis.bounds import require_paper_parts
+
+    require_paper_parts(scenario, "tune")
+    if not 0.0 < max_slip < 1.0:
+        raise InputError(f"analysis.max_slip = {max_slip!r} is out of range: allowed (0, 1)")
+    if final_gap_m is not None and not 0.0 <= final_gap_m <= 1000.0:
+        raise InputError(
+            f"analysis.final_gap_m = {final_gap_m!r} is out of range: allowed [0, 1000] m"
+        )
+    if n_grid < 2:
+        raise InputError(f"n_grid = {n_grid} is out of range: allowed [2, inf)")
+
+
+def _stable_points(scenario: Scenario, P: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """:func:`is_stable` of every grid point (P[k], V[k]) [SI]."""
+    return np.array([is_stable(scenario, p, v) for p, v in zip(P, V, strict=True)])
+
+
+def _search_grid(scenario, scheme, addon, limits, n_grid, max_gain, draws, refine, bar):
+    """The coarse grid and, if ``refine``, the zoom around its best point.
+
+    ``limits`` is (max_slip, final_gap_m).  Returns the points (P, V) [SI], their
+    worst-case evaluation ``ev`` (without ``run0``), the mask ``ok`` of the points that
+    meet every constraint, and the number of simulated runs.
+    """
+    s = gain_scale(scenario)
+    if not addon:
+        g = Gains.from_params(scenario.section_params("consensus"))
+        P = np.array([g.delta_cp])
+        V = np.array([g.delta_cv])
+    else:
+        ax = np.linspace(0.0, max_gain * s, n_grid)
+        P, V = (a.ravel() for a in np.meshgrid(ax, ax, indexing="ij"))
+    stable = _stable_points(scenario, P, V)
+    ev = _evaluate(scenario, scheme, P, V, draws)
+    n_sim = P.size * draws
+    next(bar, None)
+    ok = _score(ev, *limits, stable)
+    if refine and addon and ok.any():
+        best = int(np.argmax(np.where(ok, ev["min_gap_m"], -np.inf)))
+        h = max_gain * s / (n_grid - 1)
+        pa = np.linspace(max(P[best] - h, 0.0), P[best] + h, n_grid)
+        va = np.linspace(max(V[best] - h, 0.0), V[best] + h, n_grid)
+        P2, V2 = (a.ravel() for a in np.meshgrid(pa, va, indexing="ij"))
+        st2 = _stable_points(scenario, P2, V2)
+        ev2 = _evaluate(scenario, scheme, P2, V2, draws, first_run=P.size * draws)
+        n_sim += P2.size * draws
+        ok2 = _score(ev2, *limits, st2)
+        P, V = np.concatenate([P, P2]), np.concatenate([V, V2])
+        stable, ok = np.concatenate([stable, st2]), np.concatenate([ok, ok2])
+        ev = {k: np.concatenate([ev[k], ev2[k]]) for k in ev if k != "run0"}
+    ev["stable"] = stable
+    next(bar, None)
+    return P, V, ev, ok, n_sim
+
+
+def _candidates(ev, ok, scheme, max_slip, max_gain, n_grid):
+    """Indices of the points to verify (the best five, or one best effort) and a message."""
+    if ok.any():
+        order = np.argsort(-np.where(ok, ev["min_gap_m"], -np.inf))
+        return order[: min(5, int(ok.sum()))], ""
+    # best effort: the collision-free point with the lowest peak slip, else the lowest slip
+    free = ~ev["collision"] & ev["stable"]
+    key = np.where(free, ev["max_slip"], ev["max_slip"] + 10.0)
+    message = (
+        f"infeasible: no Delta c^p, Delta c^v in [0, {max_gain:g}] (x{n_grid} grid) keeps "
+        f"the simulated peak slip <= {max_slip:g} without collision under {scheme}; "
+        f"lowest peak slip reached is {float(np.min(ev['max_slip'])):.3f}"
+    )
+    return np.argsort(key)[:1], message
+
+
 def simulate_tune(
     scenario: Scenario,
     scheme: str,
@@ -257,80 +331,34 @@ def simulate_tune(
     """
     import time
 
-    from v2xsafety.analysis.bounds import require_paper_parts
+    from v2xsafety.comm.models import delivery_model
     from v2xsafety.progress import progress
 
-    require_paper_parts(scenario, "tune")
-    if not 0.0 < max_slip < 1.0:
-        raise InputError(f"analysis.max_slip = {max_slip!r} is out of range: allowed (0, 1)")
-    if final_gap_m is not None and not 0.0 <= final_gap_m <= 1000.0:
-        raise InputError(
-            f"analysis.final_gap_m = {final_gap_m!r} is out of range: allowed [0, 1000] m"
-        )
-    if n_grid < 2:
-        raise InputError(f"n_grid = {n_grid} is out of range: allowed [2, inf)")
-    from v2xsafety.comm.models import delivery_model
-
+    _check_tune_inputs(scenario, max_slip, final_gap_m, n_grid)
     model = delivery_model(scheme)
     scheme, addon = model.name, model.has_warning
     t0 = time.monotonic()
-    s = gain_scale(scenario)
-    g = Gains.from_params(scenario.section_params("consensus"))
     if draws is None:
         fixed = not addon and scenario.comm.reaction_time_model == "fixed"
         draws = 1 if fixed else 4
     analytic = analytic_tune(scenario, scheme, max_slip, final_gap_m, max_gain)
     steps = ["coarse grid", "zoomed grid", "verification"] if refine else ["grid", "verification"]
     bar = iter(progress(steps, label=f"tune {scheme}", enabled=show_progress))
-    n_sim = 0
-    if not addon:
-        P = np.array([g.delta_cp])
-        V = np.array([g.delta_cv])
-    else:
-        ax = np.linspace(0.0, max_gain * s, n_grid)
-        P, V = (a.ravel() for a in np.meshgrid(ax, ax, indexing="ij"))
-    stable = np.array([is_stable(scenario, p, v) for p, v in zip(P, V, strict=True)])
-    ev = _evaluate(scenario, scheme, P, V, draws)
-    n_sim += P.size * draws
-    next(bar, None)
-    ok = _score(ev, max_slip, final_gap_m, stable)
-    if refine and addon and ok.any():
-        best = int(np.argmax(np.where(ok, ev["min_gap_m"], -np.inf)))
-        h = max_gain * s / (n_grid - 1)
-        pa = np.linspace(max(P[best] - h, 0.0), P[best] + h, n_grid)
-        va = np.linspace(max(V[best] - h, 0.0), V[best] + h, n_grid)
-        P2, V2 = (a.ravel() for a in np.meshgrid(pa, va, indexing="ij"))
-        st2 = np.array([is_stable(scenario, p, v) for p, v in zip(P2, V2, strict=True)])
-        ev2 = _evaluate(scenario, scheme, P2, V2, draws, first_run=P.size * draws)
-        n_sim += P2.size * draws
-        ok2 = _score(ev2, max_slip, final_gap_m, st2)
-        P, V = np.concatenate([P, P2]), np.concatenate([V, V2])
-        stable, ok = np.concatenate([stable, st2]), np.concatenate([ok, ok2])
-        ev = {k: np.concatenate([ev[k], ev2[k]]) for k in ev if k != "run0"}
-    next(bar, None)
+    limits = (max_slip, final_gap_m)
+    P, V, ev, ok, n_sim = _search_grid(
+        scenario, scheme, addon, limits, n_grid, max_gain, draws, refine, bar
+    )
     feasible = bool(ok.any())
-    if feasible:
-        order = np.argsort(-np.where(ok, ev["min_gap_m"], -np.inf))
-        cand = order[: min(5, int(ok.sum()))]
-        message = ""
-    else:
-        # best effort: the collision-free point with the lowest peak slip, else the lowest slip
-        free = ~ev["collision"] & stable
-        key = np.where(free, ev["max_slip"], ev["max_slip"] + 10.0)
-        cand = np.argsort(key)[:1]
-        message = (
-            f"infeasible: no Delta c^p, Delta c^v in [0, {max_gain:g}] (x{n_grid} grid) keeps "
-            f"the simulated peak slip <= {max_slip:g} without collision under {scheme}; "
-            f"lowest peak slip reached is {float(np.min(ev['max_slip'])):.3f}"
-        )
+    cand, message = _candidates(ev, ok, scheme, max_slip, max_gain, n_grid)
     # verification of the candidates on fresh runs, run 0 first (the scenario's own run)
     pc, vc = P[cand], V[cand]
-    ver = _evaluate(scenario, scheme, pc, vc, verify_runs if draws > 1 else 1, first_run=0)
-    n_sim += pc.size * (verify_runs if draws > 1 else 1)
+    n_ver = verify_runs if draws > 1 else 1
+    ver = _evaluate(scenario, scheme, pc, vc, n_ver, first_run=0)
+    n_sim += pc.size * n_ver
     next(bar, None)
     for _ in bar:
         pass
-    vok = _score(ver, max_slip, final_gap_m, np.ones(pc.size, bool))
+    vok = _score(ver, *limits, np.ones(pc.size, bool))
     pick = int(np.argmax(vok)) if vok.any() else 0
     if feasible and not vok.any():
         feasible = False
@@ -338,35 +366,40 @@ def simulate_tune(
             f"infeasible: the best grid gains violate the slip limit {max_slip:g} or collide "
             f"on the {verify_runs} verification runs"
         )
+    grid = {"delta_cp_si": P, "delta_cv_si": V}
+    grid.update({k: ev[k] for k in ("max_slip", "collision", "min_gap_m")}, ok=ok)
+    return _tune_result(
+        scheme, max_slip, feasible, (pc[pick], vc[pick]), gain_scale(scenario), ver, pick,
+        n_ver, analytic, grid, n_sim, time.monotonic() - t0, message,
+    )  # fmt: skip
+
+
+def _tune_result(scheme, max_slip, feasible, gains, s, ver, pick, n_ver, analytic, grid,
+                 n_sim, elapsed, message) -> TuneResult:  # fmt: skip
+    """The :class:`TuneResult` of the picked verified point (run 0 is the scenario's own)."""
     run0 = {k: v[pick] for k, v in ver["run0"].items()}
+    dcp, dcv = gains
     return TuneResult(
         scheme=scheme,
         max_slip_limit=max_slip,
         feasible=feasible,
-        delta_cp=float(pc[pick] / s),
-        delta_cv=float(vc[pick] / s),
-        delta_cp_si=float(pc[pick]),
-        delta_cv_si=float(vc[pick]),
+        delta_cp=float(dcp / s),
+        delta_cv=float(dcv / s),
+        delta_cp_si=float(dcp),
+        delta_cv_si=float(dcv),
         max_slip=float(max(run0["max_slip_front"], run0["max_slip_rear"])),
         collision=bool(run0["collision"]),
         min_gap_m=float(run0["min_gap_m"]),
         final_gap_m=float(run0["final_gap_m"]),
         verify_worst={
-            "runs": verify_runs if draws > 1 else 1,
+            "runs": n_ver,
             "max_slip": float(ver["max_slip"][pick]),
             "collision": bool(ver["collision"][pick]),
             "min_gap_m": float(ver["min_gap_m"][pick]),
         },
         analytic=analytic,
-        grid={
-            "delta_cp_si": P,
-            "delta_cv_si": V,
-            "max_slip": ev["max_slip"],
-            "collision": ev["collision"],
-            "min_gap_m": ev["min_gap_m"],
-            "ok": ok,
-        },  # fmt: skip
+        grid=grid,
         n_simulated=n_sim,
-        elapsed_s=time.monotonic() - t0,
+        elapsed_s=elapsed,
         message=message,
     )

@@ -51,7 +51,7 @@ linearisation).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -80,6 +80,7 @@ __all__ = [
     "law_linearization",
     "require_linearization",
     "numeric_jacobian",
+    "string_lengths",
     "vehicle_lags",
     "state_feedback",
     "loop_response",
@@ -184,13 +185,25 @@ BUILTIN: dict[str, Callable[..., tuple[np.ndarray, float]]] = {
 
 
 # ------------------------------------------------------------------ numeric linearisation
-def _cruise_obs(scenario, n: int, time_gap_s: float, v_star: float) -> np.ndarray:
-    """Observations of a string cruising at v* with CG gaps d + h v* (h the law's gap)."""
-    from v2xsafety.control.spacing import spacing_errors_array
-    from v2xsafety.vehicle.braking import vehicle_lengths
+def _cruise_obs(controller, lengths, time_gap_s: float, v_star: float) -> np.ndarray:
+    """Observations of a string cruising at v* with CG gaps d + h v* (h the law's gap).
 
-    lengths = _lengths(scenario, n, vehicle_lengths)
-    d = scenario.controller.standstill_spacing_m
+    Parameters
+    ----------
+    controller : ControllerParams
+        The engine's settings (``standstill_spacing_m`` d [m], ``time_headway_s`` of the
+        eq. (1) errors [s]).
+    lengths : array_like
+        Length of each vehicle of the string [m] (the engine's ``O_LEN`` column; its size
+        is the string's N).
+    time_gap_s, v_star : float
+        The law's time gap [s] and the cruise speed [m/s].
+    """
+    from v2xsafety.control.spacing import spacing_errors_array
+
+    lengths = np.asarray(lengths, dtype=float).reshape(-1)
+    n = lengths.size
+    d = controller.standstill_spacing_m
     gap = d + time_gap_s * v_star
     x = -np.arange(n) * gap
     v = np.full(n, v_star)
@@ -198,62 +211,132 @@ def _cruise_obs(scenario, n: int, time_gap_s: float, v_star: float) -> np.ndarra
     obs[:, O_X], obs[:, O_V], obs[:, O_LEN] = x, v, lengths
     obs[0, O_GAP] = np.inf
     obs[1:, O_GAP] = x[:-1] - x[1:] - 0.5 * (lengths[:-1] + lengths[1:])
-    obs[:, O_P], obs[:, O_VE] = spacing_errors_array(
-        x, v, d, scenario.controller.time_headway_s
-    )
+    obs[:, O_P], obs[:, O_VE] = spacing_errors_array(x, v, d, controller.time_headway_s)
     return obs
 
 
-def _lengths(scenario, n: int, vehicle_lengths) -> np.ndarray:
+def string_lengths(scenario, n: int) -> np.ndarray:
+    """The lengths [m] of an analysed string of ``n`` vehicles: the scenario's, the last
+    repeated when ``n`` is longer."""
+    from v2xsafety.vehicle.braking import vehicle_lengths
+
     ls = np.asarray(vehicle_lengths(scenario), dtype=float)
     if ls.size >= n:
         return ls[:n]
     return np.concatenate([ls, np.full(n - ls.size, ls[-1])])
 
 
-def numeric_jacobian(law, scenario, n: int, W: np.ndarray, theta: float,
-                     time_gap_s: float, v_star: float, analysis: str) -> np.ndarray:  # fmt: skip
+def _is_scenario(obj: Any) -> bool:
+    return hasattr(obj, "engine_context") and hasattr(obj, "section_params")
+
+
+def numeric_jacobian(law, params, ctx, controller, W=None, theta=None, time_gap_s=None,
+                     v_star=None, analysis: str = "stability", *, lengths=None,
+                     row=None) -> np.ndarray:  # fmt: skip
     """``d u_i / d obs[j, c]`` of a law's kernel by central differences about the cruise.
 
-    Steps of 1e-3 (in the observation's SI unit); exact for a law affine in its
-    observations.  A law that reads the time, the lengths or its memory cells, or writes
-    its memory, is refused (InputError naming the law and ``analysis``).
+    The law gets what the engine hands it, never the scenario: its packed row
+    ``pack(params, ctx)`` and the observations of the cruising string.  Steps of 1e-3 (in
+    the observation's SI unit); exact for a law affine in its observations.  A law that
+    reads the time, the lengths or its memory cells, or writes its memory, is refused.
+
+    Parameters
+    ----------
+    law : ControlLaw
+    params : Params or None
+        The law's own section.
+    ctx : EngineContext
+        The engine context; ``ctx.n_vehicles`` is the analysed string's N.
+    controller : ControllerParams
+        The engine's settings (standstill spacing, time headway of eq. (1)).
+    W : ndarray, shape (N, N)
+        Neighbour matrix.
+    theta : float
+        The trigger (1: warned).
+    time_gap_s, v_star : float
+        The law's time gap [s] and the cruise speed [m/s].
+    analysis : str
+        Named in the error messages.
+    lengths : array_like, shape (N,)
+        Vehicle lengths [m] (the ``O_LEN`` column).
+    row : ndarray, optional
+        The packed row instead of ``pack(params, ctx)`` (a law registered with the old
+        ``pack(scenario)``).
+
+    The form before issue 22, ``numeric_jacobian(law, scenario, n, W, theta, time_gap_s,
+    v_star, analysis)``, still runs, with a DeprecationWarning.
+
+    Raises
+    ------
+    InputError
+        A non-finite request about the cruise, or a law with memory (naming the law and
+        ``analysis``).
     """
-    base = _cruise_obs(scenario, n, time_gap_s, v_star)
-    row = law.row(scenario)  # the law's own section and the engine context
-    W = np.ascontiguousarray(W, dtype=float)
-    J = np.zeros((n, n, N_OBS))
-    step = 1e-3
-    for i in range(1, n):
-        for j in range(n):
-            for c in range(N_OBS):
-                if j == 0 and c == O_GAP:
-                    continue  # the lead's gap is inf: no law may use it
-                up, dn = base.copy(), base.copy()
-                up[j, c] += step
-                dn[j, c] -= step
-                fu = float(law.kernel(i, up, W, float(theta), row))
-                fd = float(law.kernel(i, dn, W, float(theta), row))
-                if not (np.isfinite(fu) and np.isfinite(fd)):
-                    raise InputError(
-                        f"{analysis}: control law {law.name!r} gives a non-finite request "
-                        "about the cruise: it has no numeric linearisation"
-                    )
-                J[i, j, c] = (fu - fd) / (2.0 * step)
-        probe = base.copy()
-        law.kernel(i, probe, W, float(theta), row)
-        writes = not np.array_equal(probe[:, O_MEM:O_MEM + N_MEM], base[:, O_MEM:O_MEM + N_MEM])
-        reads = np.any(np.abs(J[i, :, [O_T, O_LEN]]) > 1e-9) or np.any(
-            np.abs(J[i, :, O_MEM:]) > 1e-9
+    if _is_scenario(params):  # the form before issue 22: (law, scenario, n, W, theta, h, v, a)
+        import warnings
+
+        warnings.warn(
+            "numeric_jacobian(law, scenario, n, W, theta, time_gap_s, v_star, analysis) is "
+            "deprecated (issue 22): give numeric_jacobian(law, params, ctx, controller, W, "
+            "theta, time_gap_s, v_star, analysis, lengths=...), what the engine hands the law",
+            DeprecationWarning,
+            stacklevel=2,
         )
-        if writes or reads:
-            raise InputError(
-                f"{analysis}: control law {law.name!r} keeps memory or reads the time or "
-                "the lengths: it has no numeric linearisation (declare one with "
-                "register_law(..., linearization=f))"
-            )
+        sc, n = params, int(ctx)
+        W, theta, time_gap_s, v_star, analysis = controller, W, theta, time_gap_s, v_star
+        return numeric_jacobian(
+            law, law.own_params(sc), replace(sc.engine_context(), n_vehicles=n),
+            sc.section_params("controller"), W, theta, time_gap_s, v_star,
+            "stability" if analysis is None else analysis,
+            lengths=string_lengths(sc, n), row=law.row(sc),
+        )  # fmt: skip
+    if lengths is None or time_gap_s is None or v_star is None:
+        raise TypeError("numeric_jacobian needs time_gap_s, v_star and lengths")
+    base = _cruise_obs(controller, lengths, time_gap_s, v_star)
+    if base.shape[0] != ctx.n_vehicles:
+        raise ValueError(f"lengths has {base.shape[0]} entries for {ctx.n_vehicles} vehicles")
+    row = law.row_of(params, ctx) if row is None else np.ascontiguousarray(row, dtype=float)
+    W = np.ascontiguousarray(W, dtype=float)
+    J = np.zeros((ctx.n_vehicles, ctx.n_vehicles, N_OBS))
+    for i in range(1, ctx.n_vehicles):
+        J[i] = _jacobian_row(law, i, base, W, float(theta), row, analysis)
     J[np.abs(J) < 1e-12] = 0.0
     return J
+
+
+def _jacobian_row(law, i: int, base: np.ndarray, W: np.ndarray, theta: float,
+                  row: np.ndarray, analysis: str) -> np.ndarray:  # fmt: skip
+    """``d u_i / d obs[j, c]`` of follower ``i`` (central differences, step 1e-3), after
+    checking that the law neither keeps memory nor reads the time or the lengths."""
+    n = base.shape[0]
+    Ji = np.zeros((n, N_OBS))
+    step = 1e-3
+    for j in range(n):
+        for c in range(N_OBS):
+            if j == 0 and c == O_GAP:
+                continue  # the lead's gap is inf: no law may use it
+            up, dn = base.copy(), base.copy()
+            up[j, c] += step
+            dn[j, c] -= step
+            fu = float(law.kernel(i, up, W, theta, row))
+            fd = float(law.kernel(i, dn, W, theta, row))
+            if not (np.isfinite(fu) and np.isfinite(fd)):
+                raise InputError(
+                    f"{analysis}: control law {law.name!r} gives a non-finite request "
+                    "about the cruise: it has no numeric linearisation"
+                )
+            Ji[j, c] = (fu - fd) / (2.0 * step)
+    probe = base.copy()
+    law.kernel(i, probe, W, theta, row)
+    writes = not np.array_equal(probe[:, O_MEM:O_MEM + N_MEM], base[:, O_MEM:O_MEM + N_MEM])
+    reads = np.any(np.abs(Ji[:, [O_T, O_LEN]]) > 1e-9) or np.any(np.abs(Ji[:, O_MEM:]) > 1e-9)
+    if writes or reads:
+        raise InputError(
+            f"{analysis}: control law {law.name!r} keeps memory or reads the time or "
+            "the lengths: it has no numeric linearisation (declare one with "
+            "register_law(..., linearization=f))"
+        )
+    return Ji
 
 
 def require_linearization(scenario, analysis: str = "stability") -> None:
@@ -302,7 +385,12 @@ def law_linearization(scenario, n: int, W: np.ndarray, theta: float, v_star: flo
                 "allowed a function or 'numeric'"
             )
         h = float(scenario.controller.time_headway_s)
-        J = numeric_jacobian(law, scenario, n, W, theta, h, v_star, analysis)
+        ctx = replace(scenario.engine_context(), n_vehicles=int(n))
+        J = numeric_jacobian(
+            law, law.own_params(scenario), ctx, scenario.section_params("controller"), W,
+            theta, h, v_star, analysis, lengths=string_lengths(scenario, n),
+            row=law.row(scenario),
+        )  # fmt: skip
         return LinearLaw(law.name, J, h, "numeric")
     out = _declared_jacobian(decl, law, scenario, n, W, theta)
     if isinstance(out, tuple):
@@ -332,8 +420,6 @@ def _declared_jacobian(decl, law, scenario, n: int, W: np.ndarray, theta: float)
     ``decl(scenario, n_vehicles, W, theta)`` (four arguments, before issue 22; its
     registration warned) gets the scenario.
     """
-    from dataclasses import replace
-
     from v2xsafety.control.laws.base import positional_arity
 
     if positional_arity(decl) == 4:

@@ -63,11 +63,26 @@ def read_tir(path: str) -> dict[str, float]:
 
 _TIR_CACHE: dict[str, tuple[tuple[str, float], ...]] = {}
 MAX_TIR_BYTES = 10 * 2**20  #: [B] larger tyre property files are refused before they are read
+_LON = "LONGITUDINAL_COEFFICIENTS"
+_SCA = "SCALING_COEFFICIENTS"
+_REQUIRED = ("PCX1", "PDX1", "PEX1", "PKX1")
 
 
 def _read_tir_cached(path: str) -> tuple[tuple[str, float], ...]:
+    """:func:`read_tir` as (name, value) pairs, read, checked and converted once per path."""
     if path in _TIR_CACHE:
         return _TIR_CACHE[path]
+    vals = _parse_tir(_read_bounded(path))
+    get = _Getter(path, vals)
+    use_mode = _check_use_mode(path, get)
+    _refuse_unusable(path, vals, get, use_mode)
+    out = _coefficients(path, get)
+    _TIR_CACHE[path] = out
+    return out
+
+
+def _read_bounded(path: str) -> str:
+    """The text of the regular file ``path`` (at most :data:`MAX_TIR_BYTES`)."""
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):  # a device or pipe: never read
             raise InputError(f"tyre.tir_file = {path!r} is not a regular file")
@@ -79,7 +94,11 @@ def _read_tir_cached(path: str) -> tuple[tuple[str, float], ...]:
         raise InputError(
             f"tyre.tir_file = {path!r} is larger than {MAX_TIR_BYTES} bytes: not a .tir file"
         )
-    text = raw.decode("utf-8", errors="replace")
+    return raw.decode("utf-8", errors="replace")
+
+
+def _parse_tir(text: str) -> dict[tuple[str, str], float]:
+    """(SECTION, KEY) -> value of every numeric ``KEY = value`` line (comments ``$ ! #``)."""
     section = ""
     vals: dict[tuple[str, str], float] = {}
     for raw in text.splitlines():
@@ -95,52 +114,71 @@ def _read_tir_cached(path: str) -> tuple[tuple[str, float], ...]:
                 vals[(section, key.upper())] = float(val.strip("'\""))
             except ValueError:
                 continue
-    lon = "LONGITUDINAL_COEFFICIENTS"
-    sca = "SCALING_COEFFICIENTS"
+    return vals
 
-    def get(sec: str, key: str, default: float | None = None) -> float:
-        if (sec, key) in vals:
-            return vals[(sec, key)]
+
+class _Getter:
+    """``get(section, key, default)``: a parsed value; InputError when missing without a
+    default."""
+
+    def __init__(self, path: str, vals: dict[tuple[str, str], float]) -> None:
+        self.path, self.vals = path, vals
+
+    def __call__(self, sec: str, key: str, default: float | None = None) -> float:
+        if (sec, key) in self.vals:
+            return self.vals[(sec, key)]
         if default is None:
             raise InputError(
-                f"tyre.tir_file = {path!r} has no {key} in [{sec}]: the longitudinal "
+                f"tyre.tir_file = {self.path!r} has no {key} in [{sec}]: the longitudinal "
                 "Magic Formula needs FNOMIN, PCX1, PDX1, PEX1 and PKX1"
             )
         return default
 
-    # [MODEL] USE_MODE (MF-Tyre 5.2): |mode| % 10 in 1, 3, 4 computes Fx, + 10 adds the
-    # relaxation lengths PTX1-3; without it those are inactive by the file's own switch
+
+def _check_use_mode(path: str, get: _Getter) -> int:
+    """[MODEL] USE_MODE (MF-Tyre 5.2): |mode| % 10 in 1, 3, 4 computes Fx, + 10 adds the
+    relaxation lengths PTX1-3; without it those are inactive by the file's own switch."""
     use_mode = int(get("MODEL", "USE_MODE", 4.0))
     if abs(use_mode) % 10 not in (1, 3, 4):
         raise InputError(
             f"tyre.tir_file = {path!r}: USE_MODE = {use_mode} computes no longitudinal "
             "force; allowed 1, 3 or 4 (MF-Tyre 5.2)"
         )
+    return use_mode
+
+
+def _refuse_unusable(path: str, vals, get: _Getter, use_mode: int) -> None:
+    """InputError naming every nonzero coefficient (or non-neutral scaling) the model
+    cannot use."""
     relax = abs(use_mode) >= 10
     unusable = sorted(
         key for (sec, key), v in vals.items()
-        if sec == lon and key not in TIR_USED and key not in TIR_NEUTRAL and v != 0.0
+        if sec == _LON and key not in TIR_USED and key not in TIR_NEUTRAL and v != 0.0
         and (relax or key not in ("PTX1", "PTX2", "PTX3"))
     )  # fmt: skip
     unusable += sorted(
-        key for key, neutral in TIR_SCALING_REFUSED.items() if get(sca, key, neutral) != neutral
+        key for key, neutral in TIR_SCALING_REFUSED.items() if get(_SCA, key, neutral) != neutral
     )
-    if unusable:
-        why = (
-            f" (PTX1-3 with USE_MODE = {use_mode}: the model has no slip relaxation; "
-            "USE_MODE < 10 is the steady-state tyre)"
-            if any(u.startswith("PTX") for u in unusable)
-            else ""
-        )
-        raise InputError(
-            f"tyre.tir_file = {path!r}: {', '.join(unusable)} cannot be used by the "
-            f"longitudinal model{why}; allowed nonzero: {', '.join(TIR_USED)} (and "
-            f"{', '.join(TIR_NEUTRAL)}, neutral in straight-line braking); set the others "
-            "to 0 in a copy of the file"
-        )
-    p = {key: get(lon, key, None if key in ("PCX1", "PDX1", "PEX1", "PKX1") else 0.0)
-         for key in TIR_USED}  # fmt: skip
-    lam = {key: get(sca, key, 1.0) for key in TIR_SCALING_USED}
+    if not unusable:
+        return
+    why = (
+        f" (PTX1-3 with USE_MODE = {use_mode}: the model has no slip relaxation; "
+        "USE_MODE < 10 is the steady-state tyre)"
+        if any(u.startswith("PTX") for u in unusable)
+        else ""
+    )
+    raise InputError(
+        f"tyre.tir_file = {path!r}: {', '.join(unusable)} cannot be used by the "
+        f"longitudinal model{why}; allowed nonzero: {', '.join(TIR_USED)} (and "
+        f"{', '.join(TIR_NEUTRAL)}, neutral in straight-line braking); set the others "
+        "to 0 in a copy of the file"
+    )
+
+
+def _coefficients(path: str, get: _Getter) -> tuple[tuple[str, float], ...]:
+    """The used coefficients with the scaling folded in (see :func:`read_tir`), checked."""
+    p = {key: get(_LON, key, None if key in _REQUIRED else 0.0) for key in TIR_USED}
+    lam = {key: get(_SCA, key, 1.0) for key in TIR_SCALING_USED}
     fnom = get("VERTICAL", "FNOMIN")
     bad_lam = [f"{key} = {v}" for key, v in lam.items() if key != "LHX" and key != "LVX"
                and not v > 0.0]  # fmt: skip
@@ -158,7 +196,7 @@ def _read_tir_cached(path: str) -> tuple[tuple[str, float], ...]:
             f"(PCX1 = {p['PCX1']}, PDX1 = {p['PDX1']}, PKX1 = {p['PKX1']}, FNOMIN = {fnom})"
         )
     e_brake = min(1.0, p["PEX1"] * (1.0 + p["PEX4"]) * lam["LEX"])
-    out = (
+    return (
         ("b", kx / (cx * dx)),
         ("c", cx),
         ("d", dx),
@@ -182,5 +220,3 @@ def _read_tir_cached(path: str) -> tuple[tuple[str, float], ...]:
         ("pac_pvx1", p["PVX1"] * lam["LVX"] * lam["LMUX"]),
         ("pac_pvx2", p["PVX2"] * lam["LVX"] * lam["LMUX"]),
     )
-    _TIR_CACHE[path] = out
-    return out

@@ -96,111 +96,48 @@ def register_law(
 ) -> ControlLaw:
     """Register a control law so that ``controller.law = name`` selects it.
 
+    Every argument but ``replace`` becomes the attribute of the same name of the returned
+    :class:`ControlLaw`, whose docstring gives each one's contract in full.
+
     Parameters
     ----------
     name : str
         Name of the law (case-insensitive; letters, digits, ``_``).
     kernel : numba dispatcher
-        ``kernel(i, obs, W, theta_i, row) -> float``, the requested acceleration of
-        follower ``i`` [m/s^2], compiled with ``numba.njit`` (contract:
-        :mod:`v2xsafety.control.laws.base`).
+        ``kernel(i, obs, W, theta_i, row) -> float`` [m/s^2], ``numba.njit``-compiled
+        (:mod:`v2xsafety.control.laws.base`).
     pack : callable, optional
-        ``pack(params, ctx) -> row`` of floats (the law's parameters, SI) from the law's
-        own section ``params`` (None without one) and the engine context ``ctx``
-        (:class:`v2xsafety.context.EngineContext`).  Default: the numeric fields of the
-        ``params`` section in declaration order (``[0.0]`` without ``params``).  A
-        one-argument ``pack(scenario)`` is the interface before issue 22: still accepted,
-        with a DeprecationWarning, and then ``spacing`` and ``warning_response`` get the
-        scenario too.
+        ``pack(params, ctx) -> row`` (SI) from the law's own section and the engine
+        context; default the section's numeric fields in order (``[0.0]`` without one).
+        A one-argument ``pack(scenario)`` (before issue 22) still runs, deprecated.
     params : Params subclass, optional
-        The law's own scenario section; its ``section`` class attribute names the TOML
-        table (and the ``--set`` prefix).  It must not clash with a built-in section.
-    acts_before_informed : bool
-        True for a sensor-based law that runs at every step; False (default) for the
-        paper's semantics: the follower holds its speed from the danger until informed.
-    uses_trigger : bool
-        Whether the law uses ``theta_i`` (the warning's add-on).
+        The law's own section; its ``section`` attribute names the TOML table, which must
+        not be a built-in section or another law's.
+    acts_before_informed, uses_trigger : bool
+        Runs at every step (sensor-based), and reads ``theta_i`` (the add-on).
     description, reference : str
-        One line shown by ``scenario --describe``, and the law's published source.
+        One line for ``scenario --describe``, and the law's published source.
     replace : bool
         Replace a law registered under the same name.
     linearization : callable or "numeric", optional
-        Its linearisation about a cruise, for ``stability``
-        (:mod:`v2xsafety.control.linear`): ``f(params, ctx, controller, W, theta)`` of
-        the law's own section, the engine context (``ctx.n_vehicles``: the analysed
-        string's N, ``ctx.sample_time_s``), the engine's settings ``[controller]``, the
-        neighbour matrix and the trigger, returning ``J[i, j, c] = d u_i / d obs[j, c]``
-        of shape (N, N, N_OBS), or ``(J, time_gap_s)``; or ``"numeric"``: central
-        differences of the kernel about the cruise (exact for a law affine in its
-        observations).  Without one ``stability`` refuses the law.  The four-argument
-        ``f(scenario, n_vehicles, W, theta)`` of before issue 22 still runs, with a
-        DeprecationWarning.
-    spacing : callable, optional
-        ``spacing(params) -> SpacingPolicy``, the gap the law holds at rest (needed by
-        ``platoon.start = "equilibrium"``); ``spacing(params, controller)`` also gets
-        the engine's settings (a law following the engine's spacing policy).
-    warning_response : callable, optional
-        ``warning_response(params) -> str | None``: what a received warning does to the
-        law, in one line (None: nothing); see :func:`warning_response_of`.
+        ``f(params, ctx, controller, W, theta)`` for ``stability``, or ``"numeric"``;
+        the four-argument ``f(scenario, n_vehicles, W, theta)`` still runs, deprecated.
+    spacing, warning_response : callable, optional
+        ``spacing(params[, controller]) -> SpacingPolicy``; ``warning_response(params)``.
     events : sequence of str, optional
         Names of the events the law publishes, in the order ``event_times`` writes them.
     event_times : numba dispatcher, optional
-        ``event_times(obs, i, out)``: the time [s] of each event of vehicle ``i`` so far
-        (NaN: not yet), read from the law's memory cells (needed with ``events``).
+        ``event_times(obs, i, out)`` (needed with ``events``).
 
     Returns
     -------
     ControlLaw
         The registered law.
     """
-    if not isinstance(name, str) or not name.replace("_", "").isalnum():
-        raise InputError(f"control law name {name!r} is not allowed: use letters, digits, _")
-    if not hasattr(kernel, "py_func"):
-        raise InputError(
-            f"control law {name!r}: its kernel must be compiled with numba.njit "
-            "(a plain Python function cannot run inside the engine's kernel)"
-        )
-    if params is not None:
-        sec = getattr(params, "section", "")
-        taken = {
-            law.params.section for key, law in _LAWS.items()
-            if law.params is not None and key != str(name).lower()
-        }  # fmt: skip
-        if not sec or sec in _BUILTIN_SECTIONS or sec in taken:
-            raise InputError(
-                f"control law {name!r}: its params class needs a section name of its own, "
-                f"not {sec!r}"
-            )
-    if linearization is not None and not callable(linearization) and linearization != "numeric":
-        raise InputError(
-            f"control law {name!r}: linearization = {linearization!r} is not allowed: "
-            "a function or 'numeric'"
-        )
-    events = tuple(str(e) for e in events)
-    if events and not hasattr(event_times, "py_func"):
-        raise InputError(
-            f"control law {name!r}: events {events} need an event_times(obs, i, out) "
-            "compiled with numba.njit"
-        )
-    legacy = pack is not None and _positional_arity(pack) == 1
-    if legacy:
-        warnings.warn(
-            f"control law {name!r}: pack(scenario) is deprecated (issue 22): give "
-            "pack(params, ctx), which receives the law's own section and the engine "
-            "context; spacing and warning_response then receive the section (README, "
-            "'Parts')",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-    if callable(linearization) and _positional_arity(linearization) == 4:
-        warnings.warn(
-            f"control law {name!r}: linearization(scenario, n_vehicles, W, theta) is "
-            "deprecated (issue 22): define linearization(params, ctx, controller, W, theta), "
-            "which receives the law's own section, the engine context (n_vehicles, "
-            "sample_time_s) and [controller] (README, 'Parts')",
-            DeprecationWarning,
-            stacklevel=2,
-        )
+    _check_kernel(name, kernel)
+    _check_section(name, params)
+    events = _check_hooks(name, linearization, events, event_times)
+    legacy = _warn_old_interfaces(name, pack, linearization)
     law = ControlLaw(
         name=name,
         kernel=kernel,
@@ -219,6 +156,75 @@ def register_law(
         legacy=legacy,
     )
     return _add(law, replace)
+
+
+def _check_kernel(name: Any, kernel: Any) -> None:
+    """InputError unless ``name`` is a valid law name and ``kernel`` an njit dispatcher."""
+    if not isinstance(name, str) or not name.replace("_", "").isalnum():
+        raise InputError(f"control law name {name!r} is not allowed: use letters, digits, _")
+    if not hasattr(kernel, "py_func"):
+        raise InputError(
+            f"control law {name!r}: its kernel must be compiled with numba.njit "
+            "(a plain Python function cannot run inside the engine's kernel)"
+        )
+
+
+def _check_section(name: str, params: type | None) -> None:
+    """InputError unless the law's section is its own (not built in, not another law's)."""
+    if params is None:
+        return
+    sec = getattr(params, "section", "")
+    taken = {
+        law.params.section for key, law in _LAWS.items()
+        if law.params is not None and key != str(name).lower()
+    }  # fmt: skip
+    if not sec or sec in _BUILTIN_SECTIONS or sec in taken:
+        raise InputError(
+            f"control law {name!r}: its params class needs a section name of its own, "
+            f"not {sec!r}"
+        )
+
+
+def _check_hooks(name: str, linearization: Any, events: Sequence[str], event_times: Any):
+    """InputError for a bad ``linearization`` or events without ``event_times``; the
+    event names as a tuple of str."""
+    if linearization is not None and not callable(linearization) and linearization != "numeric":
+        raise InputError(
+            f"control law {name!r}: linearization = {linearization!r} is not allowed: "
+            "a function or 'numeric'"
+        )
+    events = tuple(str(e) for e in events)
+    if events and not hasattr(event_times, "py_func"):
+        raise InputError(
+            f"control law {name!r}: events {events} need an event_times(obs, i, out) "
+            "compiled with numba.njit"
+        )
+    return events
+
+
+def _warn_old_interfaces(name: str, pack: Any, linearization: Any) -> bool:
+    """DeprecationWarning for each callable in the interface before issue 22; whether
+    ``pack`` is the old ``pack(scenario)`` (the law is then *legacy*)."""
+    legacy = pack is not None and _positional_arity(pack) == 1
+    if legacy:
+        warnings.warn(
+            f"control law {name!r}: pack(scenario) is deprecated (issue 22): give "
+            "pack(params, ctx), which receives the law's own section and the engine "
+            "context; spacing and warning_response then receive the section (README, "
+            "'Parts')",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+    if callable(linearization) and _positional_arity(linearization) == 4:
+        warnings.warn(
+            f"control law {name!r}: linearization(scenario, n_vehicles, W, theta) is "
+            "deprecated (issue 22): define linearization(params, ctx, controller, W, theta), "
+            "which receives the law's own section, the engine context (n_vehicles, "
+            "sample_time_s) and [controller] (README, 'Parts')",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+    return legacy
 
 
 _NO_RESPONSE = ("none", "ignore", "off")
