@@ -70,6 +70,15 @@ FORMER = {
         "loop_modes", "describe", "_cruise_obs",
     ],
     "v2xsafety.analysis.exceedance": ["exceed_probability", "closed_form_exceedance"],
+    "v2xsafety.vehicle.params": [
+        "ABS_CYCLES", "AbsParams", "BRAKE_DISTRIBUTIONS", "BrakeParams", "CURVE_FIELDS",
+        "DYNAMIC_INDEX_RANGE", "LOAD_TRANSFER_MODELS", "MAGIC_FORMULA", "MAX_TIR_BYTES",
+        "MU_LOCK_MIN", "PER_VEHICLE_SECTIONS", "PRESETS", "PRESET_NAMES", "SURFACES",
+        "TIR_NEUTRAL", "TIR_SCALING_REFUSED", "TIR_SCALING_USED", "TIR_USED", "TyreParams",
+        "VehicleParams", "VehicleSections", "_TYRE_DEFAULTS", "_read_tir_cached",
+        "_require_uniform", "fill_tyre_curve", "magic_formula_checks", "preset_fields",
+        "read_tir",
+    ],
 }  # fmt: skip
 
 #: the functions this round split (they had 96-148 lines), and the most lines of code each
@@ -178,3 +187,12 @@ def test_the_tir_reader_is_importable_from_vehicle_params():
     for name in ("read_tir", "MAX_TIR_BYTES", "TIR_USED", "TIR_NEUTRAL", "TIR_SCALING_USED",
                  "TIR_SCALING_REFUSED", "_read_tir_cached"):  # fmt: skip
         assert getattr(params, name) is getattr(tir, name), name
+
+
+def test_the_tyre_curves_are_importable_from_vehicle_params():
+    """The surface presets and curve checks moved to vehicle/surfaces.py; vehicle.params
+    re-exports the same objects."""
+    from v2xsafety.vehicle import params, surfaces
+
+    for name in surfaces.__all__:
+        assert getattr(params, name) is getattr(surfaces, name), name
