@@ -196,3 +196,22 @@ def test_the_tyre_curves_are_importable_from_vehicle_params():
 
     for name in surfaces.__all__:
         assert getattr(params, name) is getattr(surfaces, name), name
+
+
+def test_run_sweep_runs_the_point_function_the_package_holds(monkeypatch):
+    """benchmarks/measure_cost.py stubs ``sweep._point_stats`` on the package, as it did on
+    the single module: run_sweep must look it up there (no simulation runs here)."""
+    import v2xsafety.experiments.sweep as sw
+    from v2xsafety.scenario import load_scenario
+
+    stub = {s: 0.5 for s in sw.SWEEP_STATS}
+    stub["followers"] = [{s: 0.25 for s in sw.FOLLOWER_STATS}]
+    calls = []
+    monkeypatch.setattr(sw, "_point_stats", lambda *a, **k: calls.append(a[1:3]) or dict(stub))
+    base = load_scenario("scenarios/case2.toml")
+    res = sw.run_sweep(base, [sw.parse_axis("danger.lead_decel_mps2=2:8:3")],
+                       schemes=("V2I", "NC"), n_runs=2)  # fmt: skip
+    assert len(calls) == 6 and res.computed == 6
+    assert res.columns["scheme"] == ["V2I"] * 3 + ["NC"] * 3  # scheme, then grid order
+    assert res.columns["collision_probability"] == [0.5] * 6
+    assert res.followers["min_gap_m_mean"] == [0.25] * 6
