@@ -1,5 +1,6 @@
-"""The protocols' scoring: colour bands (Euro NCAP CA Frontal Collisions v1.2 sec. 5.2),
-points, group totals, and the reimplementation against euroncap-rating-2026."""
+"""The protocols' scoring: colour bands and points (Euro NCAP 2026 CA Frontal Collisions
+v1.2 sec. 5.2; 2023 AP SA - Collision Avoidance v10.4.1 sec. 3.3), group totals, and the
+2026 reimplementation against euroncap-rating-2026."""
 
 from __future__ import annotations
 
@@ -7,7 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from v2xsafety.errors import InputError
 from v2xsafety.experiments.ncap_scoring import (
+    BANDS_2023,
+    POINTS_2023,
+    SCENARIO_POINTS_2023,
     TOTALS_2026,
     WEIGHTS,
     colour_2023,
@@ -36,42 +41,93 @@ def test_2026_colour_bands(vut, impact, colour):
     assert colour_2026(vut, impact) == colour
 
 
-def test_issue21_example_ccrs_40_with_8kph_scores_half():
-    """Issue 21: CCRs 40 km/h with an 8 km/h impact is 0.50 in the colour bands (the old
-    score_fraction gave 0.80)."""
+def test_issue21_example_ccrs_40_with_8kph_scores_less_than_score_fraction():
+    """Issue 21: CCRs 40 km/h with an 8 km/h impact, 0.80 under the old score_fraction.
+    2026 (FC v1.2 sec. 5.2): Orange, 0.50.  2023 (AP SA-CA v10.4.1 sec. 3.3.2, the CCRs
+    chart's 40 km/h row: Green below 5, Yellow 5-15 km/h): Yellow, 0.75 (the issue's 0.50
+    is the 2026 figure)."""
     assert WEIGHTS[colour_2026(40, 8.0)] == 0.5
-    assert WEIGHTS[colour_2023(40, 8.0)] == 0.5
+    assert WEIGHTS[colour_2023(40, 8.0)] == 0.75 < 0.80
 
 
-def test_2023_stand_in_interpolates_the_band_edges_between_the_10kph_rows():
-    """The stand-in's edges (Brown/Orange/Yellow below V - 20 / 30 / 40 km/h) are the
-    2026 rows' at 10 ... 50 km/h, linear in between: 35 km/h is Brown below 15 km/h (the
-    old "row below" rule gave Red at 12 km/h here, yet Brown at 40 km/h)."""
-    assert colour_2023(45, 9.0) == "orange" and colour_2023(45, 15.0) == "brown"
-    assert colour_2023(35, 12.0) == "brown" and colour_2023(35, 15.0) == "red"
-    assert colour_2023(15, 1.0) == "red" and colour_2023(25, 4.9) == "brown"
-    assert colour_2023(80, 15.0) == colour_2026(50, 15.0) == "orange"
-    # the review's non-monotone example: CCRm NC graded at the closing speed is Red at
-    # every test speed (30/20 ... 50/20 km/h)
-    assert all(colour_2023(v, v - 20.0) == "red" for v in (30, 35, 40, 45, 50))
+@pytest.mark.parametrize("test", ["CCRs", "CCRb"])
+@pytest.mark.parametrize(
+    "impact,colour",
+    [
+        # AP SA-CA v10.4.1 sec. 3.3.2, the text table for CCRs and CCRb at 50 km/h:
+        # Green 0-5, Yellow 5 <= v < 15, Orange 15 <= v < 30, Brown 30 <= v < 40, Red >= 40
+        (0.0, "green"), (4.99, "green"), (5.0, "yellow"), (14.99, "yellow"),
+        (15.0, "orange"), (29.99, "orange"), (30.0, "brown"), (39.99, "brown"),
+        (40.0, "red"), (50.0, "red"),
+    ],
+)  # fmt: skip
+def test_2023_text_table_at_50kph(test, impact, colour):
+    """CCRb is graded "as a CCRs test with a 50 km/h VUT test speed" (sec. 3.3.2)."""
+    assert colour_2023(50, impact, test) == colour
 
 
-@given(x=st.floats(0.0, 100.0))
-def test_2023_stand_in_is_the_2026_row_at_every_10kph_row(x):
-    for v in (10, 20, 30, 40, 50, 60, 70, 80):
-        assert colour_2023(v, x) == colour_2026(v, x)
+@pytest.mark.parametrize(
+    "test,vut,impact,colour",
+    [
+        # AP SA-CA v10.4.1 sec. 3.3.2, the two bar charts (page 9), bar ends
+        # CCRs 80: Green < 5, Yellow < 25, Orange < 50, Brown < 70, Red up to 80
+        ("CCRs", 80, 24.9, "yellow"), ("CCRs", 80, 25.0, "orange"), ("CCRs", 80, 49.9, "orange"),
+        ("CCRs", 80, 50.0, "brown"), ("CCRs", 80, 69.9, "brown"), ("CCRs", 80, 70.0, "red"),
+        # CCRs 70 and 75 (the dry-road FCW cells): Yellow below 20 and 25 km/h
+        ("CCRs", 70, 11.2, "yellow"), ("CCRs", 70, 20.0, "orange"), ("CCRs", 75, 21.4, "yellow"),
+        # CCRs 35: no Brown (Orange < 25, then Red); 25: no Yellow (Green < 5, Orange < 15)
+        ("CCRs", 35, 24.9, "orange"), ("CCRs", 35, 25.0, "red"),
+        ("CCRs", 25, 4.9, "green"), ("CCRs", 25, 5.0, "orange"), ("CCRs", 25, 15.0, "red"),
+        # CCRs 10, 15, 20: Green only when avoided (sec. 3.3: full avoidance up to 20 km/h)
+        ("CCRs", 10, 0.0, "green"), ("CCRs", 15, 0.1, "red"), ("CCRs", 20, 4.0, "red"),
+        # CCRm, relative impact speed: 30 and 35 Green < 5 else Red; 40 Orange 5-15;
+        # 80: Yellow < 20, Orange < 35, Brown < 50
+        ("CCRm", 30, 4.9, "green"), ("CCRm", 30, 5.0, "red"), ("CCRm", 40, 5.0, "orange"),
+        ("CCRm", 40, 15.0, "red"), ("CCRm", 80, 19.9, "yellow"), ("CCRm", 80, 20.0, "orange"),
+        ("CCRm", 80, 35.0, "brown"), ("CCRm", 80, 49.9, "brown"), ("CCRm", 80, 50.0, "red"),
+    ],
+)  # fmt: skip
+def test_2023_chart_rows(test, vut, impact, colour):
+    assert colour_2023(vut, impact, test) == colour
+
+
+def test_2023_points_table():
+    """AP SA-CA v10.4.1 sec. 3.3.2, "points available": totals AEB CCRs 14, FCW CCRs 6,
+    CCRm 15, CCRb 4 x 1; scenario points 1, 0.5, 1, 1 = the 3.5 points of AEB/AES CCR."""
+    assert sum(POINTS_2023["CCRs"].values()) == 14.0
+    assert POINTS_2023["CCRs"][10] == 1.0 and POINTS_2023["CCRs"][35] == 2.0
+    assert POINTS_2023["CCRs"][40] == 1.0
+    assert sum(POINTS_2023["CCRs FCW"].values()) == 6.0
+    assert sum(POINTS_2023["CCRm"].values()) == 15.0
+    assert POINTS_2023["CCRm"][60] == 1.0 and POINTS_2023["CCRm"][65] == 2.0
+    assert 4 * POINTS_2023["CCRb"][50] == 4.0
+    assert sum(SCENARIO_POINTS_2023.values()) == 3.5
+    assert SCENARIO_POINTS_2023["CCRs FCW"] == 0.5
+    # every row of the bands has its points, and no points row lacks bands
+    assert set(BANDS_2023["CCRs"]) == set(POINTS_2023["CCRs"]) | set(POINTS_2023["CCRs FCW"])
+    assert set(BANDS_2023["CCRm"]) == set(POINTS_2023["CCRm"])
+
+
+ROWS_2023 = [(t, v) for t in ("CCRs", "CCRm") for v in BANDS_2023[t]]
 
 
 @settings(max_examples=300)
-@given(v=st.floats(10.0, 80.0), w=st.floats(10.0, 80.0), a=st.floats(0.0, 90.0),
-       b=st.floats(0.0, 90.0))  # fmt: skip
-def test_2023_stand_in_a_lower_impact_never_scores_less(v, w, a, b):
-    """Monotone at any test speed: a lower impact speed never scores less, and the same
-    impact at a higher test speed (more speed removed) never scores less."""
+@given(row=st.sampled_from(ROWS_2023), a=st.floats(0.0, 90.0), b=st.floats(0.0, 90.0))
+def test_2023_a_lower_impact_never_scores_less(row, a, b):
+    test, v = row
     lo, hi = min(a, b), max(a, b)
-    assert WEIGHTS[colour_2023(v, lo)] >= WEIGHTS[colour_2023(v, hi)]
-    slow, fast = min(v, w), max(v, w)
-    assert WEIGHTS[colour_2023(fast, a)] >= WEIGHTS[colour_2023(slow, a)]
+    assert WEIGHTS[colour_2023(v, lo, test)] >= WEIGHTS[colour_2023(v, hi, test)]
+
+
+@settings(max_examples=300)
+@given(r1=st.sampled_from(ROWS_2023), r2=st.sampled_from(ROWS_2023), x=st.floats(0.0, 90.0))
+def test_2023_the_same_impact_at_a_higher_test_speed_never_scores_less(r1, r2, x):
+    """The bands only widen with the test speed: a property of the protocol's charts that
+    a mistyped edge would break."""
+    if r1[0] != r2[0]:
+        return
+    slow, fast = min(r1[1], r2[1]), max(r1[1], r2[1])
+    assert WEIGHTS[colour_2023(fast, x, r1[0])] >= WEIGHTS[colour_2023(slow, x, r1[0])]
 
 
 def test_extended_band_snaps_to_quarters():
@@ -90,16 +146,49 @@ def test_group_score_closed_form():
     assert g["max_total"] == pytest.approx(1.8)
 
 
-def test_totals_per_group_and_protocol():
-    rows = []
-    for test, vut, v in [("CCRs", 40, 8.0), ("CCRs", 50, 0.0), ("CCRm", 60, 12.0)]:
-        rows.append({"system": "AEB", "v2x_rule": None, "test": test, "vut_speed_kph": vut,
-                     "graded_impact_kph": v, "range": "standard"})  # fmt: skip
+def _row(test, vut, v, function="AEB"):
+    return {"system": "AEB", "v2x_rule": None, "test": test, "vut_speed_kph": vut,
+            "graded_impact_kph": v, "range": None, "function": function}  # fmt: skip
+
+
+def test_2023_totals_per_scenario_and_protocol():
+    """AP SA-CA v10.4.1 sec. 3.3.2: a row scores colour scaling x its speed's points; a
+    scenario its rows' share of their points x its scenario points; the protocol their
+    sum out of 3.5."""
+    rows = [_row("CCRs", 15, 0.0), _row("CCRs", 40, 8.0),  # 2 x 1 + 1 x 0.75
+            _row("CCRs", 70, 11.2, "FCW"),  # Yellow: 0.75 of 1
+            _row("CCRm", 70, 12.0),  # Yellow: 0.75 x 2
+            _row("CCRb", 50, 5.9)]  # Yellow: 0.75 x 1  # fmt: skip
+    totals, source = score_rows("euroncap2023", rows)
+    assert "v10.4.1" in source
+    assert [r["points"] for r in rows] == [2.0, 0.75, 0.75, 1.5, 0.75]
+    assert [r["max_points"] for r in rows] == [2.0, 1.0, 1.0, 2.0, 1.0]
+    by = {t["test"]: t for t in totals}
+    assert by["CCRs"]["points"] == pytest.approx(2.75 / 3.0 * 1.0)
+    assert by["CCRs"]["precondition"] == "met" and by["CCRs"]["max_grid_points"] == 3.0
+    assert by["CCRs FCW"]["points"] == pytest.approx(0.75 * 0.5)
+    assert by["CCRs FCW"]["max_points"] == 0.5
+    assert by["CCRm"]["points"] == pytest.approx(0.75) and by["CCRb"]["points"] == 0.75
+    assert by["all"]["max_points"] == 3.5
+    assert by["all"]["points"] == pytest.approx(2.75 / 3 + 0.375 + 0.75 + 0.75)
+
+
+def test_2023_ccrs_precondition_avoidance_up_to_20kph():
+    """AP SA-CA v10.4.1 sec. 3.3: AEB CCRs points only with full avoidance up to and
+    including 20 km/h; one impact at 20 km/h zeroes the scenario, not the others."""
+    rows = [_row("CCRs", 20, 1.0), _row("CCRs", 50, 0.0), _row("CCRs", 60, 0.0, "FCW")]
     totals, _ = score_rows("euroncap2023", rows)
     by = {t["test"]: t for t in totals}
-    assert by["CCRs"]["points"] == 1.5 and by["CCRs"]["max_points"] == 2
-    assert by["CCRm"]["points"] == 0.5
-    assert by["all"]["points"] == 2.0 and by["all"]["max_points"] == 3
+    assert by["CCRs"]["points"] == 0.0 and by["CCRs"]["grid_points"] == 1.0
+    assert by["CCRs"]["precondition"].startswith("not met: impact at 20 km/h")
+    assert by["CCRs FCW"]["points"] == 0.5 and by["CCRs FCW"]["precondition"] is None
+
+
+def test_a_cell_without_a_protocol_row_is_an_input_error():
+    with pytest.raises(InputError, match="CCRs 52 km/h cannot be scored under euroncap2023"):
+        score_rows("euroncap2023", [_row("CCRs", 52, 3.0)])
+    with pytest.raises(InputError, match="euroncap2026"):
+        score_rows("euroncap2026", [_row("CCRs", 35, 3.0)])
 
 
 _PKG = rating_package()

@@ -767,7 +767,7 @@ def _snippets_ncap(f: dict[str, float]) -> dict[str, str]:
     out["ncap dry scores"] = (
         f"2026 score {f['ncap_dry2026_aeb_points']:.3g} of {f['ncap_dry2026_max_points']:.2g} "
         "(the 100 % impact location column only), 2023 "
-        f"{f['ncap_dry2023_aeb_points']:g} of {f['ncap_dry2023_max_points']:g} cell points"
+        f"{f['ncap_dry2023_aeb_points']:.3g} of {f['ncap_dry2023_max_points']:g} points"
     )
     hits = int(f["ncap_dry2023_warned_hits"] + f["ncap_dry2026_warned_hits"])
     out["ncap dry warned"] = (

@@ -6,7 +6,10 @@ This module keeps the former import path working; new code imports from
 
 from v2xsafety.experiments.ncap.scoring import (  # noqa: F401
     _BANDS,
+    BANDS_2023,
     COLOURS,
+    POINTS_2023,
+    SCENARIO_POINTS_2023,
     TOTALS_2026,
     WEIGHTS,
     __all__,
@@ -15,6 +18,7 @@ from v2xsafety.experiments.ncap.scoring import (  # noqa: F401
     colour_2023,
     colour_2026,
     extended_band,
+    group_score_2023,
     group_score_2026,
     rating_package,
     score_rows,

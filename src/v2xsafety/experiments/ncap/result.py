@@ -91,6 +91,9 @@ def _totals_block(result: NcapResult, rule: str | None) -> list[str]:
             txt = "-" if not hit else f"{hit[0]['points']:.3g}/{hit[0]['max_points']:.3g}"
             line += f"{txt:>16}"
         out.append(line)
+    for x in result.totals:  # 2023: AEB CCRs scores 0 without avoidance up to 20 km/h
+        if x.get("precondition") not in (None, "met") and x["v2x_rule"] in (None, rule):
+            out.append(f"  {x['system']} {x['test']}: precondition {x['precondition']}")
     out.append("")
     return out
 
@@ -178,12 +181,13 @@ def format_sweep(result: NcapResult) -> str:
         return ""
     lines = [
         "V2X benefit against the danger threshold (mean graded impact speed removed by the "
-        "warning [km/h]; cells avoided with/without; cell points with/without)",
+        "warning [km/h]; cells avoided with/without; the rows' points with/without)",
         f"  {'system':<14}{'test':<6}{'rule':<22}{'benefit':>9}{'avoided':>10}{'points':>14}",
     ]
     for t in tab:
         lines.append(
-            f"  {t['system']:<14}{t['test']:<6}{t['danger_rule']:<22}{t['benefit_kph']:>9.2f}"
+            f"  {t['system']:<14}{t['test']:<6}{t['danger_rule']:<22}"
+            f"{round(t['benefit_kph'], 2) + 0.0:>9.2f}"  # + 0.0: no "-0.00" for a -1e-12
             f"{t['avoided']:>5}/{t['avoided_base']:<4}"
             f"{t['points']:>7.2f}/{t['points_base']:<6.2f}"
         )

@@ -14,23 +14,28 @@ Euro NCAP 2026 (Crash Avoidance - Frontal Collisions v1.2, sec. 5.2)
     ``crash_avoidance.test_info.compute_predicted_score``); otherwise from
     :func:`colour_2026` and :func:`group_score_2026`, which
     tests/test_ncap_scoring.py checks against the package on the same inputs.
-Euro NCAP 2023 (assessment protocol SA - Collision Avoidance v10.4.1)
-    A STAND-IN, not the 2023 protocol's scoring: the colour bands and the per-speed
-    points of v10.4.1 could not be read from the sources available to this project
-    (docs/assumptions.md, "ncap scoring").  The colour is read on the impact speed the
-    protocol names (the VUT's own speed at impact for CCRs and CCRb, the relative speed
-    for CCRm) against the 2026 bands, their edges linearly interpolated between the
-    neighbouring 10 km/h rows (:func:`colour_2023`; at 10, 20, ..., 50 km/h and above
-    exactly the 2026 rows), so that a lower impact speed, or the same impact at a higher
-    test speed, never scores less.  Every cell weighs 1 point (``points`` = its colour
-    weight, ``max_points`` = 1): the printed group totals are "points out of the number
-    of cells", not Euro NCAP points.
+Euro NCAP 2023 (assessment protocol SA - Collision Avoidance v10.4.1, Feb. 2024, sec. 3.3)
+    Each cell gets a colour from the impact speed the protocol names (sec. 3.3.1: the
+    VUT's own speed at impact for CCRs, AEB and FCW, and CCRb; the relative speed for CCRm)
+    against the colour bands of its VUT test speed (:data:`BANDS_2023`, :func:`colour_2023`;
+    CCRb takes the CCRs 50 km/h row, sec. 3.3.2), scaled Green 1, Yellow 0.75, Orange 0.5,
+    Brown 0.25, Red 0 and multiplied by the points of its test speed
+    (:data:`POINTS_2023`): a row's ``points`` are that product, its ``max_points`` the
+    speed's points.  A scenario (AEB CCRs, FCW CCRs, CCRm, CCRb) scores the sum of its
+    rows' points over the sum of their maxima, times its scenario points
+    (:data:`SCENARIO_POINTS_2023`: 1, 0.5, 1, 1; together the 3.5 points of "AEB/AES
+    CCR"), and AEB CCRs scores 0 unless every cell up to and including 20 km/h is avoided
+    (sec. 3.3's precondition).  The sec. 3.3.2 weighting of the five overlaps
+    ((-50 + -75 + 2 x 100 + 75 + 50) / 6) reduces to the 100 % cell's colour here (below).
+    Not assessed: the manufacturer's grid prediction, its correction factor and the
+    2 km/h verification tolerance (secs. 3.3.2.1-2: a simulation measures every cell), the
+    whiplash and CCRm 130 km/h preconditions (sec. 3.3), CCFtap, CCCscp, head-on and HMI.
 UN R152
     pass/fail per cell against the table of largest impact speeds; no points.
 
 Only the 100 % overlap (impact location) cells exist in this longitudinal model; the
 group scores are those of these cells, as if every impact location of the protocol's
-matrix behaved like 100 % (the robustness layer is not assessed).
+matrix behaved like 100 % (the 2026 robustness layer is not assessed).
 """
 
 from __future__ import annotations
@@ -38,12 +43,18 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from v2xsafety.errors import InputError
+
 __all__ = [
     "COLOURS",
     "WEIGHTS",
     "TOTALS_2026",
     "colour_2026",
     "colour_2023",
+    "BANDS_2023",
+    "POINTS_2023",
+    "SCENARIO_POINTS_2023",
+    "group_score_2023",
     "extended_band",
     "group_score_2026",
     "rating_package",
@@ -110,26 +121,110 @@ def _colour_package(mp, test: str, vut_speed_kph: float, impact_kph: float) -> s
     return str(ctp.measured_color.value)
 
 
-def colour_2023(vut_speed_kph: float, impact_kph: float) -> str:
-    """Colour of a 2023 cell (the stand-in): the 2026 bands with interpolated edges.
+#: AP SA-CA v10.4.1 sec. 3.3.2 colour bands: per test group and VUT test speed [km/h], the
+#: upper edges [km/h] of Green, Yellow, Orange and Brown (None: the row has no such band),
+#: on the graded impact speed; an impact at an edge takes the band above, Red from the
+#: last edge.  The 50 km/h CCRs/CCRb row is the protocol's text table (Green 0-5, Yellow
+#: 5-15, Orange 15-30, Brown 30-40, Red >= 40 km/h); the other rows are its two bar
+#: charts (page 9), read from the PDF's vector drawing (bar ends at multiples of 5 km/h
+#: to 0.01 km/h).  CCRs 10-20 km/h and CCRm 30-35 km/h have Green only at avoidance
+#: (drawn as a 0.5 km/h sliver; sec. 3.3 asks full avoidance up to 20 km/h): None edges,
+#: Green for no impact (see :func:`colour_2023`).
+BANDS_2023: dict[str, dict[int, tuple[float | None, ...]]] = {
+    "CCRs": {
+        10: (None, None, None, None), 15: (None, None, None, None),
+        20: (None, None, None, None), 25: (5, None, 15, None), 30: (5, 15, 25, None),
+        35: (5, 15, 25, None), 40: (5, 15, 25, 35), 45: (5, 15, 25, 35), 50: (5, 15, 30, 40),
+        55: (5, 15, 30, 45), 60: (5, 20, 35, 50), 65: (5, 20, 40, 55), 70: (5, 20, 40, 60),
+        75: (5, 25, 45, 65), 80: (5, 25, 50, 70),
+    },
+    "CCRm": {
+        30: (5, None, None, None), 35: (5, None, None, None), 40: (5, None, 15, None),
+        45: (5, None, 15, None), 50: (5, 15, 25, None), 55: (5, 15, 25, None),
+        60: (5, 15, 25, 35), 65: (5, 15, 25, 35), 70: (5, 15, 30, 40), 75: (5, 15, 30, 45),
+        80: (5, 20, 35, 50),
+    },
+}  # fmt: skip
+#: AP SA-CA v10.4.1 sec. 3.3.2 table "points available": per scenario and VUT test speed
+#: [km/h] (CCRb: every one of its 4 cells 1 point); totals 14, 6, 15 and 4
+POINTS_2023: dict[str, dict[int, float]] = {
+    "CCRs": {10: 1.0, 15: 2.0, 20: 2.0, 25: 2.0, 30: 2.0, 35: 2.0, 40: 1.0, 45: 1.0, 50: 1.0},
+    "CCRs FCW": {55: 1.0, 60: 1.0, 65: 1.0, 70: 1.0, 75: 1.0, 80: 1.0},
+    "CCRm": {30: 1.0, 35: 1.0, 40: 1.0, 45: 1.0, 50: 1.0, 55: 1.0, 60: 1.0, 65: 2.0,
+             70: 2.0, 75: 2.0, 80: 2.0},
+    "CCRb": {50: 1.0},
+}  # fmt: skip
+#: the same table's "scenario points" (AEB CCRs, FCW CCRs, AEB CCRm, AEB CCRb): 3.5 in all
+SCENARIO_POINTS_2023 = {"CCRs": 1.0, "CCRs FCW": 0.5, "CCRm": 1.0, "CCRb": 1.0}
+#: AP v10.4.1 sec. 3.3: AEB CCRs scores only with full avoidance up to this test speed
+AVOID_UP_TO_KPH_2023 = 20.0
 
-    The 2026 rows 10 ... 50 km/h put the upper edges of Brown, Orange and Yellow at the
-    impact speeds ``V - 20``, ``V - 30`` and ``V - 40`` km/h of the row's VUT speed V
-    (an edge at or below 0 means no such band: rows 10 and 20 are Red unless avoided);
-    these are linear in V, so interpolating them between the neighbouring rows gives the
-    same formula at any V in [10, 50] (e.g. 35 km/h: Brown below 15 km/h), and from
-    50 km/h the 50 km/h row.  Green for ``impact_kph <= 0``; an impact at an edge takes
-    the band above (as in :func:`colour_2026`).  Monotone: a lower impact speed, or a
-    higher V at the same impact, never gives a worse colour
-    (tests/test_ncap_scoring.py).
+
+def _row_key(vut_speed_kph: float, rows: dict) -> int:
+    key = int(round(vut_speed_kph))
+    if key not in rows or abs(key - vut_speed_kph) > 1e-9:
+        raise ValueError(
+            f"VUT speed {vut_speed_kph:g} km/h has no row (rows: "
+            f"{', '.join(str(k) for k in rows)} km/h)"
+        )
+    return key
+
+
+def colour_2023(vut_speed_kph: float, impact_kph: float, test: str = "CCRs") -> str:
+    """Colour of a 2023 cell from its graded impact speed [km/h] (AP v10.4.1 sec. 3.3.2).
+
+    ``test`` is ``CCRs`` (AEB and FCW cells), ``CCRm`` (relative impact speed) or ``CCRb``
+    (the CCRs 50 km/h row whatever its speed, "equivalent to a CCRs test with a 50 km/h
+    VUT test speed").  Green for no impact (``impact_kph <= 0``) and below the first edge
+    of :data:`BANDS_2023`; an impact at an edge takes the band above ("5 <= v < 15");
+    Red from the last edge, and for any impact in a row without bands.
+
+    Raises
+    ------
+    ValueError
+        A test other than these, or a VUT speed that is not one of the test's rows.
     """
+    if test not in ("CCRs", "CCRm", "CCRb"):
+        raise ValueError(f"no 2023 colour bands for test {test!r}")
+    rows = BANDS_2023["CCRm" if test == "CCRm" else "CCRs"]
+    edges = rows[50] if test == "CCRb" else rows[_row_key(vut_speed_kph, rows)]
     if impact_kph <= 0.0:
         return "green"
-    top = min(float(vut_speed_kph), 50.0)
-    for colour, below in (("yellow", 40.0), ("orange", 30.0), ("brown", 20.0)):
-        if impact_kph < top - below:
+    for colour, below in zip(COLOURS, edges, strict=False):
+        if below is not None and impact_kph < below:
             return colour
     return "red"
+
+
+def _group_2023(r: dict[str, Any]) -> str:
+    """The 2023 scenario of a row: CCRs cells 55-80 km/h are the FCW CCRs scenario."""
+    return "CCRs FCW" if r["test"] == "CCRs" and r.get("function") == "FCW" else r["test"]
+
+
+def group_score_2023(group: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Score of one 2023 scenario from its scored rows (``points``, ``max_points``).
+
+    Returns
+    -------
+    dict
+        ``points`` (scenario points), ``max_points`` (:data:`SCENARIO_POINTS_2023`),
+        ``grid_points`` and ``max_grid_points`` (the rows' per-speed points) and
+        ``precondition`` (AEB CCRs: ``"met"`` or why not, sec. 3.3; else None).
+    """
+    got = sum(r["points"] for r in rows)
+    top = sum(r["max_points"] for r in rows)
+    scen = SCENARIO_POINTS_2023[group]
+    pre = None
+    if group == "CCRs":
+        hit = sorted({r["vut_speed_kph"] for r in rows
+                      if r["vut_speed_kph"] <= AVOID_UP_TO_KPH_2023 + 1e-9
+                      and r["graded_impact_kph"] > 0.0})  # fmt: skip
+        pre = "met" if not hit else (
+            "not met: impact at " + ", ".join(f"{v:g}" for v in hit) + " km/h (<= 20 km/h "
+            "must be avoided, AP v10.4.1 sec. 3.3): 0 points")  # fmt: skip
+    pts = 0.0 if (pre not in (None, "met") or top <= 0.0) else got / top * scen
+    return {"points": pts, "max_points": scen, "grid_points": got, "max_grid_points": top,
+            "precondition": pre}  # fmt: skip
 
 
 def extended_band(score: float, total: float) -> float:
@@ -190,8 +285,8 @@ def _source(protocol: str, pkg) -> str:
         source = f"euroncap-rating-2026 {version('euroncap-rating-2026')}"
     if protocol == "euroncap2023":
         source = (
-            "2023 STAND-IN: 2026 colour bands (edges interpolated between the 10 km/h "
-            "rows), 1 point per cell; v10.4.1's bands and points are not encoded"
+            "AP SA-CA v10.4.1 sec. 3.3.2: colour bands per test speed, points per speed, "
+            "scenario points (AEB CCRs 1, FCW CCRs 0.5, CCRm 1, CCRb 1; 3.5 in all)"
         )
     return source
 
@@ -203,18 +298,19 @@ def _score_row(protocol: str, pkg, r: dict[str, Any]) -> None:
         r["colour"], r["points"], r["max_points"] = None, None, None
         return
     if protocol == "euroncap2026":
-        c = (
-            _colour_package(pkg[0], r["test"], r["vut_speed_kph"], v)
-            if pkg is not None
-            else colour_2026(r["vut_speed_kph"], v)
-        )
+        c = colour_2026(r["vut_speed_kph"], v)  # raises for a speed without a 2026 row
+        if pkg is not None:
+            c = _colour_package(pkg[0], r["test"], r["vut_speed_kph"], v)
         r["colour"] = c
         ext = r["range"] == "extended"
         r["points"] = (0.0 if c == "red" else 1.0) if ext else WEIGHTS[c]
+        r["max_points"] = 1.0
     else:
-        r["colour"] = c = colour_2023(r["vut_speed_kph"], v)
-        r["points"] = WEIGHTS[c]
-    r["max_points"] = 1.0
+        r["colour"] = c = colour_2023(r["vut_speed_kph"], v, r["test"])
+        pts = POINTS_2023[_group_2023(r)]
+        key = 50 if r["test"] == "CCRb" else _row_key(r["vut_speed_kph"], pts)
+        r["max_points"] = pts[key]
+        r["points"] = WEIGHTS[c] * r["max_points"]
 
 
 def _group_total(protocol: str, pkg, test: str, rs: list[dict]) -> dict[str, float]:
@@ -228,7 +324,7 @@ def _group_total(protocol: str, pkg, test: str, rs: list[dict]) -> dict[str, flo
         )
         return {"points": g["total"], "max_points": g["max_total"],
                 "standard": g["standard"], "extended": g["extended"]}  # fmt: skip
-    return {"points": sum(r["points"] for r in rs), "max_points": float(len(rs))}
+    return group_score_2023(test, rs)
 
 
 def score_rows(protocol: str, rows: list[dict[str, Any]]) -> tuple[list[dict], str]:
@@ -246,19 +342,29 @@ def score_rows(protocol: str, rows: list[dict[str, Any]]) -> tuple[list[dict], s
     -------
     totals : list of dict
         One per (system, danger rule, test group) and one ``test = "all"`` per (system,
-        rule): ``points``, ``max_points`` (and for 2026 the standard/extended split).
+        rule): ``points``, ``max_points`` (for 2026 also the standard/extended split; for
+        2023 the groups are the scenarios CCRs, CCRs FCW, CCRm, CCRb, their ``points`` the
+        scenario points, with ``grid_points``, ``max_grid_points`` and ``precondition``
+        from :func:`group_score_2023`).
     source : str
         ``"euroncap-rating-2026 <version>"``, ``"reimplementation"`` or the 2023/R152 note.
     """
     pkg = rating_package() if protocol == "euroncap2026" else None
     source = _source(protocol, pkg)
     for r in rows:
-        _score_row(protocol, pkg, r)
+        try:
+            _score_row(protocol, pkg, r)
+        except ValueError as exc:  # an edited catalogue's cell the protocol does not score
+            raise InputError(
+                f"catalogue cell {r['test']} {r['vut_speed_kph']:g} km/h cannot be scored "
+                f"under {protocol}: {exc}"
+            ) from None
     if protocol == "r152":
         return [], source
+    group = _group_2023 if protocol == "euroncap2023" else (lambda r: r["test"])
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["system"], r["v2x_rule"], r["test"]), []).append(r)
+        groups.setdefault((r["system"], r["v2x_rule"], group(r)), []).append(r)
     totals: list[dict] = []
     overall: dict[tuple, dict] = {}
     for (system, rule, test), rs in groups.items():
