@@ -196,8 +196,9 @@ def test_heat_maps_are_not_strips_and_name_the_impact_location(tmp_path: Path):
 
 
 #: the test's speed tolerance [km/h]: the robot holds the VUT at the test speed; Euro NCAP's
-#: tolerance on the VUT speed is of the order of +1 km/h (TP AEB C2C v4.3.1, test conduct,
-#: as we read it) and R152's a few km/h; we ask much less: 0.25 km/h either way
+#: tolerance on the VUT speed is + 1.0 km/h in the constant state (TP AEB C2C v4.3.1 sec.
+#: 8.4.2, its table of boundary conditions; GVT 0 +/- 1.0 km/h) and R152's a few km/h; we ask
+#: much less: 0.25 km/h either way
 SPEED_TOL_KPH = 0.25
 
 
@@ -222,7 +223,9 @@ def test_no_system_scores_zero_and_hits_at_the_test_speed(protocol):
             assert r["colour"] == "red" and r["points"] == 0.0, r
     if protocol != "r152":
         groups = {t["test"] for t in res.totals}
-        assert groups == {"CCRs", "CCRm", "CCRb", "all"}
+        # 2023: AP v10.4.1 sec. 3.3.2 scores FCW CCRs (55-80 km/h) as a scenario of its own
+        fcw = {"CCRs FCW"} if protocol == "euroncap2023" else set()
+        assert groups == {"CCRs", "CCRm", "CCRb", "all"} | fcw
         assert all(t["points"] == 0.0 and t["max_points"] > 0 for t in res.totals)
 
 
@@ -318,3 +321,34 @@ def test_p_avoid_counts_the_runs_each_phase_ran():
     w = run_cell(cell, AEB_V2I, n_runs=2, base=base, rules=[DangerRule("ttc", 0.84375, 0.0)],
                  n_phases=2)  # fmt: skip
     assert w["avoided"] and w["p_avoid"] == 1.0 and w["p_avoid_ci95"][1] == 1.0
+
+
+def test_2023_hmi_warning_ttc_is_assessed_in_the_fcw_ccrs_cells_only():
+    """AP SA-CA v10.4.1 sec. 3.3.6: the supplementary warning counts "when it is issued at a
+    TTC > 1.2s (applying to FCW CCRs 55~80km/h including all overlaps)": ``fcw_hmi_ok`` is
+    a verdict there and null in AEB CCRs and CCRb cells (it read False in a warned CCRb
+    row whose warning came before the target began to close)."""
+    ccrs = catalogue_cells("euroncap2023", "CCRs")
+    fcw = run_cell(next(c for c in ccrs if c.vut_speed_kph == 70), AEB, n_phases=1)
+    assert fcw["function"] == "FCW" and fcw["ttc_at_fcw_s"] > 1.2
+    assert fcw["fcw_hmi_ok"] is True
+    for cell in (next(c for c in ccrs if c.vut_speed_kph == 50),
+                 catalogue_cells("euroncap2023", "CCRb")[1]):  # fmt: skip
+        assert run_cell(cell, AEB, n_phases=1)["fcw_hmi_ok"] is None, cell
+
+
+def test_2023_aeb_only_system_runs_the_fcw_cells_as_aeb_tests():
+    """TP AEB C2C v4.3.1 sec. 8.2.2.1: an "AEB only" system is tested with AEB at 10-80 km/h
+    (the "AEB + FCW" one with FCW and the brake robot at 55-80).  ``aeb.fcw_ttc_s = 0`` (no
+    FCW; the aeb law refused it before) runs the 70 km/h cell without the robot: no FCW,
+    no HMI point (AP v10.4.1 sec. 3.3.6), and no more speed removed than with the robot."""
+    base = load_scenario(None, ["aeb.fcw_ttc_s=0"])
+    cell = next(c for c in catalogue_cells("euroncap2023", "CCRs") if c.vut_speed_kph == 70)
+    assert cell.function == "FCW"
+    assert cell_scenario(cell, AEB, base).section_params("aeb").driver == "none"
+    assert cell_scenario(cell, AEB).section_params("aeb").driver == "robot"
+    alone = run_cell(cell, AEB, base=base, n_phases=1)
+    robot = run_cell(cell, AEB, n_phases=1)
+    assert alone["ttc_at_fcw_s"] is None and alone["fcw_hmi_ok"] is False
+    assert alone["graded_impact_kph"] >= robot["graded_impact_kph"] - 1e-9
+    assert alone["graded_impact_kph"] < cell.vut_speed_kph  # the function still brakes

@@ -211,11 +211,13 @@ class AebParams(Params):
                 f"aeb.sensor_latency_s = {self.sensor_latency_s!r} is out of range: allowed "
                 f"[0, aeb.sensor_period_s = {self.sensor_period_s!r}] s (one sample in flight)"
             )
-        if not self.fcw_ttc_s >= self.partial_ttc_s >= self.full_ttc_s:
+        # fcw_ttc_s = 0: no FCW fitted (an AEB-only system, as `ncap` documents it)
+        fcw_ok = self.fcw_ttc_s == 0.0 or self.fcw_ttc_s >= self.partial_ttc_s
+        if not (fcw_ok and self.partial_ttc_s >= self.full_ttc_s):
             raise InputError(
                 f"aeb.fcw_ttc_s = {self.fcw_ttc_s!r}, aeb.partial_ttc_s = "
                 f"{self.partial_ttc_s!r}, aeb.full_ttc_s = {self.full_ttc_s!r}: they must not "
-                "increase (warning first, then partial, then full braking)"
+                "increase (warning first, then partial, then full braking; fcw_ttc_s = 0: no FCW)"
             )
 
 

@@ -124,7 +124,9 @@ def cell_row(cell: TestCell, system: System, rule: DangerRule | None, phases: li
         "ttc_at_fcw_s": fcw,
         "ttc_at_brake_s": _med(p["ttc_b"]),
         "fcw_lead_s": _med(p["t_brake"] - p["t_fcw"]),
+        # AP v10.4.1 sec. 3.3.6: the HMI warning TTC applies "to FCW CCRs 55~80km/h" only
         "fcw_hmi_ok": None if cell.fcw_hmi_ttc_s is None or not system.aeb
+        or (cell.test, cell.function) != ("CCRs", "FCW")
         else bool(fcw is not None and fcw > cell.fcw_hmi_ttc_s),
         "colour": None,
         "points": None,
