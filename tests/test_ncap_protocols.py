@@ -352,3 +352,7 @@ def test_2023_aeb_only_system_runs_the_fcw_cells_as_aeb_tests():
     assert alone["ttc_at_fcw_s"] is None and alone["fcw_hmi_ok"] is False
     assert alone["graded_impact_kph"] >= robot["graded_impact_kph"] - 1e-9
     assert alone["graded_impact_kph"] < cell.vut_speed_kph  # the function still brakes
+    res = run_matrix("euroncap2023", test="CCRs", systems="AEB", n_runs=1, n_phases=1,
+                     base=base)  # fmt: skip
+    assert any("AEB-only" in n for n in res.notes)
+    assert {t["test"] for t in res.totals} == {"CCRs", "CCRs FCW", "all"}

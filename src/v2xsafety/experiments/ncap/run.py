@@ -212,6 +212,9 @@ def run_matrix(
     )
     totals, scoring = score_rows(proto, rows)
     notes = _notes(cells, n_phases, term, scoring)
+    if aeb.fcw_ttc_s == 0.0 and any(c.function == "FCW" for c in cells):
+        notes.insert(1, "aeb.fcw_ttc_s = 0 (no FCW, an AEB-only system): the FCW cells ran "
+                        "as AEB cells, without the robot")  # fmt: skip
     if proto == "r152" and any(s.warned for s in syst):
         notes.append(_R152_V2X_NOTE)
     return NcapResult(proto, rows, [s.name for s in syst], n_runs, notes, totals, scoring,
