@@ -236,3 +236,21 @@ def test_package_totals_are_the_ones_encoded():
     for test, tot in TOTALS_2026.items():
         assert data_model.TOTAL_SCORES[test]["Standard"] == tot["standard"]
         assert data_model.TOTAL_SCORES[test]["Extended"] == tot["extended"]
+
+
+def test_the_printed_matrix_marks_the_2026_extended_range():
+    """Issue 21, item 3: standard and extended ranges marked (2026 CCRb 90-130 km/h are
+    extended, euroncap-rating-2026 EXTENDED_RANGE_CELLS): in the rows and in the print."""
+    from v2xsafety.experiments.ncap import NcapResult, format_matrix
+
+    rows = []
+    for vut, rng in ((80, "standard"), (90, "extended")):
+        r = {"test": "CCRb", "vut_speed_kph": vut, "target_speed_kph": vut, "headway_m": 25.0,
+             "target_decel_mps2": 4.0, "function": "AEB", "range": rng, "load": None,
+             "system": "AEB", "v2x_rule": None, "graded_speed": "relative", "avoided": False,
+             "graded_impact_kph": 11.4, "runs": 1, "p_avoid": 0.0}  # fmt: skip
+        rows.append(r)
+    totals, scoring = score_rows("euroncap2026", rows)
+    text = format_matrix(NcapResult("euroncap2026", rows, ["AEB"], 1, [], totals, scoring))
+    assert "90 km/h 25 m -4 ext." in text and "80 km/h 25 m -4 ext." not in text
+    assert "ext. = extended range" in text

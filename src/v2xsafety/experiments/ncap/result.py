@@ -30,6 +30,7 @@ class NcapResult:
 def _cell_label(r: dict) -> str:
     load = f" {r['load']}" if r.get("load") else ""
     role = " FCW" if r.get("function") == "FCW" else ""
+    role += " ext." if r.get("range") == "extended" else ""  # 2026's extended range
     if r["test"] == "CCRb":
         return (f"{r['vut_speed_kph']:g} km/h {r['headway_m']:g} m "
                 f"-{r['target_decel_mps2']:g}{role}")  # fmt: skip
@@ -54,10 +55,11 @@ def _test_block(result: NcapResult, test: str, rows: list[dict]) -> list[str]:
     """The lines of one test's matrix: a header, then one line per cell."""
     r152 = result.protocol == "r152"
     what = "the VUT's own" if rows[0]["graded_speed"] == "vut" else "relative"
+    ext = "; ext. = extended range" if any(r.get("range") == "extended" for r in rows) else ""
     out = [
         f"{result.protocol} {test}: impact speed [km/h], {what} ('ok' = avoided"
         + (", P(avoid) when random" if result.n_runs > 1 else "")
-        + "; letter = colour band)"
+        + f"; letter = colour band{ext})"
     ]
     head = f"  {'cell':<30}" + "".join(f"{s:>14}" for s in result.systems)
     if r152:
