@@ -23,18 +23,22 @@ from v2xsafety.experiments.ncap.criterion import ttc_at
 __all__ = ["phase_measures"]
 
 
+#: positions of the two events in the law's published :data:`EVENTS`, by name
+_FCW, _BRAKE = LAW.event_index("fcw"), LAW.event_index("brake")
+
+
 @njit(cache=True)
-def _replay(trace, row, ts, out):
+def _replay(trace, row, half, ts, out):
     """FCW and first braking time of the AEB vehicle (vehicle 1) of each traced run.
 
     Re-runs :func:`aeb_law` over the trace, sampled once per controller step: sample k is
     the state at the start of controller step k, the lead's request of step k - 1 (its
-    brake lights) and theta of step k (sample k + 1).  ``out[b] = (t_fcw, t_brake)``
-    [s], NaN when none.
+    brake lights) and theta of step k (sample k + 1); ``half`` [m] turns the traced CG
+    distance into the gap.  ``out[b] = (t_fcw, t_brake)`` [s], NaN when none.
     """
     obs = np.zeros((2, N_OBS))
     W = np.zeros((2, 2))
-    ev = np.empty(len(EVENTS))  # (fcw, brake): the law's published events
+    ev = np.empty(len(EVENTS))  # the law's published events, read by name below
     n_s = trace.shape[2]
     for b in range(trace.shape[0]):
         obs[:, :] = 0.0
@@ -48,14 +52,14 @@ def _replay(trace, row, ts, out):
             obs[0, O_U] = 0.0 if np.isnan(u_lead) else u_lead
             obs[0, O_GAP] = np.inf
             obs[1, O_GAP] = trace[b, 0, k, 0] - trace[b, 1, k, 0]  # CG distance, fixed below
-            obs[1, O_GAP] -= row[-1]
+            obs[1, O_GAP] -= half
             theta = trace[b, 1, k + 1, 12]
-            aeb_law(1, obs, W, theta, row[:-1])
+            aeb_law(1, obs, W, theta, row)
             event_times(obs, 1, ev)
-            if not np.isnan(ev[0]) and np.isnan(out[b, 0]):
-                out[b, 0] = ev[0]
-            if not np.isnan(ev[1]) and np.isnan(out[b, 1]):
-                out[b, 1] = ev[1]
+            if not np.isnan(ev[_FCW]) and np.isnan(out[b, 0]):
+                out[b, 0] = ev[_FCW]
+            if not np.isnan(ev[_BRAKE]) and np.isnan(out[b, 1]):
+                out[b, 1] = ev[_BRAKE]
             if not np.isnan(out[b, 0]) and not np.isnan(out[b, 1]):
                 break
 
@@ -63,7 +67,7 @@ def _replay(trace, row, ts, out):
 def _event_times(sc, res, half: float) -> np.ndarray:
     """``(t_fcw, t_brake)`` [s] of each traced run (NaN: none)."""
     times = np.full((res.metrics["collision"].shape[0], 2), np.nan)
-    _replay(res.traces, np.append(LAW.row(sc), half), sc.controller.sample_time_s, times)
+    _replay(res.traces, LAW.row(sc), half, sc.controller.sample_time_s, times)
     return times
 
 
