@@ -143,3 +143,117 @@ def test_numeric_jacobian_gets_what_the_engine_hands_the_law(law_name):
         own = L.numeric_jacobian(law, law.own_params(sc), ctx, sc.controller, W, 0.0, 1.2,
                                  23.6, "test", lengths=lengths)  # fmt: skip
         np.testing.assert_array_equal(own, new)  # pack(params, ctx): the same row
+
+
+def test_the_traffic_coupling_takes_its_sections():
+    """traffic/ (layer 1) gets [traffic], [comm], the seed and the runs, never the
+    scenario; the old form (scenario, run_ids) gives the same numbers and warns."""
+    from v2xsafety.scenario import load_scenario
+    from v2xsafety.traffic import coupling
+
+    for fn in (coupling.trace_arrival_rates, coupling.arrival_rates, coupling.queue_draws):
+        assert list(inspect.signature(fn).parameters)[:3] == ["traffic", "comm", "seed"]
+    sc = load_scenario(ROOT / "scenarios/case2.toml", ["comm.arrival_rate_hz=3.5"])
+    ids = np.arange(7, 12)
+    lam = coupling.arrival_rates(sc.traffic, sc.comm, sc.sim.seed, ids)
+    assert lam.tolist() == [3.5] * 5  # traffic.source = "constant": comm.arrival_rate_hz
+    q = coupling.queue_draws(sc.traffic, sc.comm, sc.sim.seed, ids)
+    assert q.in_system is None and q.arrival_rate_hz.tolist() == [3.5] * 5
+    with pytest.warns(DeprecationWarning, match=r"queue_draws\(scenario"):
+        old = coupling.queue_draws(sc, ids)
+    np.testing.assert_array_equal(old.arrival_rate_hz, q.arrival_rate_hz)
+    with pytest.raises(TypeError, match="sections"):
+        coupling.arrival_rates(sc.traffic)
+
+
+def test_the_traffic_coupling_under_a_sumo_load_equals_the_old_form():
+    pytest.importorskip("libsumo")
+    from v2xsafety.scenario import load_scenario
+    from v2xsafety.traffic import coupling
+
+    sc = load_scenario(ROOT / "scenarios/case2.toml",
+                       ["traffic.source=sumo", "traffic.duration_s=200", "traffic.warmup_s=50",
+                        "traffic.queue_dynamics=transient"])  # fmt: skip
+    ids = np.arange(40)
+    new = coupling.queue_draws(sc.traffic, sc.comm, sc.sim.seed, ids)
+    with pytest.warns(DeprecationWarning):
+        old = coupling.queue_draws(sc, ids)
+    np.testing.assert_array_equal(new.arrival_rate_hz, old.arrival_rate_hz)
+    np.testing.assert_array_equal(new.in_system, old.in_system)
+    trace = coupling.trace_arrival_rates(sc.traffic, sc.comm, sc.sim.seed)
+    assert set(new.arrival_rate_hz.tolist()) <= set(
+        coupling.arrival_rates(sc.traffic, sc.comm, sc.sim.seed, np.arange(0)).tolist()
+        + trace.tolist()
+    )
+
+
+@pytest.mark.parametrize("law_name", ["consensus", "acc", "cacc", "aeb"])
+def test_the_law_registry_helpers_take_the_law_and_its_section(law_name):
+    """pack_law_row(law, params, ctx), spacing_policy_of(law, params, controller) and
+    warning_response_of(law, params) equal their scenario forms (which warn), and the
+    scenario layer's helpers (scenario/parts.py) unpack the scenario for them."""
+    from v2xsafety.control import laws
+    from v2xsafety.scenario import load_scenario, parts
+
+    sc = load_scenario(ROOT / "scenarios/case2.toml", [f"controller.law={law_name}"])
+    law = laws.get_law(law_name)
+    own, ctx = law.own_params(sc), sc.engine_context()
+    row = laws.pack_law_row(law, own, ctx)
+    with pytest.warns(DeprecationWarning, match="pack_law_row"):
+        np.testing.assert_array_equal(laws.pack_law_row(sc), row)
+    with pytest.warns(DeprecationWarning, match="pack_law_row"):
+        np.testing.assert_array_equal(laws.pack_law_row(sc, law=law_name.upper()), row)
+    np.testing.assert_array_equal(parts.law_row(sc), row)
+    np.testing.assert_array_equal(laws.pack_law_row(law_name, own, ctx), row)
+    policy = laws.spacing_policy_of(law, own, sc.controller)
+    with pytest.warns(DeprecationWarning, match="spacing_policy_of"):
+        assert laws.spacing_policy_of(sc) == policy
+    assert parts.law_spacing_policy(sc) == policy
+    assert (policy is None) == (law_name == "aeb")
+    response = laws.warning_response_of(law, own)
+    with pytest.warns(DeprecationWarning, match="warning_response_of"):
+        assert laws.warning_response_of(sc) == response
+    assert parts.law_warning_response(sc) == response
+    assert parts.law_warning_response(sc, law) == response
+
+
+def test_a_legacy_law_is_unpacked_by_the_scenario_layer():
+    """A law registered with pack(scenario) gets the scenario from scenario/parts.py; the
+    typed helpers, which have no scenario to give it, refuse it by name."""
+    from v2xsafety.control import laws
+    from v2xsafety.control.laws.base import SpacingPolicy
+    from v2xsafety.errors import InputError
+    from v2xsafety.scenario import load_scenario, parts
+
+    with pytest.warns(DeprecationWarning):
+        old = laws.register_law(
+            "seams_old", _gap_kernel(), replace=True,
+            pack=lambda sc: [sc.controller.sample_time_s, 0.5],
+            spacing=lambda sc: SpacingPolicy(sc.controller.standstill_spacing_m, 0.0),
+        )  # fmt: skip
+    try:
+        sc = load_scenario(None, ["controller.law=seams_old"])
+        assert parts.law_row(sc).tolist() == [sc.controller.sample_time_s, 0.5]
+        assert parts.law_spacing_policy(sc).standstill_m == sc.controller.standstill_spacing_m
+        with pytest.warns(DeprecationWarning, match="warning_response_of"):
+            assert parts.law_warning_response(sc) == laws.warning_response_of(sc)
+        assert "seams_old" in parts.law_warning_response(sc)  # it reads the trigger
+        for call in (lambda: laws.pack_law_row(old, None, sc.engine_context()),
+                     lambda: laws.spacing_policy_of(old, None, sc.controller),
+                     lambda: laws.warning_response_of(old, None)):  # fmt: skip
+            with pytest.raises(InputError, match="seams_old"):
+                call()
+    finally:
+        laws.unregister_law("seams_old")
+
+
+def _gap_kernel():
+    from numba import njit
+
+    from v2xsafety.control.laws.base import O_GAP
+
+    @njit
+    def kernel(i, obs, W, theta_i, row):
+        return row[1] * (obs[i, O_GAP] - 10.0)
+
+    return kernel

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -51,6 +52,16 @@ def _sc(*sets):
         ("controller.law=cacc", "cacc.time_gap_s=0.5", "cacc.warning_response=none"),
     ],
 )
+def _numeric_jacobian(law, sc, n, W, theta, time_gap_s, v_star):
+    """Central differences of the kernel the engine runs, given what the engine hands the
+    law (its section, the context of an n-vehicle string, [controller], the row the
+    engine packs for ``sc`` and the string's lengths; control/linear.py)."""
+    ctx = replace(sc.engine_context(), n_vehicles=n)
+    return L.numeric_jacobian(law, law.own_params(sc), ctx, sc.controller, W, theta,
+                              time_gap_s, v_star, "test", lengths=L.string_lengths(sc, n),
+                              row=law.row(sc))  # fmt: skip
+
+
 @pytest.mark.parametrize("theta", [0.0, 1.0])
 def test_closed_form_jacobians_equal_the_engine_kernels(sets, theta):
     """d u_i / d obs[j, c] of linear.BUILTIN = central differences of the kernel the
@@ -63,7 +74,7 @@ def test_closed_form_jacobians_equal_the_engine_kernels(sets, theta):
     lin = L.law_linearization(sc, n, W, theta, 23.6)
     assert lin.source == "closed form"
     law = get_law(sc.controller.law)
-    num = L.numeric_jacobian(law, sc, n, W, theta, lin.time_gap_s, 23.6, "test")
+    num = _numeric_jacobian(law, sc, n, W, theta, lin.time_gap_s, 23.6)
     np.testing.assert_allclose(lin.jacobian, num, atol=1e-9)
 
 
@@ -430,7 +441,7 @@ def test_warned_acc_and_cacc_are_not_analysed(law):
     sc = _sc(f"controller.law={law}")
     W = adjacency(4, sc.controller.topology)
     lin = L.law_linearization(sc, 4, W, 1.0, 23.6)
-    num = L.numeric_jacobian(get_law(law), sc, 4, W, 1.0, lin.time_gap_s, 23.6, "test")
+    num = _numeric_jacobian(get_law(law), sc, 4, W, 1.0, lin.time_gap_s, 23.6)
     assert np.abs(num - lin.jacobian).max() > 1e-3
     ignored = stability_report(_sc(f"controller.law={law}", f"{law}.warning_response=none"), 4)
     assert ignored["addon"] == ignored["base"] and "ignores" in ignored["addon_note"]

@@ -81,12 +81,14 @@ def check_budget_parts(scenario: Scenario) -> None:
     InputError
         Naming the part and the analysis.
     """
-    from v2xsafety.control.laws import get_law, warning_response_of
+    from v2xsafety.control.laws import get_law
+    from v2xsafety.scenario.parts import law_warning_response
 
     law = get_law(scenario.controller.law)
     # deaf: runs on its sensors before it is informed and the warning changes nothing
     # (no trigger, or a declared response of "none", e.g. acc.warning_response = "none")
-    if law.acts_before_informed and (not law.uses_trigger or warning_response_of(scenario) is None):
+    deaf = not law.uses_trigger or law_warning_response(scenario, law) is None
+    if law.acts_before_informed and deaf:
         raise InputError(
             f"controller.law = {law.name!r} cannot be analysed by budget: it does not respond "
             "to the road-side warning (a sensor-based law without a warning response), so "

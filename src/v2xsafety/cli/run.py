@@ -354,14 +354,14 @@ def _print_text(args, sc, kept: _Streamed, est, response_line, figure_files) -> 
 
 def run(args: argparse.Namespace) -> int:
     """``v2xsafety run``: check, open the outputs, stream the runs, draw, report."""
-    from v2xsafety.control.laws import warning_response_of
+    from v2xsafety.scenario.parts import law_warning_response
 
     sc = _scenario(args)
     txn, fig_txn = _open_outputs(args, sc)
     est, parts = _results(args, sc)
     kept = _stream(args, parts, est, txn)
     figure_files = _figure(args, kept.head, fig_txn)
-    response = warning_response_of(sc)  # what a received warning does to the law
+    response = law_warning_response(sc)  # what a received warning does to the law
     summary = _summary(est, kept.acc)
     if args.json:
         _print_json(args, sc, kept, est, response, summary, figure_files)

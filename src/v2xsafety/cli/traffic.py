@@ -102,7 +102,8 @@ def _simulate(args: argparse.Namespace, sc, sumo_sc, comm):
     bar.update(1)
     bar.set_postfix_str("delays under the load", refresh=False)
     idx = np.arange(args.samples, dtype=np.int64)
-    q = queue_draws(sumo_sc, idx)  # quasi-static: checks lambda < mu over the whole trace
+    # quasi-static: checks lambda < mu over the whole trace
+    q = queue_draws(sumo_sc.traffic, sumo_sc.comm, sumo_sc.sim.seed, idx)
     d_traffic = first_delays(
         sample_delivery(
             comm, sc.sim.seed, idx, 1, arrival_rate_hz=q.arrival_rate_hz, in_system=q.in_system

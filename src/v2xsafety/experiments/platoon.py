@@ -21,7 +21,7 @@ import numpy as np
 from v2xsafety.comm.models import DeliveryModel, delivery_model
 from v2xsafety.constants import KPH
 from v2xsafety.control.consensus import adjacency, require_stable
-from v2xsafety.control.laws import get_law, pack_law_row
+from v2xsafety.control.laws import get_law
 from v2xsafety.control.laws.base import ControlLaw
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import (
@@ -55,6 +55,7 @@ from v2xsafety.experiments.warning import (
     warning_delivery,
 )
 from v2xsafety.rng import STREAM_DANGER, uniforms
+from v2xsafety.scenario import parts
 from v2xsafety.scenario.lead import lead_program
 from v2xsafety.scenario.schema import Scenario
 from v2xsafety.vehicle import kernels as vk
@@ -95,7 +96,7 @@ def initial_requests(sc: Scenario, law=None, law_row=None, W=None) -> np.ndarray
     from v2xsafety.control.spacing import spacing_errors_array
 
     law = get_law(sc.controller.law) if law is None else law
-    law_row = pack_law_row(sc) if law_row is None else law_row
+    law_row = parts.law_row(sc) if law_row is None else law_row
     n = sc.platoon.n_vehicles
     W = adjacency(n, sc.controller.topology) if W is None else W
     v = np.asarray(sc.platoon.initial_speeds_kph, dtype=float) * KPH
@@ -254,7 +255,7 @@ def simulate_platoon(
     W = adjacency(n, sc.controller.topology)
     if law.name == "consensus":  # the closed loop (2) is the consensus law's
         require_stable(sc.section_params("consensus"), sc.controller, n)
-    law_row = pack_law_row(sc, law=law)  # its own section, registered or not
+    law_row = parts.law_row(sc, law)  # its own section, registered or not
     law_batch = _law_batch(law, law_row, run_ids, gain_rows, law_rows)
     if warn:
         _equilibrium_warning(sc, law, law_row, W)

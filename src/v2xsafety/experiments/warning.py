@@ -72,7 +72,7 @@ def warning_delivery(
     else:
         from v2xsafety.traffic.coupling import queue_draws
 
-        q = queue_draws(scenario, run_ids)
+        q = queue_draws(scenario.traffic, comm, seed, run_ids)
         lam, n_q = q.arrival_rate_hz, q.in_system
     d = sample_delivery(
         comm, seed, run_ids, n_followers, arrival_rate_hz=lam, in_system=n_q, model=model

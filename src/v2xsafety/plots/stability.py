@@ -9,10 +9,10 @@ import numpy as np
 
 from v2xsafety.control import linear as L
 from v2xsafety.control.consensus import adjacency
-from v2xsafety.control.laws import warning_response_of
 from v2xsafety.control.string_stability import warned_law_note
 from v2xsafety.io import write_table
 from v2xsafety.plots.figures import plt, save_figure
+from v2xsafety.scenario.parts import law_warning_response
 
 __all__ = ["string_stability_figure"]
 
@@ -57,7 +57,7 @@ def string_stability_figure(scenario, n_vehicles: int, out_dir: str | Path) -> l
         for ax, theta, title in ((axes[0], 0.0, "base gains (θ = 0)"),
                                  (axes[1], 1.0, "with the add-on (θ = 1)")):  # fmt: skip
             note = warned_law_note(scenario) if theta else None
-            if note is not None and warning_response_of(scenario) is not None:
+            if note is not None and law_warning_response(scenario) is not None:
                 _note_panel(ax, note, w)
                 continue
             lin = L.law_linearization(scenario, n, W, theta, veh.speed_mps)

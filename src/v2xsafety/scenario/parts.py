@@ -9,7 +9,11 @@ here, by the scenario layer, and handed in as data:
   a :class:`~v2xsafety.comm.models.base.CellLoad`; with ``traffic.source = "constant"``
   the traffic layer is not entered;
 * :func:`expected_delay_s`: the model's closed-form first-follower delay from its
-  ``[comm]`` section and that load.
+  ``[comm]`` section and that load;
+* :func:`law_row`, :func:`law_spacing_policy`, :func:`law_warning_response`: the
+  registry's typed helpers (:mod:`v2xsafety.control.laws`) given the law's own section,
+  ``[controller]`` and the engine context of the scenario (a law registered with the
+  interface before issue 22 gets the whole scenario, as it did).
 """
 
 from __future__ import annotations
@@ -20,8 +24,57 @@ import warnings
 import numpy as np
 
 from v2xsafety.comm.models.base import CellLoad, DeliveryModel
+from v2xsafety.control.laws.base import ControlLaw
 
-__all__ = ["cell_load", "expected_delay_s"]
+__all__ = [
+    "cell_load",
+    "expected_delay_s",
+    "law_row",
+    "law_spacing_policy",
+    "law_warning_response",
+]
+
+
+def _law(scenario, law: ControlLaw | str | None) -> ControlLaw:
+    from v2xsafety.control.laws import get_law
+
+    if isinstance(law, ControlLaw):
+        return law
+    return get_law(scenario.controller.law if law is None else law)
+
+
+def law_row(scenario, law: ControlLaw | str | None = None) -> np.ndarray:
+    """The packed row of ``law`` (default ``controller.law``; a name or the part itself)
+    from its own section of ``scenario`` and the scenario's engine context
+    (:func:`v2xsafety.control.laws.pack_law_row`)."""
+    from v2xsafety.control.laws import _checked_row, pack_law_row
+
+    law = _law(scenario, law)
+    if law.legacy:
+        return _checked_row(law, law.row(scenario))
+    return pack_law_row(law, law.own_params(scenario), scenario.engine_context())
+
+
+def law_spacing_policy(scenario, law: ControlLaw | str | None = None):
+    """The spacing policy of ``law`` (default ``controller.law``) for ``scenario``'s
+    sections (:func:`v2xsafety.control.laws.spacing_policy_of`), None without one."""
+    from v2xsafety.control.laws import spacing_policy_of
+
+    law = _law(scenario, law)
+    if law.legacy:
+        return law.spacing_policy(scenario)
+    return spacing_policy_of(law, law.own_params(scenario), scenario.section_params("controller"))
+
+
+def law_warning_response(scenario, law: ControlLaw | str | None = None) -> str | None:
+    """What a received warning does to ``law`` (default ``controller.law``), read from its
+    own section of ``scenario`` (:func:`v2xsafety.control.laws.warning_response_of`)."""
+    from v2xsafety.control.laws import _response_in, warning_response_of
+
+    law = _law(scenario, law)
+    if law.legacy:
+        return _response_in(scenario, law)
+    return warning_response_of(law, law.own_params(scenario))
 
 
 def cell_load(scenario) -> CellLoad | None:
@@ -37,9 +90,9 @@ def cell_load(scenario) -> CellLoad | None:
     from v2xsafety.traffic.coupling import queue_draws, trace_arrival_rates
 
     if tr.queue_dynamics == "transient":
-        law = queue_draws(scenario, np.arange(0)).law  # the law only, no runs
+        law = queue_draws(tr, scenario.comm, scenario.sim.seed, np.arange(0)).law  # no runs
         return CellLoad(mean_in_system=law.mean_in_system[tr.warmup_steps :])
-    return CellLoad(arrival_rate_hz=trace_arrival_rates(scenario))
+    return CellLoad(arrival_rate_hz=trace_arrival_rates(tr, scenario.comm, scenario.sim.seed))
 
 
 def expected_delay_s(scenario, model: DeliveryModel | str | None = None) -> float | None:

@@ -1,9 +1,16 @@
-"""Per-run load of the LTE queue from the traffic section (eqs. (8.1)-(8.3))."""
+"""Per-run load of the LTE queue from the traffic section (eqs. (8.1)-(8.3)).
+
+Each function receives the sections it reads, ``[traffic]`` and ``[comm]`` (the service
+rate mu, and the constant load without traffic), the seed and the run indices; the
+caller (the scenario layer or above) unpacks the scenario.  The form before issue 22,
+``f(scenario, run_ids)``, still works and warns (DeprecationWarning).
+"""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -11,6 +18,8 @@ from v2xsafety.errors import InputError
 from v2xsafety.rng import STREAM_QUEUE, STREAM_TRAFFIC, uniforms
 
 if TYPE_CHECKING:
+    from v2xsafety.comm.params import CommParams
+    from v2xsafety.traffic.params import TrafficParams
     from v2xsafety.traffic.transient import TransientQueue
 
 __all__ = [
@@ -21,13 +30,37 @@ __all__ = [
 ]
 
 
-def trace_arrival_rates(scenario) -> np.ndarray:
+def _unpack(name: str, traffic: Any, comm: Any, seed: Any, run_ids: Any = None) -> tuple:
+    """The new form's (traffic, comm, seed, run_ids); the old form ``(scenario[, run_ids])``
+    (a Scenario first: its run indices came second) is unpacked here, with a
+    DeprecationWarning."""
+    if hasattr(traffic, "traffic") and hasattr(traffic, "comm"):
+        warnings.warn(
+            f"{name}(scenario, ...) is deprecated (issue 22): pass the sections, "
+            f"{name}(scenario.traffic, scenario.comm, scenario.sim.seed"
+            f"{'' if name == 'trace_arrival_rates' else ', run_ids'})",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        return traffic.traffic, traffic.comm, traffic.sim.seed, comm
+    if comm is None or seed is None:
+        raise TypeError(f"{name}() needs the [traffic] and [comm] sections and the seed")
+    return traffic, comm, seed, run_ids
+
+
+def trace_arrival_rates(
+    traffic: TrafficParams, comm: CommParams | None = None, seed: int | None = None
+) -> np.ndarray:
     """The steady part (after the warm-up) of the SUMO arrival rate lambda(t) [1/s].
 
     Parameters
     ----------
-    scenario : Scenario
-        Any scenario; its ``[traffic]`` section is simulated whatever ``source`` is.
+    traffic : TrafficParams
+        The ``[traffic]`` section; it is simulated whatever ``source`` is.
+    comm : CommParams
+        The ``[comm]`` section (``service_rate_hz``, mu).
+    seed : int
+        ``sim.seed`` (the SUMO run's seed).
 
     Returns
     -------
@@ -41,10 +74,14 @@ def trace_arrival_rates(scenario) -> np.ndarray:
     InputError
         When lambda reaches mu anywhere, naming the traffic fields that set it.
     """
+    tp, comm, seed, _ = _unpack("trace_arrival_rates", traffic, comm, seed)
+    return _trace_rates(tp, comm, seed)
+
+
+def _trace_rates(tp: TrafficParams, comm: CommParams, seed: int) -> np.ndarray:
     from v2xsafety.traffic.sumo import cell_load
 
-    tp, comm = scenario.traffic, scenario.comm
-    load = cell_load(tp, scenario.sim.seed)
+    load = cell_load(tp, seed)
     lam = load.arrival_rate_hz[load.steady]
     if lam.size == 0:
         raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
@@ -61,7 +98,12 @@ def trace_arrival_rates(scenario) -> np.ndarray:
     return lam
 
 
-def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
+def arrival_rates(
+    traffic: TrafficParams,
+    comm: CommParams | None = None,
+    seed: int | None = None,
+    run_ids: np.ndarray | None = None,
+) -> np.ndarray:
     """Arrival rate lambda of regular traffic met by each run's warning [1/s].
 
     ``traffic.source = "constant"``: ``comm.arrival_rate_hz`` for every run.
@@ -75,8 +117,12 @@ def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    scenario : Scenario
-        The validated scenario (``traffic``, ``comm``, ``sim.seed``).
+    traffic : TrafficParams
+        The ``[traffic]`` section.
+    comm : CommParams
+        The ``[comm]`` section (``arrival_rate_hz``, ``service_rate_hz``).
+    seed : int
+        ``sim.seed``.
     run_ids : ndarray of int, shape (B,)
         Monte Carlo run indices; run b's rate depends only on (seed, b).
 
@@ -85,18 +131,22 @@ def arrival_rates(scenario, run_ids: np.ndarray) -> np.ndarray:
     ndarray, shape (B,)
         lambda_b [1/s].
     """
-    run_ids = np.asarray(run_ids, dtype=np.int64)
-    if scenario.traffic.source == "constant":
-        return np.full(run_ids.shape[0], scenario.comm.arrival_rate_hz)
-    lam = trace_arrival_rates(scenario)
-    idx, _ = _instants(scenario, run_ids, lam.size)
+    tp, comm, seed, run_ids = _unpack("arrival_rates", traffic, comm, seed, run_ids)
+    return _rates(tp, comm, seed, np.asarray(run_ids, dtype=np.int64))
+
+
+def _rates(tp: TrafficParams, comm: CommParams, seed: int, run_ids: np.ndarray) -> np.ndarray:
+    if tp.source == "constant":
+        return np.full(run_ids.shape[0], comm.arrival_rate_hz)
+    lam = _trace_rates(tp, comm, seed)
+    idx, _ = _instants(seed, run_ids, lam.size)
     return lam[idx]
 
 
-def _instants(scenario, run_ids: np.ndarray, k_steady: int) -> tuple[np.ndarray, np.ndarray]:
+def _instants(seed: int, run_ids: np.ndarray, k_steady: int) -> tuple[np.ndarray, np.ndarray]:
     """Each run's instant U_b K of the K steady steps: (step after the warm-up, fraction of
     the step in [0, 1)), U_b from key(seed, b, 0, STREAM_TRAFFIC)."""
-    pos = uniforms(scenario.sim.seed, run_ids, 0, STREAM_TRAFFIC) * k_steady
+    pos = uniforms(seed, run_ids, 0, STREAM_TRAFFIC) * k_steady
     idx = np.minimum(pos.astype(np.int64), k_steady - 1)
     return idx, np.clip(pos - idx, 0.0, 1.0 - 1e-12)
 
@@ -121,7 +171,12 @@ class QueueDraws:
     law: TransientQueue | None = None
 
 
-def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
+def queue_draws(
+    traffic: TrafficParams,
+    comm: CommParams | None = None,
+    seed: int | None = None,
+    run_ids: np.ndarray | None = None,
+) -> QueueDraws:
     """The load and, for ``traffic.queue_dynamics = "transient"``, the queue state each
     run's warning meets.
 
@@ -134,8 +189,12 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
 
     Parameters
     ----------
-    scenario : Scenario
-        The validated scenario.
+    traffic : TrafficParams
+        The ``[traffic]`` section.
+    comm : CommParams
+        The ``[comm]`` section (mu, and the constant load without traffic).
+    seed : int
+        ``sim.seed``.
     run_ids : ndarray of int, shape (B,)
         Monte Carlo run indices.
 
@@ -143,24 +202,24 @@ def queue_draws(scenario, run_ids: np.ndarray) -> QueueDraws:
     -------
     QueueDraws
     """
+    tp, comm, seed, run_ids = _unpack("queue_draws", traffic, comm, seed, run_ids)
     run_ids = np.asarray(run_ids, dtype=np.int64)
-    tp = scenario.traffic
     if tp.source == "constant" or tp.queue_dynamics == "quasi_static":
-        return QueueDraws(arrival_rates(scenario, run_ids), None)
+        return QueueDraws(_rates(tp, comm, seed, run_ids), None)
     from v2xsafety.comm.queueing import SENDER
     from v2xsafety.traffic.sumo import cell_load
     from v2xsafety.traffic.transient import transient_queue
 
-    load = cell_load(tp, scenario.sim.seed)
+    load = cell_load(tp, seed)
     lam_all = load.arrival_rate_hz
     k_steady = lam_all.size - load.warmup_steps
     if k_steady <= 0:
         raise InputError("traffic.warmup_s leaves no traffic steps: lower it or raise duration_s")
-    idx, fracs = _instants(scenario, run_ids, k_steady)
+    idx, fracs = _instants(seed, run_ids, k_steady)
     steps = load.warmup_steps + idx
-    uq = uniforms(scenario.sim.seed, run_ids, SENDER, STREAM_QUEUE)
+    uq = uniforms(seed, run_ids, SENDER, STREAM_QUEUE)
     tq = transient_queue(
-        lam_all, scenario.comm.service_rate_hz, tp.step_s, at_steps=steps, at_fracs=fracs,
+        lam_all, comm.service_rate_hz, tp.step_s, at_steps=steps, at_fracs=fracs,
         uniforms=uq,
     )  # fmt: skip
     return QueueDraws(lam_all[steps], tq.in_system, tq)

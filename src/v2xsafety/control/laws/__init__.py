@@ -230,13 +230,48 @@ def _warn_old_interfaces(name: str, pack: Any, linearization: Any) -> bool:
 _NO_RESPONSE = ("none", "ignore", "off")
 
 
-def warning_response_of(scenario: Any) -> str | None:
-    """What a received road-side warning does to the scenario's law, in one line.
+def _law_of(law: ControlLaw | str) -> ControlLaw:
+    return law if isinstance(law, ControlLaw) else get_law(law)
+
+
+def _is_scenario(obj: Any) -> bool:
+    """Whether ``obj`` is a whole scenario (the form before issue 22), not a part or name."""
+    return not isinstance(obj, (ControlLaw, str)) and hasattr(obj, "section_params")
+
+
+def _warn_scenario_form(name: str, new: str) -> None:
+    warnings.warn(
+        f"{name}(scenario) is deprecated (issue 22): pass the law and its own section, "
+        f"{new} (or, holding a scenario, use v2xsafety.scenario.parts)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+
+
+def _no_legacy(law: ControlLaw, what: str) -> None:
+    if law.legacy:
+        raise InputError(
+            f"control law {law.name!r} was registered with pack(scenario) (the interface "
+            f"before issue 22): its {what} needs a scenario, use v2xsafety.scenario.parts"
+        )
+
+
+def warning_response_of(law: Any, params: Any = None) -> str | None:
+    """What a received road-side warning does to ``law``, in one line.
 
     Read through one interface for every law: the law's ``warning_response`` callable
     (:class:`ControlLaw`) or, without one, the ``warning_response`` field of the law's own
     section (``[aeb] warning_response``: its value and the field's description; "none" or
     "ignore": no response); a law with neither that uses the trigger says so generically.
+
+    Parameters
+    ----------
+    law : ControlLaw or str
+        The law, or its registered name.
+    params : Params or None
+        The law's own section (None when it has none).  The form before issue 22,
+        ``warning_response_of(scenario)`` (the scenario's ``controller.law``), still works
+        and warns; :func:`v2xsafety.scenario.parts.law_warning_response` is its successor.
 
     Returns
     -------
@@ -244,11 +279,27 @@ def warning_response_of(scenario: Any) -> str | None:
         The response, or None when the warning does not change the law (then NC, V2I and
         SV2I differ only in when a follower is informed).
     """
-    law = get_law(scenario.controller.law)
+    if _is_scenario(law):
+        _warn_scenario_form("warning_response_of", "warning_response_of(law, params)")
+        return _response_in(law)
+    law = _law_of(law)
+    _no_legacy(law, "warning response")
+    return _response(law, params, params)
+
+
+def _response_in(scenario: Any, law: ControlLaw | None = None) -> str | None:
+    """:func:`warning_response_of` for ``scenario`` (its law by default), a legacy law's
+    callable given the whole scenario."""
+    law = get_law(scenario.controller.law) if law is None else law
+    own = law.own_params(scenario)
+    return _response(law, scenario if law.legacy else own, own)
+
+
+def _response(law: ControlLaw, arg: Any, sec: Any) -> str | None:
+    """The response from the law's callable (given ``arg``) or its section ``sec``."""
     if law.warning_response is not None:
-        return law.warning_response(scenario if law.legacy else law.own_params(scenario))
-    if law.params is not None:
-        sec = law.own_params(scenario)
+        return law.warning_response(arg)
+    if law.params is not None and sec is not None:
         meta = {f.name: f.metadata for f in fields(sec)}.get("warning_response")
         if meta is not None:
             value = sec.warning_response
@@ -260,9 +311,34 @@ def warning_response_of(scenario: Any) -> str | None:
     return None
 
 
-def spacing_policy_of(scenario: Any):
-    """The spacing policy of the scenario's law, or None when it has none (aeb)."""
-    return get_law(scenario.controller.law).spacing_policy(scenario)
+def spacing_policy_of(law: Any, params: Any = None, controller: Any = None):
+    """The spacing policy of ``law`` from its own section, or None when it has none (aeb).
+
+    Parameters
+    ----------
+    law : ControlLaw or str
+        The law, or its registered name.
+    params : Params or None
+        The law's own section.
+    controller : ControllerParams, optional
+        ``[controller]``, for a law whose policy is the engine's (consensus:
+        ``spacing(params, controller)``).
+
+    The form before issue 22, ``spacing_policy_of(scenario)``, still works and warns;
+    :func:`v2xsafety.scenario.parts.law_spacing_policy` is its successor.
+    """
+    if _is_scenario(law):
+        _warn_scenario_form("spacing_policy_of", "spacing_policy_of(law, params, controller)")
+        return get_law(law.controller.law).spacing_policy(law)
+    law = _law_of(law)
+    if law.spacing is None:
+        return None
+    _no_legacy(law, "spacing policy")
+    if _positional_arity(law.spacing) == 2:  # the law follows the engine's policy
+        if controller is None:
+            raise InputError(f"control law {law.name!r}: its spacing policy needs [controller]")
+        return law.spacing(params, controller)
+    return law.spacing(params)
 
 
 def unregister_law(name: str) -> None:
@@ -308,16 +384,42 @@ def law_sections() -> dict[str, type]:
     }
 
 
-def pack_law_row(scenario: Any, law: ControlLaw | str | None = None) -> np.ndarray:
-    """The packed parameter row of ``law`` (default the scenario's, ``controller.law``).
+def pack_law_row(law: Any, /, params: Any = None, ctx: Any = None, **old: Any) -> np.ndarray:
+    """The packed parameter row of ``law`` from its own section and the engine context.
 
-    ``law`` may be a name or a :class:`ControlLaw` object (registered or not); the row
-    comes from its own section of ``scenario`` and the engine context
-    (:meth:`ControlLaw.row`).
+    Parameters
+    ----------
+    law : ControlLaw or str
+        The law (registered or not), or its registered name.
+    params : Params or None
+        The law's own section (None when it has none).
+    ctx : EngineContext
+        What the engine hands the law (sample time, vehicles, seed, ...).
+
+    The form before issue 22, ``pack_law_row(scenario, law=None)`` (default the scenario's
+    ``controller.law``), still works and warns; :func:`v2xsafety.scenario.parts.law_row`
+    is its successor.
     """
-    if not isinstance(law, ControlLaw):
-        law = get_law(scenario.controller.law if law is None else law)
-    row = law.row(scenario)
+    if _is_scenario(law):
+        warnings.warn(
+            "pack_law_row(scenario, law) is deprecated (issue 22): pass the law, its own "
+            "section and the engine context, pack_law_row(law, params, ctx) (or, holding a "
+            "scenario, use v2xsafety.scenario.parts.law_row)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        scenario, law = law, old.get("law", params)
+        if not isinstance(law, ControlLaw):
+            law = get_law(scenario.controller.law if law is None else law)
+        return _checked_row(law, law.row(scenario))
+    if old:
+        raise TypeError(f"pack_law_row() got unexpected keyword arguments {sorted(old)}")
+    law = _law_of(law)
+    return _checked_row(law, law.row_of(params, ctx))
+
+
+def _checked_row(law: ControlLaw, row: np.ndarray) -> np.ndarray:
+    """``row`` when it is a non-empty row of finite numbers; else InputError naming the law."""
     if row.ndim != 1 or row.size < 1 or not np.all(np.isfinite(row)):
         raise InputError(
             f"controller.law = {law.name!r}: its pack() must give a non-empty row of finite "

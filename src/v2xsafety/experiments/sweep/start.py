@@ -43,9 +43,9 @@ def start_gap_error(sc: Scenario) -> tuple[int, float]:
         or bumper); (0, 0.0) for a law without a spacing policy.
     """
     from v2xsafety.constants import KPH
-    from v2xsafety.control.laws import spacing_policy_of
+    from v2xsafety.scenario.parts import law_spacing_policy
 
-    policy = spacing_policy_of(sc)
+    policy = law_spacing_policy(sc)
     if policy is None:
         return 0, 0.0
     cg = sc.cg_gaps_m()
