@@ -79,6 +79,33 @@ FORMER = {
         "_require_uniform", "fill_tyre_curve", "magic_formula_checks", "preset_fields",
         "read_tir",
     ],
+    # issue 22 items 2 and 5, third round (HOUSE-2): read from their source at c8b02e8
+    "v2xsafety.traffic.coupling": [
+        "QueueDraws", "STREAM_QUEUE", "STREAM_TRAFFIC", "_instants", "arrival_rates",
+        "queue_draws", "trace_arrival_rates",
+    ],
+    "v2xsafety.traffic.transient": [
+        "MAX_BACKLOG", "MAX_STATES", "TransientQueue", "_Law", "_SUB_RATE", "_TRIM", "_evolve",
+        "_sample_step", "_split", "_survival_inverse", "evolve_law", "transient_queue",
+    ],
+    "v2xsafety.cli.sweep": ["_Tie", "_axes", "_ci", "_num", "register", "run"],
+    "v2xsafety.cli.latency": [
+        "CHUNK_SAMPLES", "_STAT_KEYS", "_components", "_ms", "_sample_in_chunks", "_stats",
+        "_text", "components_help", "register", "run",
+    ],
+    "v2xsafety.cli.budget": [
+        "STEP_NOTE", "_budget_lines", "_causes", "_crit_text", "_exceed_lines", "_failure_lines",
+        "_follower_rows", "_ms", "_p", "_per_scheme", "_schemes", "_step", "_summary", "_text",
+        "register", "run",
+    ],
+    "v2xsafety.experiments.metrics": ["follower_metrics"],
+    "v2xsafety.control.string_stability": [
+        "LOOPS", "StringStability", "_OMEGA", "_grid", "_local_max", "_parabolic_max", "_ratio",
+        "_ratio_tiny", "_refine_max", "closed_loop_modes", "law_string_stability",
+        "predecessor_transfer", "spacing_error_response", "stability_report",
+        "string_stability", "warned_law_note",
+    ],
+    "v2xsafety.scenario.parts": ["cell_load", "expected_delay_s"],
 }  # fmt: skip
 
 #: the functions this round split (they had 96-148 lines), and the most lines of code each
@@ -91,6 +118,15 @@ SPLIT = {
     "v2xsafety.experiments.sweep:run_sweep": 60,
     "v2xsafety.analysis.exceedance:exceed_probability": 60,
     "v2xsafety.control.linear:numeric_jacobian": 60,
+    # third round (HOUSE-2): 78-95 lines of code (the first four), the rest 47-58 code
+    # lines with their docstrings 82-98 lines in all
+    "v2xsafety.control.string_stability:law_string_stability": 60,
+    "v2xsafety.cli.sweep:run": 60,
+    "v2xsafety.cli.latency:run": 60,
+    "v2xsafety.cli.budget:register": 60,
+    "v2xsafety.experiments.metrics:follower_metrics": 60,
+    "v2xsafety.experiments.platoon:simulate_platoon": 60,
+    "v2xsafety.traffic.transient:transient_queue": 60,
 }
 
 

@@ -30,32 +30,44 @@ def register(sub: argparse._SubParsersAction) -> None:
         "budget",
         help="latency budget: the largest warning delay each follower survives, and how often "
         "each scheme exceeds it",
-        description=(
-            "Find, for each follower of SCENARIO.toml, critical_delay_s: the largest warning "
-            "delay (counted from the lead's detection) for which it still stops without "
-            "collision, and with --max-slip K critical_delay_slip_s: the largest for which its "
-            "peak slip (max of front and rear) also stays at or below K. The budget isolates "
-            "the delay: every follower is warned at the same delay (the broadcast), set "
-            "directly by a private probe model, with a base station in range, a perfect "
-            "handover, no loss, full penetration and a fixed reaction time "
-            "(comm.reaction_time_s) for the drivers' own fallback; found by batched bisection "
-            "on the simulator to --tol-s. The outcome is a step function of the delay (the "
-            "controller step T_s); monotonicity on the scanned delays is checked and reported. "
-            "Then, per scheme (default: every registered scheme with a warning, and the "
-            "scenario's comm.scheme; --scheme to "
-            f"choose among {scheme_choices_text()}), p_exceed: the probability that its delay "
-            "exceeds each follower's budget, in closed form for V2I (stationary M/M/1), SV2I "
-            "(uniform slice) and NC (reaction time), else from --samples draws with a "
-            "Clopper-Pearson 95 % interval; and p_fail: the probability that each follower "
-            "fails under the scenario as given (its loss, penetration, range, handover), split "
-            "by cause: the delay beyond the budget, a lost warning, an uninformed (unequipped "
-            "or out-of-range) follower. The law, vehicles and delivery models analysed are the "
-            "scenario's; a law that does not respond to the road-side warning is refused. "
-            "With --figure DIR, write DIR/latency_budget.png/"
-            ".pdf (minimum gap and peak slip against the delay, the budget marked) and .csv."
-        ),
+        description=_description(),
     )
     add_scenario_args(p)
+    _add_options(p)
+    add_json_arg(p)
+    p.set_defaults(handler=run)
+
+
+def _description() -> str:
+    """The command's ``--help`` text (it names the schemes registered when it is built)."""
+    return (
+        "Find, for each follower of SCENARIO.toml, critical_delay_s: the largest warning "
+        "delay (counted from the lead's detection) for which it still stops without "
+        "collision, and with --max-slip K critical_delay_slip_s: the largest for which its "
+        "peak slip (max of front and rear) also stays at or below K. The budget isolates "
+        "the delay: every follower is warned at the same delay (the broadcast), set "
+        "directly by a private probe model, with a base station in range, a perfect "
+        "handover, no loss, full penetration and a fixed reaction time "
+        "(comm.reaction_time_s) for the drivers' own fallback; found by batched bisection "
+        "on the simulator to --tol-s. The outcome is a step function of the delay (the "
+        "controller step T_s); monotonicity on the scanned delays is checked and reported. "
+        "Then, per scheme (default: every registered scheme with a warning, and the "
+        "scenario's comm.scheme; --scheme to "
+        f"choose among {scheme_choices_text()}), p_exceed: the probability that its delay "
+        "exceeds each follower's budget, in closed form for V2I (stationary M/M/1), SV2I "
+        "(uniform slice) and NC (reaction time), else from --samples draws with a "
+        "Clopper-Pearson 95 % interval; and p_fail: the probability that each follower "
+        "fails under the scenario as given (its loss, penetration, range, handover), split "
+        "by cause: the delay beyond the budget, a lost warning, an uninformed (unequipped "
+        "or out-of-range) follower. The law, vehicles and delivery models analysed are the "
+        "scenario's; a law that does not respond to the road-side warning is refused. "
+        "With --figure DIR, write DIR/latency_budget.png/"
+        ".pdf (minimum gap and peak slip against the delay, the budget marked) and .csv."
+    )
+
+
+def _add_options(p: argparse.ArgumentParser) -> None:
+    """The options of ``budget`` beyond the scenario's and ``--json``."""
     p.add_argument(
         "--max-slip",
         type=_slip,
@@ -103,8 +115,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "batch when the scenario drops no warning)",
     )
     p.add_argument("--figure", metavar="DIR", help="write the delay-outcome figure to DIR")
-    add_json_arg(p)
-    p.set_defaults(handler=run)
 
 
 def _ms(x) -> str:

@@ -214,10 +214,27 @@ def _text(r) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
+    """``v2xsafety latency``: check, draw the first follower's delays, summarise, write."""
     from v2xsafety.comm.delivery import first_delays
+    from v2xsafety.comm.models import delivery_model
+
+    sc, seed = _scenario(args)
+    model = delivery_model(sc.comm.scheme)
+    _check_cost(args, sc, model)
+    delivery = _delivery(args, sc, seed, model)
+    d = first_delays(delivery)
+    result = _summary(sc, model, delivery, d)
+    if args.out is not None:
+        _write(args.out, sc, d)
+    emit(args, result, _text)
+    return 0
+
+
+def _scenario(args: argparse.Namespace):
+    """The scenario (``--scenario`` or the positional file, ``comm.scheme = --scheme``,
+    ``--seed``) and the seed, after ``--out`` was checked."""
     from v2xsafety.errors import InputError
+    from v2xsafety.io import check_output_file
 
     if args.scenario_option is not None:
         if args.scenario is not None and args.scenario != args.scenario_option:
@@ -226,9 +243,6 @@ def run(args: argparse.Namespace) -> int:
                 "give the scenario file once"
             )
         args.scenario = args.scenario_option
-    from v2xsafety.io import check_output_file, write_table
-    from v2xsafety.scenario import dump_scenario, write_scenario
-
     if args.out is not None:
         # bad extension or unwritable: before any work
         check_output_file(args.out, table=True, option="--out")
@@ -236,26 +250,37 @@ def run(args: argparse.Namespace) -> int:
     seed = sc.sim.seed if args.seed is None else args.seed
     if args.seed is not None:
         sc = sc.replace(sim=sc.sim.replace(seed=seed))
-    from v2xsafety.comm.models import delivery_model
+    return sc, seed
 
-    model = delivery_model(sc.comm.scheme)
+
+def _check_cost(args: argparse.Namespace, sc, model) -> None:
+    """The draws' memory, the slotted queue's warm-up slots and the SUMO steps."""
     from v2xsafety.cost import check_latency_samples, check_traffic_steps, check_warmup_draws
 
     check_latency_samples(args.samples)  # the draws' memory
     check_warmup_draws(sc, args.samples, "--samples")  # the slotted queue's warm-up slots
     if model.meets_traffic_load and sc.traffic.source == "sumo":
         check_traffic_steps(sc.traffic)
-    idx = np.arange(args.samples, dtype=np.int64)
+
+
+def _delivery(args: argparse.Namespace, sc, seed: int, model):
+    """``--samples`` deliveries to one follower: under the cell load (the warning's way,
+    :mod:`v2xsafety.experiments.warning`) or at the constant load, in chunks."""
+    import numpy as np
+
     if model.meets_traffic_load and sc.traffic.source != "constant":
         from v2xsafety.experiments.warning import warning_delivery
 
         # each sample meets the SUMO load (and, if transient, the queue) at a random instant
-        delivery = warning_delivery(sc, idx, 1, model)[0]
-    else:
-        delivery = _sample_in_chunks(
-            sc.comm, seed, args.samples, json=args.json, model=sc.delivery_part()
-        )
-    d = first_delays(delivery)
+        idx = np.arange(args.samples, dtype=np.int64)
+        return warning_delivery(sc, idx, 1, model)[0]
+    return _sample_in_chunks(sc.comm, seed, args.samples, json=args.json, model=sc.delivery_part())
+
+
+def _summary(sc, model, delivery, d) -> dict:
+    """The delays' statistics and components, the attempts and a trace's own numbers."""
+    import numpy as np
+
     p50, p95, p99 = np.percentile(d, [50.0, 95.0, 99.0])
     result = {
         "scheme": sc.comm.scheme,
@@ -279,23 +304,35 @@ def run(args: argparse.Namespace) -> int:
             wait = (att[got] - 1) * sc.comm.repetition_interval_s
             result["components"]["repetition_wait_s"] = _stats(wait)
     if hasattr(model, "sorted_delays") and model.has_warning:
-        x = model.sorted_delays(sc.comm)  # TRACE: the distribution of the file itself
-        q = np.percentile(x, [50.0, 95.0, 99.0])
-        result["trace"] = {
-            "file": sc.comm.trace_file if model.delays_s is None else None,
-            "column": sc.comm.trace_column if model.delays_s is None else None,
-            "unit": sc.comm.trace_unit if model.delays_s is None else "s",
-            "values": int(x.size),
-            "mean_s": float(x.mean()),
-            "p50_s": float(q[0]),
-            "p95_s": float(q[1]),
-            "p99_s": float(q[2]),
-            "min_s": float(x[0]),
-            "max_s": float(x[-1]),
-        }
-    if args.out is not None:
-        out = Path(args.out)
-        write_table(out, {"delay_s": d}, metadata={"v2xsafety.scenario": dump_scenario(sc)})
-        write_scenario(sc, Path(str(out) + ".scenario.toml"))
-    emit(args, result, _text)
-    return 0
+        result["trace"] = _trace_summary(sc.comm, model)
+    return result
+
+
+def _trace_summary(comm, model) -> dict:
+    """TRACE: the distribution of the delay file itself."""
+    import numpy as np
+
+    x = model.sorted_delays(comm)
+    q = np.percentile(x, [50.0, 95.0, 99.0])
+    return {
+        "file": comm.trace_file if model.delays_s is None else None,
+        "column": comm.trace_column if model.delays_s is None else None,
+        "unit": comm.trace_unit if model.delays_s is None else "s",
+        "values": int(x.size),
+        "mean_s": float(x.mean()),
+        "p50_s": float(q[0]),
+        "p95_s": float(q[1]),
+        "p99_s": float(q[2]),
+        "min_s": float(x[0]),
+        "max_s": float(x[-1]),
+    }
+
+
+def _write(path, sc, d) -> None:
+    """The samples (column ``delay_s``) and, beside them, the resolved scenario."""
+    from v2xsafety.io import write_table
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    out = Path(path)
+    write_table(out, {"delay_s": d}, metadata={"v2xsafety.scenario": dump_scenario(sc)})
+    write_scenario(sc, Path(str(out) + ".scenario.toml"))

@@ -101,14 +101,28 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``v2xsafety sweep``: check the request, run the grid, write and print it."""
+    base = load_from_args(args)
+    txn, axes, schemes = _request(args, base)
+    parts = txn.persistent_dir("parts") if txn is not None else None
+    res = _run(args, base, axes, schemes, parts)
+    _notes(res, parts)
+    if txn is not None:
+        _write(txn, base, res)
+    if args.json:
+        _print_json(args, res)
+    else:
+        _print_text(res)
+    return 0
+
+
+def _request(args: argparse.Namespace, base):
+    """The checked request, before any work: the output directory (locked; its parts/
+    kept across kills), the axes and the schemes; the sweep's cost noted."""
     from v2xsafety.comm.params import PAPER_SCHEMES
     from v2xsafety.errors import InputError
-    from v2xsafety.experiments.sweep import check_dask_address, run_sweep
-    from v2xsafety.io import write_table
-    from v2xsafety.progress import progress
-    from v2xsafety.scenario import dump_scenario, write_scenario
+    from v2xsafety.experiments.sweep import check_dask_address
 
-    base = load_from_args(args)
     txn = None
     if args.out is not None:  # checked and locked before any work; parts/ kept across kills
         from v2xsafety.outdir import open_output
@@ -125,6 +139,14 @@ def run(args: argparse.Namespace) -> int:
     n_jobs = check_sweep_jobs([len(a.values) for a in axes], len(schemes), args.runs, base)
     note_time(f"the sweep ({n_jobs} jobs of --runs {args.runs})",
               n_jobs * run_seconds(base, args.runs))  # fmt: skip
+    return txn, axes, schemes
+
+
+def _run(args: argparse.Namespace, base, axes, schemes, parts):
+    """The sweep itself (:func:`~v2xsafety.experiments.sweep.run_sweep`), with a progress
+    bar; a local Dask cluster's workers get ``--plugin`` through the environment."""
+    from v2xsafety.experiments.sweep import run_sweep
+    from v2xsafety.progress import progress
 
     def bar(it, total, initial):
         return progress(it, total=total + initial, initial=initial, label="sweep",
@@ -138,11 +160,14 @@ def run(args: argparse.Namespace) -> int:
 
         specs = [str(Path(p).resolve()) if p.endswith(".py") else p for p in args.plugin]
         os.environ[ENV_VAR] = ",".join(filter(None, [os.environ.get(ENV_VAR, ""), *specs]))
-    parts = txn.persistent_dir("parts") if txn is not None else None
     from v2xsafety.plugins import load_plugins  # each worker loads the user's parts
 
-    res = run_sweep(base, axes, schemes=schemes, n_runs=args.runs, dask_address=args.dask,
-                    progress=bar, parts_dir=parts, worker_setup=load_plugins)  # fmt: skip
+    return run_sweep(base, axes, schemes=schemes, n_runs=args.runs, dask_address=args.dask,
+                     progress=bar, parts_dir=parts, worker_setup=load_plugins)  # fmt: skip
+
+
+def _notes(res, parts) -> None:
+    """On stderr: parts left alone or reused, and the sweep's one equilibrium warning."""
     if res.stale_parts:
         print(
             f"note: {len(res.stale_parts)} part(s) in {parts} belong to other configurations "
@@ -154,47 +179,56 @@ def run(args: argparse.Namespace) -> int:
               f"parts in {parts}", file=sys.stderr)  # fmt: skip
     if res.equilibrium_warning is not None:  # once per sweep, in its summary
         print(f"warning: {res.equilibrium_warning}", file=sys.stderr)
-    if txn is not None:
-        with txn as out:
-            write_table(out / "sweep.csv", res.columns)
-            write_table(out / "sweep.parquet", res.columns, {"scenario": dump_scenario(base)})
-            write_table(out / "sweep_followers.csv", res.followers)
-            write_table(out / "sweep_followers.parquet", res.followers,
-                        {"scenario": dump_scenario(base)})  # fmt: skip
-            write_scenario(base, out / "scenario.toml")
-            from v2xsafety.plots.sweep import sweep_figures
 
-            sweep_figures(res, out / "figures")
-    if args.json:
-        n = len(res.columns["scheme"])
-        nf = len(res.followers["scheme"])
-        emit(args, {
-            "points": [{k: v[i] for k, v in res.columns.items()} for i in range(n)],
-            "followers": [{k: v[i] for k, v in res.followers.items()} for i in range(nf)],
-            "warnings": [res.equilibrium_warning] if res.equilibrium_warning else [],
-        })  # fmt: skip
-    else:
-        keys = [k for a in res.axes for k in a.keys]
-        widths = [max(12, len(k)) for k in keys]
-        print("worst follower per point: P(collision anywhere) and the least minimum gap "
-              "[m], 95 % intervals in brackets (per follower: --json or --out)")  # fmt: skip
+
+def _write(txn, base, res) -> None:
+    """The tables (CSV and Parquet), the scenario and the figures, in one transaction."""
+    from v2xsafety.io import write_table
+    from v2xsafety.plots.sweep import sweep_figures
+    from v2xsafety.scenario import dump_scenario, write_scenario
+
+    with txn as out:
+        write_table(out / "sweep.csv", res.columns)
+        write_table(out / "sweep.parquet", res.columns, {"scenario": dump_scenario(base)})
+        write_table(out / "sweep_followers.csv", res.followers)
+        write_table(out / "sweep_followers.parquet", res.followers,
+                    {"scenario": dump_scenario(base)})  # fmt: skip
+        write_scenario(base, out / "scenario.toml")
+        sweep_figures(res, out / "figures")
+
+
+def _print_json(args: argparse.Namespace, res) -> None:
+    n = len(res.columns["scheme"])
+    nf = len(res.followers["scheme"])
+    emit(args, {
+        "points": [{k: v[i] for k, v in res.columns.items()} for i in range(n)],
+        "followers": [{k: v[i] for k, v in res.followers.items()} for i in range(nf)],
+        "warnings": [res.equilibrium_warning] if res.equilibrium_warning else [],
+    })  # fmt: skip
+
+
+def _print_text(res) -> None:
+    """The worst follower of each point, one line per point and scheme."""
+    keys = [k for a in res.axes for k in a.keys]
+    widths = [max(12, len(k)) for k in keys]
+    print("worst follower per point: P(collision anywhere) and the least minimum gap "
+          "[m], 95 % intervals in brackets (per follower: --json or --out)")  # fmt: skip
+    print(
+        "  ".join(f"{k:>{w}}" for k, w in zip(keys, widths, strict=True))
+        + f"  {'scheme':<5} {'P(coll) [95 %]':>20} {'min_gap [95 %]':>24} {'slip':>6} "
+        f"{'lateral':>7}"
+    )
+    for i in range(len(res.columns["scheme"])):
+        c = res.columns
+        p_ci = _ci(c["collision_probability_ci95_low"][i],
+                   c["collision_probability_ci95_high"][i], 3)  # fmt: skip
+        g_ci = _ci(c["min_gap_m_ci95_low"][i], c["min_gap_m_ci95_high"][i], 2)
         print(
-            "  ".join(f"{k:>{w}}" for k, w in zip(keys, widths, strict=True))
-            + f"  {'scheme':<5} {'P(coll) [95 %]':>20} {'min_gap [95 %]':>24} {'slip':>6} "
-            f"{'lateral':>7}"
+            "  ".join(f"{c[k][i]:{w}.4g}" for k, w in zip(keys, widths, strict=True))
+            + f"  {c['scheme'][i]:<5} {c['collision_probability'][i]:6.3f} {p_ci:>13} "
+            f"{_num(c['min_gap_m_mean'][i], 2):>8} {g_ci:>15} "
+            f"{_num(c['max_slip_mean'][i], 3):>6} {_num(c['lateral_reserve_mean'][i], 3):>7}"
         )
-        for i in range(len(res.columns["scheme"])):
-            c = res.columns
-            p_ci = _ci(c["collision_probability_ci95_low"][i],
-                       c["collision_probability_ci95_high"][i], 3)  # fmt: skip
-            g_ci = _ci(c["min_gap_m_ci95_low"][i], c["min_gap_m_ci95_high"][i], 2)
-            print(
-                "  ".join(f"{c[k][i]:{w}.4g}" for k, w in zip(keys, widths, strict=True))
-                + f"  {c['scheme'][i]:<5} {c['collision_probability'][i]:6.3f} {p_ci:>13} "
-                f"{_num(c['min_gap_m_mean'][i], 2):>8} {g_ci:>15} "
-                f"{_num(c['max_slip_mean'][i], 3):>6} {_num(c['lateral_reserve_mean'][i], 3):>7}"
-            )
-    return 0
 
 
 def _num(v, digits: int) -> str:

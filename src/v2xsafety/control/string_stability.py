@@ -383,11 +383,7 @@ def law_string_stability(
     from v2xsafety.control import linear as L
     from v2xsafety.control.consensus import adjacency
 
-    n = int(n_vehicles)
-    if not 2 <= n <= 200:
-        raise InputError(f"number of vehicles = {n_vehicles!r} is out of range: allowed [2, 200]")
-    if loop not in LOOPS:
-        raise InputError(f"loop = {loop!r} is not allowed: choose held or continuous")
+    n = _checked_string(n_vehicles, loop)
     ts = scenario.controller.sample_time_s
     h_ctrl = scenario.controller.time_headway_s
     W = adjacency(n, scenario.controller.topology)
@@ -400,41 +396,65 @@ def law_string_stability(
         modes["held_spectral_radius"] < 1.0 if loop == "held" else modes["max_real_eig_per_s"] < 0.0
     )
     grid = _grid(loop, ts)
-    m = n - 1
     out: dict = {"loop": loop, "theta": float(theta), "time_gap_s": lin.time_gap_s,
                  "stable": bool(stable)}  # fmt: skip
     if loop == "held":
         out["nyquist_rad_s"] = float(np.pi / ts)
-    nan = [float("nan")] * m
     if not stable:
-        out.update(peak_gain_s2=nan, peak_frequency_rad_s=nan, max_ratio=float("nan"),
-                   max_ratio_frequency_rad_s=float("nan"), max_accel_ratio=float("nan"),
-                   max_accel_ratio_frequency_rad_s=float("nan"), string_stable=None)  # fmt: skip
+        nan = float("nan")
+        out.update(peak_gain_s2=[nan] * (n - 1), peak_frequency_rad_s=[nan] * (n - 1),
+                   max_ratio=nan, max_ratio_frequency_rad_s=nan, max_accel_ratio=nan,
+                   max_accel_ratio_frequency_rad_s=nan, string_stable=None)  # fmt: skip
         return out
-
     lp = L.Loop(lin, veh, h_ctrl, loop, ts)
     r = lp.response(grid)
     G, A = np.abs(r["e"]), np.abs(r["a"])
-    # spacing errors below 1e-8 of the lead's own motion are round-off (zero): the laws
-    # whose ideal loop keeps them at zero (ACC, CACC) would otherwise give ratios of noise
-    tiny_e = np.maximum(1e-8 * r["scale"][:, None], 1e-300)
     freqs, peaks = _parabolic_max(grid, G)
+    wa, ra = _accel_ratio(lp, grid, A)
+    out.update(
+        peak_gain_s2=peaks.tolist(),
+        peak_frequency_rad_s=freqs.tolist(),
+        max_accel_ratio=ra,
+        max_accel_ratio_frequency_rad_s=wa,
+    )
+    out.update(_spacing_ratio(lp, grid, G, r["scale"]))
+    return out
+
+
+def _checked_string(n_vehicles, loop: str) -> int:
+    """N as an int, 2 to 200, and ``loop`` one of :data:`LOOPS`; else InputError."""
+    n = int(n_vehicles)
+    if not 2 <= n <= 200:
+        raise InputError(f"number of vehicles = {n_vehicles!r} is out of range: allowed [2, 200]")
+    if loop not in LOOPS:
+        raise InputError(f"loop = {loop!r} is not allowed: choose held or continuous")
+    return n
+
+
+def _accel_ratio(lp, grid: np.ndarray, A: np.ndarray) -> tuple[float, float]:
+    """The frequency [rad/s] and value of the largest |A_i/A_{i-1}| over i >= 1 (Ploeg et
+    al. 2014's Γ_i), refined about the grid's maximum."""
     ar = _ratio_tiny(A[:, 1:], A[:, :-1], 1e-12 * float(A.max()))
     ka, ia = np.unravel_index(int(np.argmax(ar)), ar.shape)
     wa, ra = _local_max(lp, grid, ar[:, ia:ia + 1],
                         lambda rr: _ratio_tiny(np.abs(rr["a"][:, ia + 1:ia + 2]),
                                                np.abs(rr["a"][:, ia:ia + 1]),
                                                1e-12 * float(A.max())))  # fmt: skip
-    out.update(
-        peak_gain_s2=peaks.tolist(),
-        peak_frequency_rad_s=freqs.tolist(),
-        max_accel_ratio=float(ra[0]),
-        max_accel_ratio_frequency_rad_s=float(wa[0]),
-    )
-    if m < 2:
-        out.update(max_ratio=float("nan"), max_ratio_frequency_rad_s=float("nan"),
-                   string_stable=None)  # fmt: skip
-        return out
+    return float(wa[0]), float(ra[0])
+
+
+def _spacing_ratio(lp, grid: np.ndarray, G: np.ndarray, scale: np.ndarray) -> dict:
+    """The largest |G_i/G_{i-1}| over i >= 2 (refined about the grid's maximum), where and
+    for which follower, and the verdict ``string_stable``; NaN and None below 3 vehicles.
+
+    Spacing errors below 1e-8 of the lead's own motion (``scale``) are round-off (zero):
+    the laws whose ideal loop keeps them at zero (ACC, CACC) would otherwise give ratios
+    of noise.
+    """
+    if G.shape[1] < 2:
+        return {"max_ratio": float("nan"), "max_ratio_frequency_rad_s": float("nan"),
+                "string_stable": None}  # fmt: skip
+    tiny_e = np.maximum(1e-8 * scale[:, None], 1e-300)
     ratio = _ratio_tiny(G[:, 1:], G[:, :-1], tiny_e)
     k, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
 
@@ -451,10 +471,9 @@ def law_string_stability(
     # then says so beside the verdict)
     den = G[:, i]
     den_rel = float(den[k] / den.max()) if den.max() > 0 else float("nan")
-    out.update(max_ratio=r_max, max_ratio_frequency_rad_s=w_r,
-               max_ratio_follower=int(i) + 2, max_ratio_denominator_rel=den_rel,
-               string_stable=bool(r_max <= 1.0 + 1e-9))  # fmt: skip
-    return out
+    return {"max_ratio": r_max, "max_ratio_frequency_rad_s": w_r,
+            "max_ratio_follower": int(i) + 2, "max_ratio_denominator_rel": den_rel,
+            "string_stable": bool(r_max <= 1.0 + 1e-9)}  # fmt: skip
 
 
 def _ratio_tiny(num, den, tiny):
@@ -539,13 +558,13 @@ def warned_law_note(scenario) -> str | None:
     and longer time gap, a saturation of the request at the cruise point (u = 0), which
     has no linearisation there: then θ = 1 is not analysed, and the note says why.
     """
-    from v2xsafety.control.laws import get_law, warning_response_of
+    from v2xsafety.control.laws import _response_in, get_law
 
     law = get_law(scenario.controller.law)
     builtin = law.builtin_code >= 0
     if (builtin and law.name == "consensus") or (not builtin and law.uses_trigger):
         return None  # the linearisation takes theta: eq. (4)'s add-on, or the plugin's own
-    response = warning_response_of(scenario)
+    response = _response_in(scenario, law)
     if response is None:
         return f"{law.name} ignores the road-side warning: theta = 1 is theta = 0"
     if builtin:  # acc, cacc: brake-only while warned (control/laws/acc.py, cacc.py)
@@ -585,7 +604,7 @@ def stability_report(scenario, n_vehicles: int) -> dict:
     from v2xsafety.comm.models import delivery_model
     from v2xsafety.control import linear as L
     from v2xsafety.control.consensus import adjacency
-    from v2xsafety.control.laws import get_law, warning_response_of
+    from v2xsafety.control.laws import _response_in, get_law
 
     n = int(n_vehicles)
     law = get_law(scenario.controller.law)
@@ -599,7 +618,7 @@ def stability_report(scenario, n_vehicles: int) -> dict:
         if key == "addon" and addon_note is not None:
             # a law outside the trigger: the warning either does nothing (theta = 1 is
             # theta = 0) or switches it to a law that has no linearisation about cruise
-            out[key] = out["base"] if warning_response_of(scenario) is None else None
+            out[key] = out["base"] if _response_in(scenario, law) is None else None
             continue
         lin = L.law_linearization(scenario, n, W, theta, veh.speed_mps)
         if key == "base":

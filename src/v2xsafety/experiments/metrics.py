@@ -80,9 +80,27 @@ def follower_metrics(
     t = np.asarray(time_s, dtype=float)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     gap = np.asarray(pred_position_m) - np.asarray(position_m) - length_m
+    out = _gap_metrics(t, gap, length_m, speed_mps, pred_speed_mps)
+    out["max_decel_mps2"] = float(max(0.0, np.max(-np.asarray(accel_mps2))))
+    if requested_accel_mps2 is not None:
+        req = -np.asarray(requested_accel_mps2, dtype=float)
+        req = req[np.isfinite(req)]
+        out["max_requested_decel_mps2"] = float(max(0.0, req.max())) if req.size else 0.0
+    moving = np.asarray(speed_mps) >= slip_min_speed_mps
+    out.update(_slip_metrics(moving, slip_front, slip_rear, tyre or TyreParams()))
+    if abs_active is not None:
+        out["abs_active_s"] = float(np.count_nonzero(abs_active) * dt)
+    out["stopping_distance_m"] = _stopping_distance(
+        t, position_m, speed_mps, braking_start_s, stop_speed_mps
+    )
+    return out
+
+
+def _gap_metrics(t, gap, length_m: float, speed_mps, pred_speed_mps) -> dict[str, float]:
+    """Collision (its time and relative speed), crossing, least and final gap [m]."""
     hit = np.flatnonzero(gap <= 0.0)
     cross = np.flatnonzero(gap + length_m <= 0.0)
-    out: dict[str, float] = {
+    return {
         "collision": 1.0 if hit.size else 0.0,
         "collision_time_s": float(t[hit[0]]) if hit.size else np.nan,
         "impact_speed_mps": float(speed_mps[hit[0]] - pred_speed_mps[hit[0]])
@@ -91,14 +109,13 @@ def follower_metrics(
         "crossing_time_s": float(t[cross[0]]) if cross.size else np.nan,
         "min_gap_m": float(np.min(gap)),
         "final_gap_m": float(gap[-1]),
-        "max_decel_mps2": float(max(0.0, np.max(-np.asarray(accel_mps2)))),
     }
-    if requested_accel_mps2 is not None:
-        req = -np.asarray(requested_accel_mps2, dtype=float)
-        req = req[np.isfinite(req)]
-        out["max_requested_decel_mps2"] = float(max(0.0, req.max())) if req.size else 0.0
-    moving = np.asarray(speed_mps) >= slip_min_speed_mps
-    tyre = tyre or TyreParams()
+
+
+def _slip_metrics(moving, slip_front, slip_rear, tyre: TyreParams) -> dict[str, float]:
+    """Each given axle's largest |slip| over the samples counted (``moving``) and its least
+    lateral reserve there, eq. (1.13)."""
+    out: dict[str, float] = {}
     alpha = math.radians(tyre.reserve_slip_angle_deg)
     for axle, arr in (("front", slip_front), ("rear", slip_rear)):
         if arr is not None:
@@ -107,12 +124,15 @@ def follower_metrics(
             # braking side: the reserve at -|kappa| (eq. 1.13 is for the braking tyre here)
             g = lateral_reduction(-np.abs(a), alpha, tyre)
             out[f"lateral_reserve_{axle}"] = float(g.min()) if a.size else 1.0
-    if abs_active is not None:
-        out["abs_active_s"] = float(np.count_nonzero(abs_active) * dt)
+    return out
+
+
+def _stopping_distance(t, position_m, speed_mps, braking_start_s: float,
+                       stop_speed_mps: float) -> float:  # fmt: skip
+    """From the position at ``braking_start_s`` to the first standstill after it [m]
+    (NaN: no standstill)."""
     after = np.flatnonzero((t > braking_start_s) & (np.asarray(speed_mps) < stop_speed_mps))
     if after.size:
         k0 = int(np.searchsorted(t, braking_start_s))
-        out["stopping_distance_m"] = float(position_m[after[0]] - position_m[k0])
-    else:
-        out["stopping_distance_m"] = np.nan
-    return out
+        return float(position_m[after[0]] - position_m[k0])
+    return np.nan

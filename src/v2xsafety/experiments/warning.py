@@ -3,8 +3,9 @@
 1. ``simulate_platoon`` resolves the delivery model once: a registered name or the part.
 2. The cell load is data, chosen before the model is asked: a model that meets the load
    (V2I) under ``traffic.source = "sumo"`` gets each run's arrival rate (and, transient,
-   the packets in the system) from ``traffic.coupling.queue_draws``; every other case
-   the constant ``comm.arrival_rate_hz``, and ``traffic/`` is not entered at all.
+   the packets in the system) from ``traffic.coupling.queue_draws``, handed [traffic],
+   [comm] and the seed; every other case the constant ``comm.arrival_rate_hz``, and
+   ``traffic/`` is not entered at all.
 3. ``comm.delivery.sample_delivery`` asks the model once for every run and follower
    (``draw_warned`` with that load), then applies penetration, loss, repetition,
    handover and the fallback along the string (the brake lights' reaction times).

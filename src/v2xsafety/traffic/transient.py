@@ -245,32 +245,15 @@ def transient_queue(
     """
     lam = np.asarray(lam, dtype=float)
     k_steps = lam.shape[0]
-    backlog, worst, k_worst = 0.0, 0.0, 0
-    for k in range(k_steps):  # the fluid limit of the queue, an upper bound of E[N] - O(1)
-        backlog = max(0.0, backlog + (lam[k] - mu) * step_s)
-        if backlog > worst:
-            worst, k_worst = backlog, k
-    if worst > MAX_BACKLOG:
-        raise InputError(
-            f"the LTE queue would build a backlog of about {worst:.0f} packets (a warning "
-            f"waiting about {worst / mu:.0f} s) by t = {(k_worst + 1) * step_s:g} s: allowed "
-            f"at most {MAX_BACKLOG} (lower traffic.packet_rate_hz or flow_veh_per_h, or raise "
-            "comm.service_rate_hz)"
-        )
+    _check_backlog(lam, mu, step_s)
     law = _Law()
     mean = np.empty(k_steps)
     p_empty = np.empty(k_steps)
     n_out = None
     order = np.empty(0, dtype=np.int64)
     if at_steps is not None:
-        at_steps = np.asarray(at_steps, dtype=np.int64)
-        at_fracs = np.asarray(at_fracs, dtype=float)
-        uniforms = np.asarray(uniforms, dtype=float)
+        at_steps, at_fracs, uniforms = _instants(at_steps, at_fracs, uniforms, k_steps)
         n_out = np.zeros(at_steps.shape[0], dtype=np.int64)
-        if not (at_fracs.shape == uniforms.shape == at_steps.shape):
-            raise InputError("at_steps, at_fracs and uniforms need one entry per instant each")
-        if at_steps.size and not (0 <= at_steps.min() and at_steps.max() < k_steps):
-            raise InputError(f"at_steps out of range: allowed [0, {k_steps})")
         order = np.argsort(at_steps, kind="stable")
     pos = 0
     for k in range(k_steps):
@@ -292,3 +275,32 @@ def transient_queue(
             pos = end
         law.advance(lam[k], mu, step_s)
     return TransientQueue(mean_in_system=mean, p_empty=p_empty, in_system=n_out)
+
+
+def _check_backlog(lam: np.ndarray, mu: float, step_s: float) -> None:
+    """InputError when the load's fluid backlog exceeds :data:`MAX_BACKLOG` packets."""
+    backlog, worst, k_worst = 0.0, 0.0, 0
+    for k in range(lam.shape[0]):  # the fluid limit of the queue, an upper bound of E[N] - O(1)
+        backlog = max(0.0, backlog + (lam[k] - mu) * step_s)
+        if backlog > worst:
+            worst, k_worst = backlog, k
+    if worst > MAX_BACKLOG:
+        raise InputError(
+            f"the LTE queue would build a backlog of about {worst:.0f} packets (a warning "
+            f"waiting about {worst / mu:.0f} s) by t = {(k_worst + 1) * step_s:g} s: allowed "
+            f"at most {MAX_BACKLOG} (lower traffic.packet_rate_hz or flow_veh_per_h, or raise "
+            "comm.service_rate_hz)"
+        )
+
+
+def _instants(at_steps, at_fracs, uniforms, k_steps: int):
+    """The instants to sample as arrays (step, fraction, uniform), checked: one entry per
+    instant each, every step in [0, k_steps)."""
+    at_steps = np.asarray(at_steps, dtype=np.int64)
+    at_fracs = np.asarray(at_fracs, dtype=float)
+    uniforms = np.asarray(uniforms, dtype=float)
+    if not (at_fracs.shape == uniforms.shape == at_steps.shape):
+        raise InputError("at_steps, at_fracs and uniforms need one entry per instant each")
+    if at_steps.size and not (0 <= at_steps.min() and at_steps.max() < k_steps):
+        raise InputError(f"at_steps out of range: allowed [0, {k_steps})")
+    return at_steps, at_fracs, uniforms
