@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 from v2xsafety.constants import KPH
-from v2xsafety.control.laws import get_law, spacing_policy_of
+from v2xsafety.control.laws import get_law
 from v2xsafety.errors import InputError
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.platoon import initial_requests
 from v2xsafety.scenario import dump_scenario, load_scenario
 from v2xsafety.scenario.loader import scenario_from_dict
+from v2xsafety.scenario.parts import law_spacing_policy
 
 SPEEDS = [90.0, 90.0, 72.0, 108.0]
 MIXED = ['vehicle.preset=["car","van","car","car"]', f"platoon.initial_speeds_kph={SPEEDS}"]
@@ -47,7 +48,7 @@ def test_acc_cacc_equilibrium_gaps_bumper_to_bumper(law):
     p = sc.section_params(law)
     want = [p.standstill_gap_m + p.time_gap_s * v * KPH for v in SPEEDS[1:]]
     np.testing.assert_allclose(sc.platoon.initial_gaps_m, want, atol=1e-12)
-    pol = spacing_policy_of(sc)
+    pol = law_spacing_policy(sc)
     assert (pol.standstill_m, pol.headway_s, pol.reference) == (
         p.standstill_gap_m, p.time_gap_s, "bumper")
     far = load_scenario(None, [*MIXED, f"controller.law={law}", "platoon.start=equilibrium",

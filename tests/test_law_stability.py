@@ -42,16 +42,6 @@ def _sc(*sets):
     return case_scenario("case2", list(sets))
 
 
-@pytest.mark.parametrize(
-    "sets",
-    [
-        ("controller.topology=predecessor",),
-        ("controller.topology=bidirectional", "controller.time_headway_s=0.4"),
-        ("controller.topology=leader_predecessor",),
-        ("controller.law=acc", "acc.warning_response=none"),
-        ("controller.law=cacc", "cacc.time_gap_s=0.5", "cacc.warning_response=none"),
-    ],
-)
 def _numeric_jacobian(law, sc, n, W, theta, time_gap_s, v_star):
     """Central differences of the kernel the engine runs, given what the engine hands the
     law (its section, the context of an n-vehicle string, [controller], the row the
@@ -62,6 +52,16 @@ def _numeric_jacobian(law, sc, n, W, theta, time_gap_s, v_star):
                               row=law.row(sc))  # fmt: skip
 
 
+@pytest.mark.parametrize(
+    "sets",
+    [
+        ("controller.topology=predecessor",),
+        ("controller.topology=bidirectional", "controller.time_headway_s=0.4"),
+        ("controller.topology=leader_predecessor",),
+        ("controller.law=acc", "acc.warning_response=none"),
+        ("controller.law=cacc", "cacc.time_gap_s=0.5", "cacc.warning_response=none"),
+    ],
+)
 @pytest.mark.parametrize("theta", [0.0, 1.0])
 def test_closed_form_jacobians_equal_the_engine_kernels(sets, theta):
     """d u_i / d obs[j, c] of linear.BUILTIN = central differences of the kernel the

@@ -88,7 +88,7 @@ def test_runs_meet_the_trace_and_queue_at_its_load():
     load = cell_load(sc.traffic, sc.sim.seed)
     steady = load.arrival_rate_hz[load.steady]
     n = 20_000
-    lam = arrival_rates(sc, np.arange(n))
+    lam = arrival_rates(sc.traffic, sc.comm, sc.sim.seed, np.arange(n))
     assert set(np.unique(lam)) <= set(np.unique(steady))
     assert lam.mean() == pytest.approx(steady.mean(), abs=4 * steady.std() / np.sqrt(n))
     d = sample_delivery(sc.comm, sc.sim.seed, np.arange(n), 1, arrival_rate_hz=lam)
@@ -96,10 +96,12 @@ def test_runs_meet_the_trace_and_queue_at_its_load():
     z = (sc.comm.service_rate_hz - lam) * (d.informed_s[:, 0] - legs)
     assert stats.kstest(z, "expon").pvalue > ALPHA
     # a run's lambda does not depend on the batch
-    np.testing.assert_array_equal(arrival_rates(sc, np.arange(100, 110)), lam[100:110])
+    later = arrival_rates(sc.traffic, sc.comm, sc.sim.seed, np.arange(100, 110))
+    np.testing.assert_array_equal(later, lam[100:110])
     # constant source: comm.arrival_rate_hz
     const = case_scenario("case2")
-    assert np.all(arrival_rates(const, np.arange(5)) == const.comm.arrival_rate_hz)
+    lam_c = arrival_rates(const.traffic, const.comm, const.sim.seed, np.arange(5))
+    assert np.all(lam_c == const.comm.arrival_rate_hz)
 
 
 def test_one_sumo_run_per_traffic_section():
@@ -117,7 +119,7 @@ def test_one_sumo_run_per_traffic_section():
 def test_overload_is_an_input_error():
     sc = case_scenario("case2", ["traffic.source=sumo", "traffic.packet_rate_hz=4"])
     with pytest.raises(InputError, match="packet_rate_hz.*comm.service_rate_hz"):
-        arrival_rates(sc, np.arange(3))
+        arrival_rates(sc.traffic, sc.comm, sc.sim.seed, np.arange(3))
     with pytest.raises(InputError, match="arrival_rate_hz"):
         sample_delivery(CommParams(scheme="V2I"), 0, np.arange(2), 1, np.array([10.0, 100.0]))
     with pytest.raises(InputError, match="bs_position_m"):
@@ -131,7 +133,7 @@ def test_platoon_with_sumo_load_and_parquet_io(tmp_path):
     sc = case_scenario("case2", ["traffic.source=sumo"])
     res = simulate_platoon(sc, scheme="V2I", n_runs=8, n_trace=0)
     tab = res.follower_table()
-    lam = arrival_rates(sc, np.arange(8))
+    lam = arrival_rates(sc.traffic, sc.comm, sc.sim.seed, np.arange(8))
     np.testing.assert_array_equal(tab["arrival_rate_hz"], lam)
     # the engine's warnings were queued at those loads, not at comm.arrival_rate_hz
     v2i = sc.comm.replace(scheme="V2I")

@@ -179,14 +179,14 @@ def test_overloaded_cell_quasi_static_refuses_transient_runs():
 
     sc = case_scenario("case2", [*_OVERLOAD, "comm.scheme=V2I"])
     with pytest.raises(InputError, match="queue_dynamics = transient"):
-        queue_draws(sc, np.arange(10))
+        queue_draws(sc.traffic, sc.comm, sc.sim.seed, np.arange(10))
     tr = case_scenario("case2", [*_OVERLOAD, "comm.scheme=V2I", "traffic.queue_dynamics=transient"])
-    q = queue_draws(tr, np.arange(400))
+    q = queue_draws(tr.traffic, tr.comm, tr.sim.seed, np.arange(400))
     assert q.in_system is not None and q.in_system.max() > 20  # the overload piles packets up
     assert np.any(q.arrival_rate_hz >= tr.comm.service_rate_hz)
     # reproducible per run
-    np.testing.assert_array_equal(queue_draws(tr, np.arange(100, 150)).in_system,
-                                  q.in_system[100:150])  # fmt: skip
+    later = queue_draws(tr.traffic, tr.comm, tr.sim.seed, np.arange(100, 150))
+    np.testing.assert_array_equal(later.in_system, q.in_system[100:150])
     res = simulate_platoon(tr, n_runs=400, n_trace=0)
     table = res.follower_table()
     assert "queue_in_system" in table

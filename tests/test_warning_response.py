@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 from tests.helpers import assert_input_error, run_cli
-from v2xsafety.control.laws import get_law, warning_response_of
+from v2xsafety.control.laws import get_law
 from v2xsafety.control.laws.base import N_OBS, O_T, O_U
 from v2xsafety.control.laws.cacc import R_DELAY, R_LINK, R_LOSS, R_PERIOD, R_RUN, v2v_received
 from v2xsafety.errors import InputError
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.scenario import load_scenario
+from v2xsafety.scenario.parts import law_warning_response
 
 #: six vehicles at 80 km/h, a van in the middle, each at its law's equilibrium gap
 PLATOON = [
@@ -42,18 +43,18 @@ def test_every_builtin_law_declares_its_response_through_one_interface():
     """consensus: the add-on; acc and cacc: their own callables; aeb: read from its
     ``[aeb] warning_response`` field (aeb.py declares nothing else); none -> None."""
     sc = load_scenario(None)
-    assert "add-on" in warning_response_of(sc)
+    assert "add-on" in law_warning_response(sc)
     off = load_scenario(None, ["consensus.delta_cp=0", "consensus.delta_cv=0"])
-    assert warning_response_of(off) is None
+    assert law_warning_response(off) is None
     for law in ("acc", "cacc"):
-        text = warning_response_of(load_scenario(None, [f"controller.law={law}"]))
+        text = law_warning_response(load_scenario(None, [f"controller.law={law}"]))
         assert "brake-only" in text and "time gap" in text, text
-        assert warning_response_of(load_scenario(
+        assert law_warning_response(load_scenario(
             None, [f"controller.law={law}", f"{law}.warning_response=none"])) is None
         assert get_law(law).uses_trigger
-    aeb = warning_response_of(load_scenario(None, ["controller.law=aeb"]))
+    aeb = law_warning_response(load_scenario(None, ["controller.law=aeb"]))
     assert aeb.startswith("aeb.warning_response = 'brake'"), aeb
-    assert warning_response_of(
+    assert law_warning_response(
         load_scenario(None, ["controller.law=aeb", "aeb.warning_response=ignore"])) is None
 
 
