@@ -73,6 +73,8 @@ def test_no_part_takes_the_scenario():
             assert "scenario" not in args, (name, meth)
     for name in law_names():
         law = get_law(name)
+        if law.builtin_code < 0:
+            continue  # a plugin another test left registered: not a built-in
         assert list(inspect.signature(law.pack).parameters)[:2] != ["scenario"], name
         assert not law.legacy, name
     assert list(inspect.signature(lead_program_of).parameters) == ["p", "lead_decel_mps2"]
@@ -215,6 +217,12 @@ def test_the_law_registry_helpers_take_the_law_and_its_section(law_name):
         assert laws.warning_response_of(sc) == response
     assert parts.law_warning_response(sc) == response
     assert parts.law_warning_response(sc, law) == response
+    with pytest.warns(DeprecationWarning):  # the old keyword, scenario=
+        assert laws.warning_response_of(scenario=sc) == response
+        assert laws.spacing_policy_of(scenario=sc) == policy
+        np.testing.assert_array_equal(laws.pack_law_row(scenario=sc, law=law), row)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        laws.pack_law_row(law, own, ctx, law=law)
 
 
 def test_a_legacy_law_is_unpacked_by_the_scenario_layer():

@@ -25,7 +25,7 @@ from numba import njit
 from tests.helpers import assert_input_error, run_cli
 from v2xsafety.control import linear as L
 from v2xsafety.control.consensus import Gains, adjacency
-from v2xsafety.control.laws import get_law, register_law
+from v2xsafety.control.laws import get_law, register_law, unregister_law
 from v2xsafety.control.laws.base import N_OBS, O_GAP, O_V
 from v2xsafety.control.string_stability import (
     law_string_stability,
@@ -341,18 +341,22 @@ def test_plugin_law_declares_its_linearisation():
     register_law("pd_declared", _pd_law, pack=pack, linearization=_pd_jacobian, replace=True)
     register_law("pd_numeric", _pd_law, pack=pack, linearization="numeric", replace=True)
     register_law("pd_none", _pd_law, pack=pack, replace=True)
-    a = stability_report(_sc("controller.law=pd_declared"), 4)
-    b = stability_report(
-        _sc("controller.law=pd_numeric", "controller.time_headway_s=1.0"), 4
-    )
-    assert a["linearization"] == "declared" and b["linearization"] == "numeric"
-    assert a["time_gap_s"] == b["time_gap_s"] == 1.0
-    for key in ("max_ratio", "max_accel_ratio"):
-        assert a["base"]["string"][key] == pytest.approx(b["base"]["string"][key], rel=1e-6)
-    with pytest.raises(InputError, match="stability: control law 'pd_none' has no lineari"):
-        stability_report(_sc("controller.law=pd_none"), 4)
-    with pytest.raises(InputError, match="linearization = 'exact' is not allowed"):
-        register_law("pd_bad", _pd_law, pack=pack, linearization="exact", replace=True)
+    try:
+        a = stability_report(_sc("controller.law=pd_declared"), 4)
+        b = stability_report(
+            _sc("controller.law=pd_numeric", "controller.time_headway_s=1.0"), 4
+        )
+        assert a["linearization"] == "declared" and b["linearization"] == "numeric"
+        assert a["time_gap_s"] == b["time_gap_s"] == 1.0
+        for key in ("max_ratio", "max_accel_ratio"):
+            assert a["base"]["string"][key] == pytest.approx(b["base"]["string"][key], rel=1e-6)
+        with pytest.raises(InputError, match="stability: control law 'pd_none' has no lineari"):
+            stability_report(_sc("controller.law=pd_none"), 4)
+        with pytest.raises(InputError, match="linearization = 'exact' is not allowed"):
+            register_law("pd_bad", _pd_law, pack=pack, linearization="exact", replace=True)
+    finally:  # the legacy plugins must not reach other tests (law_names())
+        for name in ("pd_declared", "pd_numeric", "pd_none"):
+            unregister_law(name)
 
 
 def test_stability_follows_the_law_and_refuses_aeb():

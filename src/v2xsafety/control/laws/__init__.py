@@ -239,6 +239,19 @@ def _is_scenario(obj: Any) -> bool:
     return not isinstance(obj, (ControlLaw, str)) and hasattr(obj, "section_params")
 
 
+def _old_keyword(name: str, law: Any, old: dict, *allowed: str) -> Any:
+    """The scenario given by keyword in the form before issue 22 (``scenario=sc``) in place
+    of ``law``; TypeError on any other keyword (``allowed``: kept for the old form)."""
+    if "scenario" in old and law is None:
+        law = old.pop("scenario")
+    extra = sorted(set(old) - set(allowed)) if _is_scenario(law) else sorted(old)
+    if extra:
+        raise TypeError(f"{name}() got unexpected keyword arguments {extra}")
+    if law is None:
+        raise TypeError(f"{name}() needs the law (a ControlLaw or its registered name)")
+    return law
+
+
 def _warn_scenario_form(name: str, new: str) -> None:
     warnings.warn(
         f"{name}(scenario) is deprecated (issue 22): pass the law and its own section, "
@@ -256,7 +269,7 @@ def _no_legacy(law: ControlLaw, what: str) -> None:
         )
 
 
-def warning_response_of(law: Any, params: Any = None) -> str | None:
+def warning_response_of(law: Any = None, /, params: Any = None, **old: Any) -> str | None:
     """What a received road-side warning does to ``law``, in one line.
 
     Read through one interface for every law: the law's ``warning_response`` callable
@@ -279,6 +292,7 @@ def warning_response_of(law: Any, params: Any = None) -> str | None:
         The response, or None when the warning does not change the law (then NC, V2I and
         SV2I differ only in when a follower is informed).
     """
+    law = _old_keyword("warning_response_of", law, old)
     if _is_scenario(law):
         _warn_scenario_form("warning_response_of", "warning_response_of(law, params)")
         return _response_in(law)
@@ -311,7 +325,7 @@ def _response(law: ControlLaw, arg: Any, sec: Any) -> str | None:
     return None
 
 
-def spacing_policy_of(law: Any, params: Any = None, controller: Any = None):
+def spacing_policy_of(law: Any = None, /, params: Any = None, controller: Any = None, **old: Any):
     """The spacing policy of ``law`` from its own section, or None when it has none (aeb).
 
     Parameters
@@ -327,6 +341,7 @@ def spacing_policy_of(law: Any, params: Any = None, controller: Any = None):
     The form before issue 22, ``spacing_policy_of(scenario)``, still works and warns;
     :func:`v2xsafety.scenario.parts.law_spacing_policy` is its successor.
     """
+    law = _old_keyword("spacing_policy_of", law, old)
     if _is_scenario(law):
         _warn_scenario_form("spacing_policy_of", "spacing_policy_of(law, params, controller)")
         return get_law(law.controller.law).spacing_policy(law)
@@ -384,7 +399,7 @@ def law_sections() -> dict[str, type]:
     }
 
 
-def pack_law_row(law: Any, /, params: Any = None, ctx: Any = None, **old: Any) -> np.ndarray:
+def pack_law_row(law: Any = None, /, params: Any = None, ctx: Any = None, **old: Any) -> np.ndarray:
     """The packed parameter row of ``law`` from its own section and the engine context.
 
     Parameters
@@ -400,6 +415,7 @@ def pack_law_row(law: Any, /, params: Any = None, ctx: Any = None, **old: Any) -
     ``controller.law``), still works and warns; :func:`v2xsafety.scenario.parts.law_row`
     is its successor.
     """
+    law = _old_keyword("pack_law_row", law, old, "law")
     if _is_scenario(law):
         warnings.warn(
             "pack_law_row(scenario, law) is deprecated (issue 22): pass the law, its own "
@@ -408,12 +424,10 @@ def pack_law_row(law: Any, /, params: Any = None, ctx: Any = None, **old: Any) -
             DeprecationWarning,
             stacklevel=2,
         )
-        scenario, law = law, old.get("law", params)
+        scenario, law = law, old.pop("law", params)
         if not isinstance(law, ControlLaw):
             law = get_law(scenario.controller.law if law is None else law)
         return _checked_row(law, law.row(scenario))
-    if old:
-        raise TypeError(f"pack_law_row() got unexpected keyword arguments {sorted(old)}")
     law = _law_of(law)
     return _checked_row(law, law.row_of(params, ctx))
 
