@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from numba import njit
 from tests.helpers import assert_input_error, run_cli
 from v2xsafety.control import linear as L
 from v2xsafety.control.consensus import Gains, adjacency
-from v2xsafety.control.laws import get_law, register_law
+from v2xsafety.control.laws import get_law, register_law, unregister_law
 from v2xsafety.control.laws.base import N_OBS, O_GAP, O_V
 from v2xsafety.control.string_stability import (
     law_string_stability,
@@ -39,6 +40,16 @@ W_GRID = np.logspace(-2, 1.5, 120)
 
 def _sc(*sets):
     return case_scenario("case2", list(sets))
+
+
+def _numeric_jacobian(law, sc, n, W, theta, time_gap_s, v_star):
+    """Central differences of the kernel the engine runs, given what the engine hands the
+    law (its section, the context of an n-vehicle string, [controller], the row the
+    engine packs for ``sc`` and the string's lengths; control/linear.py)."""
+    ctx = replace(sc.engine_context(), n_vehicles=n)
+    return L.numeric_jacobian(law, law.own_params(sc), ctx, sc.controller, W, theta,
+                              time_gap_s, v_star, "test", lengths=L.string_lengths(sc, n),
+                              row=law.row(sc))  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -63,7 +74,7 @@ def test_closed_form_jacobians_equal_the_engine_kernels(sets, theta):
     lin = L.law_linearization(sc, n, W, theta, 23.6)
     assert lin.source == "closed form"
     law = get_law(sc.controller.law)
-    num = L.numeric_jacobian(law, sc, n, W, theta, lin.time_gap_s, 23.6, "test")
+    num = _numeric_jacobian(law, sc, n, W, theta, lin.time_gap_s, 23.6)
     np.testing.assert_allclose(lin.jacobian, num, atol=1e-9)
 
 
@@ -330,18 +341,22 @@ def test_plugin_law_declares_its_linearisation():
     register_law("pd_declared", _pd_law, pack=pack, linearization=_pd_jacobian, replace=True)
     register_law("pd_numeric", _pd_law, pack=pack, linearization="numeric", replace=True)
     register_law("pd_none", _pd_law, pack=pack, replace=True)
-    a = stability_report(_sc("controller.law=pd_declared"), 4)
-    b = stability_report(
-        _sc("controller.law=pd_numeric", "controller.time_headway_s=1.0"), 4
-    )
-    assert a["linearization"] == "declared" and b["linearization"] == "numeric"
-    assert a["time_gap_s"] == b["time_gap_s"] == 1.0
-    for key in ("max_ratio", "max_accel_ratio"):
-        assert a["base"]["string"][key] == pytest.approx(b["base"]["string"][key], rel=1e-6)
-    with pytest.raises(InputError, match="stability: control law 'pd_none' has no lineari"):
-        stability_report(_sc("controller.law=pd_none"), 4)
-    with pytest.raises(InputError, match="linearization = 'exact' is not allowed"):
-        register_law("pd_bad", _pd_law, pack=pack, linearization="exact", replace=True)
+    try:
+        a = stability_report(_sc("controller.law=pd_declared"), 4)
+        b = stability_report(
+            _sc("controller.law=pd_numeric", "controller.time_headway_s=1.0"), 4
+        )
+        assert a["linearization"] == "declared" and b["linearization"] == "numeric"
+        assert a["time_gap_s"] == b["time_gap_s"] == 1.0
+        for key in ("max_ratio", "max_accel_ratio"):
+            assert a["base"]["string"][key] == pytest.approx(b["base"]["string"][key], rel=1e-6)
+        with pytest.raises(InputError, match="stability: control law 'pd_none' has no lineari"):
+            stability_report(_sc("controller.law=pd_none"), 4)
+        with pytest.raises(InputError, match="linearization = 'exact' is not allowed"):
+            register_law("pd_bad", _pd_law, pack=pack, linearization="exact", replace=True)
+    finally:  # the legacy plugins must not reach other tests (law_names())
+        for name in ("pd_declared", "pd_numeric", "pd_none"):
+            unregister_law(name)
 
 
 def test_stability_follows_the_law_and_refuses_aeb():
@@ -430,7 +445,7 @@ def test_warned_acc_and_cacc_are_not_analysed(law):
     sc = _sc(f"controller.law={law}")
     W = adjacency(4, sc.controller.topology)
     lin = L.law_linearization(sc, 4, W, 1.0, 23.6)
-    num = L.numeric_jacobian(get_law(law), sc, 4, W, 1.0, lin.time_gap_s, 23.6, "test")
+    num = _numeric_jacobian(get_law(law), sc, 4, W, 1.0, lin.time_gap_s, 23.6)
     assert np.abs(num - lin.jacobian).max() > 1e-3
     ignored = stability_report(_sc(f"controller.law={law}", f"{law}.warning_response=none"), 4)
     assert ignored["addon"] == ignored["base"] and "ignores" in ignored["addon_note"]
