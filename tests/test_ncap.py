@@ -232,6 +232,43 @@ def test_cli_input_errors(args, needles):
     assert_input_error(run_cli("ncap", *args), *needles)
 
 
+_CATALOGUE_2023 = Path(__file__).resolve().parents[1] / (
+    "src/v2xsafety/data/catalogue/euroncap2023.toml"
+)
+
+
+@pytest.mark.parametrize(
+    "old,new,needles",
+    [
+        ("start_ttc_s = 4.0", 'start_ttc_s = "abc"',
+         ["[protocol] start_ttc_s", "'abc'", "(0, 30] s"]),
+        ("decel_mps2 = 4.0", 'decel_mps2 = "x"',
+         ["[protocol.fcw_robot] decel_mps2", "'x'", "(0, 15] m/s^2"]),
+        ("reaction_s = 1.2", "reaction_s = -0.5",
+         ["[protocol.fcw_robot] reaction_s", "-0.5", "[0, 10] s"]),
+        ("fcw_hmi_ttc_s = 1.2", "fcw_hmi_ttc_s = true", ["[protocol] fcw_hmi_ttc_s", "True"]),
+        ('graded_speed = "relative"', 'graded_speed = "both"',
+         ["[tests.CCRm] graded_speed", "vut or relative"]),
+        ("decel_rise_s = 1.0", 'decel_rise_s = "1s"', ["[tests.CCRb] decel_rise_s"]),
+        ("headways_m = [12.0, 40.0]", "headways_m = [12.0, -40.0]",
+         ["[[tests.CCRb.cells]] #1 headways_m", "-40.0", "[0, 10000] m"]),
+        ("vut_speeds_kph = [50]", 'vut_speeds_kph = ["50"]',
+         ["[[tests.CCRb.cells]] #1 vut_speeds_kph", "a list of numbers"]),
+    ],
+)  # fmt: skip
+def test_cli_catalogue_scalar_errors(tmp_path: Path, old, new, needles):
+    """A user catalogue with a scalar of the wrong type or out of range: one line
+    ``error: <field as written in the file> = <value> ... <allowed range>``, exit 2, no
+    traceback (it was a ValueError traceback, rc 1, before any check)."""
+    text = _CATALOGUE_2023.read_text(encoding="utf-8")
+    assert text.count(old) >= 1, old
+    f = tmp_path / "edited.toml"
+    f.write_text(text.replace(old, new, 1), encoding="utf-8")
+    proc = run_cli("ncap", "--catalogue", str(f), "--systems", "NC", "--phases", "1")
+    assert_input_error(proc, *needles)
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
 def test_cli_json_and_xosc_export(tmp_path: Path):
     import json
 
@@ -300,5 +337,13 @@ def test_cli_sweep_writes_its_table_and_figure(tmp_path: Path):
         assert (out / f).is_file(), f
     with open(out / "ncap_v2x_sweep.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [float(r["threshold"]) for r in rows] == [1.0, 2.6, 4.0]  # the FCW's 2.6 added
+    v2x = [r for r in rows if r["system"] == "AEB+V2I"]
+    assert [float(r["threshold"]) for r in v2x] == [1.0, 2.6, 4.0]  # the FCW's 2.6 added
     assert all(float(r["benefit_kph"]) >= 0.0 for r in rows)
+    # the baseline the warning at the FCW threshold is to beat: the AEB without V2X, its
+    # partial braking moved to its own FCW threshold (issue 21 review)
+    (own,) = [r for r in rows if r["system"] == "AEB@FCW"]
+    assert own["base"] == "AEB" and float(own["threshold"]) == 2.6 and own["v2x_rule"] == ""
+    at_fcw = next(r for r in v2x if float(r["threshold"]) == 2.6)
+    assert int(own["avoided"]) >= int(at_fcw["avoided"])  # it avoids what the warning avoids
+    assert "AEB@FCW: the AEB without V2X" in proc.stdout

@@ -349,10 +349,97 @@ def test_2023_aeb_only_system_runs_the_fcw_cells_as_aeb_tests():
     assert cell_scenario(cell, AEB).section_params("aeb").driver == "robot"
     alone = run_cell(cell, AEB, base=base, n_phases=1)
     robot = run_cell(cell, AEB, n_phases=1)
-    assert alone["ttc_at_fcw_s"] is None and alone["fcw_hmi_ok"] is False
+    # AP v10.4.1 sec. 3.3.6, NOTE: "The supplementary warning point is not applicable to AEB
+    # only systems": no verdict (null), not a fail
+    assert alone["ttc_at_fcw_s"] is None and alone["fcw_hmi_ok"] is None
     assert alone["graded_impact_kph"] >= robot["graded_impact_kph"] - 1e-9
     assert alone["graded_impact_kph"] < cell.vut_speed_kph  # the function still brakes
     res = run_matrix("euroncap2023", test="CCRs", systems="AEB", n_runs=1, n_phases=1,
                      base=base)  # fmt: skip
     assert any("AEB-only" in n for n in res.notes)
     assert {t["test"] for t in res.totals} == {"CCRs", "CCRs FCW", "all"}
+    # the notes agree: no note says the FCW cells ran with the robot
+    assert not any("brake robot (" in n for n in res.notes), res.notes
+    assert "no brake robot" in res.notes[0] and "FCW cells ran as AEB cells" in res.notes[0]
+    assert all(r["fcw_hmi_ok"] is None for r in res.rows)
+
+
+def test_ttc_columns_are_null_unless_every_run_has_one():
+    """Issue 21 item 5 ("TTC columns null where no TTC exists"), with the CLI's defaults
+    (20 runs x 3 phases): in 2023 CCRb 12 m / -6 m/s^2 the V2X warning arrives 0.1-0.2 s
+    after the target's brake onset, when it has not begun to close, except in the few runs
+    whose delivery is late; the median over those few (7.67 s before) is not the row's
+    TTC: null.  The AEB alone has a TTC at its FCW in its one run: a value."""
+    from v2xsafety.experiments.ncap.row import _med
+
+    assert _med([1.0, 2.0, 3.0]) == 2.0
+    assert _med([1.0, np.nan, 3.0]) is None and _med([]) is None
+    cell = next(c for c in catalogue_cells("euroncap2023", "CCRb")
+                if (c.headway_m, c.target_decel_mps2) == (12.0, 6.0))  # fmt: skip
+    w, a = run_cell(cell, [AEB_V2I, AEB], n_runs=20, n_phases=3)
+    assert w["runs"] == 20 and w["phases"] == 3
+    assert w["ttc_at_fcw_s"] is None and w["ttc_at_brake_s"] is None
+    assert a["ttc_at_fcw_s"] is not None and 1.0 < a["ttc_at_fcw_s"] < 3.0
+
+
+def test_fcw_robot_note_says_when_the_robot_changes_nothing():
+    """TP v4.3.1 sec. 8.4.6: the robot brakes 1.2 s after the FCW at 4 m/s^2.  With the
+    default [aeb] (FCW at TTC 2.6 s, partial 4 m/s^2 from TTC 1.6 s) it starts at TTC about
+    1.4 s, when the partial stage already brakes as hard: the printed notes say so.  An
+    [aeb] whose partial stage starts later (TTC 1.0 s) leaves the robot a role: no note."""
+    from v2xsafety.experiments.ncap.run import _robot_note
+
+    cells = catalogue_cells("euroncap2023", "CCRs")
+    aeb = load_scenario(None).section_params("aeb")
+    note = _robot_note(cells, aeb)
+    assert note is not None and "changes nothing" in note and "TTC about 1.4 s" in note
+    assert _robot_note(cells, aeb.replace(partial_ttc_s=1.0, full_ttc_s=0.6)) is None
+    assert _robot_note(cells, aeb.replace(fcw_ttc_s=0.0)) is None  # AEB-only: no robot
+    assert _robot_note([c for c in cells if c.function == "AEB"], aeb) is None
+
+
+def test_2023_notes_name_what_the_scoring_does_not_assess():
+    """AP SA-CA v10.4.1: the correction factors (sec. 3.3.2.1), the CCRm 130/70 km/h and
+    the whiplash preconditions (sec. 3.3) are not assessed; the printed notes say so."""
+    res = run_matrix("euroncap2023", test="CCRb", systems="NC", n_runs=1, n_phases=1)
+    text = " ".join(res.notes)
+    for needle in ("3.3.2.1", "correction factors", "130/70 km/h", "whiplash"):
+        assert needle in text, needle
+    r152 = run_matrix("r152", test="CCRm", systems="NC", n_runs=1, n_phases=1)
+    assert not any("3.3.2.1" in n for n in r152.notes)
+
+
+def test_driver_variants_are_not_a_protocol_result():
+    """TP v4.3.1 sec. 8.4.5: no driver braking in AEB cells; a DRIVER system keeps its
+    numbers but rows and totals mark them protocol_result = false, and the print says so."""
+    from v2xsafety.experiments.ncap import format_matrix
+
+    cell = catalogue_cells("euroncap2023", "CCRb")[0]
+    aeb, drv = run_cell(cell, parse_systems("AEB,AEB+DRIVER"), n_phases=1)
+    assert aeb["protocol_result"] is True and drv["protocol_result"] is False
+    res = run_matrix("euroncap2023", test="CCRb", systems="AEB,AEB+DRIVER", n_runs=1,
+                     n_phases=1)  # fmt: skip
+    by = {(t["system"], t["test"]): t for t in res.totals}
+    assert by[("AEB+DRIVER", "all")]["protocol_result"] is False
+    assert by[("AEB", "all")]["protocol_result"] is True
+    assert by[("AEB+DRIVER", "all")]["points"] >= 0.0  # the numbers are kept
+    lines = format_matrix(res).splitlines()
+    drv_line = next(ln for ln in lines if ln.strip().startswith("AEB+DRIVER") and "/" in ln)
+    assert "not a protocol result" in drv_line
+    assert not any("not a protocol result" in ln for ln in lines
+                   if ln.strip().startswith("AEB ") and "/" in ln)  # fmt: skip
+    assert any("systems with DRIVER" in n for n in res.notes)
+
+
+def test_r152_print_gives_pass_or_fail_against_the_limit_and_no_colours():
+    """UN R152 para. 5.2.1.4 grades pass/fail against the table's permitted impact speed:
+    the printed matrix says pass/FAIL per system, and nothing of colour bands."""
+    from v2xsafety.experiments.ncap import format_matrix
+
+    res = run_matrix("r152", test="CCRs", systems="NC,AEB", n_runs=1, n_phases=1)
+    text = format_matrix(res)
+    assert "colour" not in text and "pass/FAIL = within the R152 limit" in text
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("60/0 km/h unladen"))
+    assert "60.0 FAIL" in line and "ok pass" in line and line.rstrip().endswith("35")
+    nc = [r for r in res.rows if r["system"] == "NC"]
+    assert all(r["r152_impact_ok"] is False for r in nc)

@@ -254,3 +254,98 @@ def test_the_printed_matrix_marks_the_2026_extended_range():
     text = format_matrix(NcapResult("euroncap2026", rows, ["AEB"], 1, [], totals, scoring))
     assert "90 km/h 25 m -4 ext." in text and "80 km/h 25 m -4 ext." not in text
     assert "ext. = extended range" in text
+
+
+def _row26(vut, v, test="CCRs", system="AEB"):
+    return {"system": system, "v2x_rule": None, "test": test, "vut_speed_kph": vut,
+            "graded_impact_kph": v, "range": "standard", "function": "AEB",
+            "target_speed_kph": 20.0 if test == "CCRm" else (vut if test == "CCRb" else 0.0),
+            "headway_m": 12.0, "target_decel_mps2": 4.0 if test == "CCRb" else 0.0,
+            "load": None, "graded_speed": "relative", "avoided": v == 0.0, "runs": 1,
+            "p_avoid": float(v == 0.0)}  # fmt: skip
+
+
+def test_2026_general_requirement_zeroes_frontal_collisions():
+    """euroncap-rating-2026 ``compute_score.check_general_requirements_rules``: any
+    standard CCRs cell at <= 20 km/h not Green zeroes every Frontal Collision score.  A
+    CCRs 10 km/h impact at 3 km/h gave 3.45 of 3.6 before; now 0, and why is printed."""
+    from v2xsafety.experiments.ncap import NcapResult, format_matrix
+
+    rows = [_row26(10, 3.0), _row26(20, 0.0), _row26(30, 0.0), _row26(50, 0.0, "CCRm"),
+            _row26(50, 0.0, "CCRb")]  # fmt: skip
+    totals, scoring = score_rows("euroncap2026", rows)
+    by = {t["test"]: t for t in totals}
+    assert all(by[t]["points"] == 0.0 for t in ("CCRs", "CCRm", "CCRb", "all"))
+    assert by["all"]["points_before_rule"] == pytest.approx(2 / 3 * 1.2 + 2.4 + 1.6)
+    assert by["all"]["precondition"].startswith("not met: CCRs 10 km/h red")
+    text = format_matrix(NcapResult("euroncap2026", rows, ["AEB"], 1, [], totals, scoring))
+    assert "AEB Frontal Collisions (2026 general requirement): not met" in text
+    ok, _ = score_rows("euroncap2026", [_row26(10, 0.0), _row26(20, 0.0), _row26(50, 0.0, "CCRm")])
+    assert {t["test"]: t for t in ok}["all"]["points"] == pytest.approx(1.2 + 2.4)
+    assert {t["test"]: t for t in ok}["all"]["precondition"] == "met"
+    # without a CCRs cell <= 20 km/h the rule is not assessed (None), nothing zeroed
+    only_m, _ = score_rows("euroncap2026", [_row26(50, 0.0, "CCRm")])
+    assert {t["test"]: t for t in only_m}["all"]["precondition"] is None
+
+
+def _package_fails(colours: dict[int, str]) -> bool:
+    """Whether the package's own rule fails Frontal Collisions for these CCRs colours.
+
+    Builds the prediction sheet the package reads (the CCRs matrix at the top: 8 VUT
+    speed rows 10-80 km/h, 7 impact-location columns, the standard range columns 1-5),
+    every impact location of a speed row given that row's 100 % colour as ``ncap``
+    scores it, and runs ``check_general_requirements_rules`` on one Frontal Collision
+    load case; True when it zeroed it.
+    """
+    import importlib
+
+    import pandas as pd
+
+    cs = importlib.import_module("euroncap_rating_2026.crash_avoidance.compute_score")
+    from euroncap_rating_2026.crash_avoidance.test_info import LoadcaseScore
+
+    ncol = 10  # MATRIX_INDICES["CCRs"]: start_col 3, 7 columns
+    sheet = [["VUT speed"] + [None] * (ncol - 1)]  # the matrix's header row (row index 0)
+    for k in range(8):
+        c = colours.get(10 * (k + 1), "green")
+        sheet.append([f"{10 * (k + 1)} km/h"] + [None] * 2 + [c] * 7)
+    pred = pd.DataFrame(sheet, columns=["CCRs"] + [f"c{j}" for j in range(1, ncol)])
+    dfs = {"FC - Car & PTW pred. (bg)": pred, "FC - Ped & Cyc pred. (bg)": pd.DataFrame({"x": []})}
+    lcs = LoadcaseScore("CCRs", 1.0, 0.1, 0.0, 1.1)
+    scen = pd.DataFrame({"Stage element": ["Frontal Collisions"], "Score": [1.1]})
+    cs.check_general_requirements_rules(
+        dfs, {"Frontal Collisions": {"Car & PTW": {"CCRs": lcs}}}, scen
+    )
+    return lcs.total_score == 0.0 and float(scen["Score"].iloc[0]) == 0.0
+
+
+@needs_pkg
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    impacts=st.lists(st.sampled_from([0.0, 0.0, 3.0, 9.0, 15.0, 25.0]), min_size=8,
+                     max_size=8),
+)  # fmt: skip
+def test_general_requirement_matches_the_rating_package(impacts):
+    """The same CCRs impact speeds (10-80 km/h) through our scoring and through the
+    package's own check_general_requirements_rules: zeroed in both or in neither."""
+    import logging
+
+    logging.getLogger("euroncap_rating_2026").setLevel(logging.ERROR)
+    rows = [_row26(10 * (k + 1), v) for k, v in enumerate(impacts)]
+    totals, _ = score_rows("euroncap2026", rows)
+    ours = {t["test"]: t for t in totals}["all"]
+    pkg = _package_fails({int(r["vut_speed_kph"]): r["colour"] for r in rows})
+    assert (ours["precondition"] != "met") == pkg
+    if pkg:
+        assert ours["points"] == 0.0 and all(t["points"] == 0.0 for t in totals)
+
+
+@needs_pkg
+def test_the_package_sheet_reads_the_cells_it_is_given():
+    """The sheet of :func:`_package_fails` is read where the package reads it: a Red
+    10 km/h or a Yellow 20 km/h row fails, a Red 30 km/h row does not (not <= 20 km/h)."""
+    import logging
+
+    logging.getLogger("euroncap_rating_2026").setLevel(logging.ERROR)
+    assert _package_fails({10: "red"}) and _package_fails({20: "yellow"})
+    assert not _package_fails({30: "red"}) and not _package_fails({})

@@ -199,13 +199,37 @@ def _result(res, sweep: list[dict], written: list[str], exported: list[str]) -> 
     }
 
 
+def _own_fcw(args, path, res, rules, systems) -> list[dict]:
+    """The sweep's baseline: ``AEB`` without V2X, partial braking from its FCW threshold.
+
+    Run only when the sweep has plain ``AEB`` to compare with and an FCW (``aeb.fcw_ttc_s
+    > 0``); its entries are :func:`v2xsafety.experiments.ncap.result.own_fcw_entries`.
+    """
+    from v2xsafety.experiments.ncap.result import own_fcw_entries
+    from v2xsafety.experiments.ncap.run import run_matrix
+    from v2xsafety.experiments.ncap.system import parse_systems
+    from v2xsafety.scenario import load_scenario
+
+    if "AEB" not in [s.name for s in systems]:
+        return []
+    base = load_scenario(path, args.overrides)
+    fcw = base.section_params("aeb").fcw_ttc_s
+    if fcw <= 0.0:
+        return []
+    own_base = load_scenario(path, [*args.overrides, f"aeb.partial_ttc_s={fcw!r}"])
+    own = run_matrix(args.protocol, test=args.test, systems=parse_systems("AEB"), n_runs=1,
+                     base=own_base, seed=args.seed, catalogue=args.catalogue, rules=rules,
+                     n_phases=args.phases)  # fmt: skip
+    return own_fcw_entries(res, own, fcw)
+
+
 def _text(res, sweep: list[dict], written: list[str], exported: list[str]) -> str:
     """The printed matrix, the sweep table and what was written."""
     from v2xsafety.experiments.ncap.result import format_matrix, format_sweep
 
     lines = [format_matrix(res)]
     if sweep:
-        lines += ["", format_sweep(res)]
+        lines += ["", format_sweep(res, sweep)]
     if written or exported:
         lines.append(f"wrote {len(written)} files" + (f" and {len(exported)} .xosc"
                                                       if exported else ""))  # fmt: skip
@@ -238,6 +262,8 @@ def run(args: argparse.Namespace) -> int:
                      base=base, seed=args.seed, catalogue=args.catalogue, rules=rules,
                      n_phases=args.phases)  # fmt: skip
     sweep = sweep_table(res) if len(rules) > 1 else []
+    if sweep:
+        sweep += _own_fcw(args, path, res, rules, systems)
     written = _write(txn, res, sweep) if args.out is not None else []
     emit(args, _result(res, sweep, written, exported),
          lambda _: _text(res, sweep, written, exported))  # fmt: skip

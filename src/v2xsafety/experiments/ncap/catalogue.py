@@ -7,6 +7,7 @@ protocol's ``start_ttc_s`` (4 s), a CCRb cell at its headway.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -25,6 +26,7 @@ __all__ = [
     "load_catalogue",
     "catalogue_cells",
     "r152_limit",
+    "check_catalogue",
 ]
 
 PROTOCOLS = ("euroncap2023", "euroncap2026", "r152")
@@ -90,9 +92,118 @@ def load_catalogue(protocol: str, path: str | Path | None = None) -> dict[str, A
 
 def _floats(t: dict, key: str, where: str) -> list[float]:
     v = t.get(key, [])
-    if not isinstance(v, list) or not all(isinstance(x, int | float) for x in v):
-        raise InputError(f"{where}.{key} must be a list of numbers, got {v!r}")
+    if not isinstance(v, list) or not all(_is_num(x) for x in v):
+        raise InputError(f"{where} {key} = {v!r} is not allowed: a list of numbers")
     return [float(x) for x in v]
+
+
+def _is_num(x: Any) -> bool:
+    """A TOML number (not a bool, not NaN or infinite)."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+#: the scalar fields a catalogue may hold: (low, high, low open, unit) of a number; a
+#: tuple of strings: the allowed words; str: any text.  "vut" in a target speed: the VUT's
+_NUM_PROTOCOL = {
+    "start_ttc_s": (0.0, 30.0, True, "s"),
+    "fcw_hmi_ttc_s": (0.0, 10.0, False, "s"),
+    "warning_lead_s": (0.0, 10.0, False, "s"),
+}
+_NUM_ROBOT = {"reaction_s": (0.0, 10.0, False, "s"), "decel_mps2": (0.0, 15.0, True, "m/s^2")}
+_NUM_LOAD = {"added_mass_kg": (0.0, 1.0e5, False, "kg")}
+_NUM_TEST = {
+    "target_speed_kph": (0.0, 400.0, False, "km/h"),
+    "max_impact_relative_up_to_kph": (0.0, 400.0, False, "km/h"),
+    "decel_rise_s": (0.0, 10.0, True, "s"),
+    "profile_end_kph": (0.0, 400.0, False, "km/h"),
+}
+_TEXT = ("name", "title", "source", "impact_location_term", "description", "round_to")
+_WORDS = {"graded_speed": ("vut", "relative"), "range": ("standard", "extended")}
+_LISTS = {
+    "vut_speeds_kph": (0.0, 400.0, True, "km/h"),
+    "target_speeds_kph": (0.0, 400.0, False, "km/h"),
+    "headways_m": (0.0, 1.0e4, False, "m"),
+    "time_headways_s": (0.0, 100.0, False, "s"),
+    "target_decels_mps2": (0.0, 15.0, True, "m/s^2"),
+}
+
+
+def _interval(lo: float, hi: float, lo_open: bool, unit: str) -> str:
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}] {unit}"
+
+
+def _check_number(v: Any, where: str, key: str, spec: tuple) -> None:
+    lo, hi, lo_open, unit = spec
+    if not _is_num(v) or v < lo or v > hi or (lo_open and v <= lo):
+        raise InputError(f"{where} {key} = {v!r} is not allowed: a number in "
+                         f"{_interval(lo, hi, lo_open, unit)}")  # fmt: skip
+
+
+def _check_table(t: Any, where: str, numbers: dict, vut_word: bool = False) -> None:
+    """The scalar fields of one catalogue table (``where``: its header as written)."""
+    if not isinstance(t, dict):
+        raise InputError(f"{where} is not allowed: it must be a table, got {t!r}")
+    for key, v in t.items():
+        if key in numbers and not (vut_word and key == "target_speed_kph" and v == "vut"):
+            _check_number(v, where, key, numbers[key])
+        elif key in _TEXT and not isinstance(v, str):
+            raise InputError(f"{where} {key} = {v!r} is not allowed: a string")
+        elif key in _WORDS and v not in _WORDS[key]:
+            raise InputError(f"{where} {key} = {v!r} is not allowed: choose "
+                             f"{' or '.join(_WORDS[key])}")  # fmt: skip
+        elif key in _LISTS:
+            for x in _floats(t, key, where):
+                _check_number(x, where, key, _LISTS[key])
+
+
+def _check_r152_table(table: Any, where: str) -> None:
+    """``[tests.<T>.max_impact_kph]``: relative speed [km/h] -> [laden, unladen] limits."""
+    where = f"{where[:-1]}.max_impact_kph]"
+    if not isinstance(table, dict):
+        raise InputError(f"{where} is not allowed: a table of speed = [laden, unladen]")
+    for k, v in table.items():
+        try:
+            ok = math.isfinite(float(k)) and float(k) > 0.0
+        except ValueError:
+            ok = False
+        if (
+            not ok
+            or not isinstance(v, list)
+            or len(v) != 2
+            or not all(_is_num(x) and 0.0 <= x <= 400.0 for x in v)
+        ):
+            raise InputError(f"{where} {k!r} = {v!r} is not allowed: a speed [km/h] > 0 "
+                             "= [laden, unladen] limits in [0, 400] km/h")  # fmt: skip
+
+
+def check_catalogue(data: dict[str, Any]) -> None:
+    """Check the type and range of every scalar field of a catalogue before any run.
+
+    Raises
+    ------
+    InputError
+        A field of the wrong type or out of range, named as written in the file (e.g.
+        ``[protocol.fcw_robot] reaction_s``) with its allowed range.
+    """
+    proto = data.get("protocol", {})
+    _check_table(proto, "[protocol]", _NUM_PROTOCOL)
+    if "fcw_robot" in proto:
+        _check_table(proto["fcw_robot"], "[protocol.fcw_robot]", _NUM_ROBOT)
+    loads = proto.get("load", {})
+    if not isinstance(loads, dict):
+        raise InputError("[protocol.load] is not allowed: it must hold [protocol.load.<name>]")
+    for name, ld in loads.items():
+        _check_table(ld, f"[protocol.load.{name}]", _NUM_LOAD)
+    for tname, t in data["tests"].items():
+        where = f"[tests.{tname}]"
+        _check_table(t, where, _NUM_TEST, vut_word=True)
+        if "max_impact_kph" in t:
+            _check_r152_table(t["max_impact_kph"], where)
+        blocks = t.get("cells", [])
+        if not isinstance(blocks, list):
+            raise InputError(f"{where} cells is not allowed: [[tests.{tname}.cells]] blocks")
+        for bi, blk in enumerate(blocks):
+            _check_table(blk, f"[[tests.{tname}.cells]] #{bi + 1}", _NUM_TEST, vut_word=True)
 
 
 def r152_limit(table: dict, speed_kph: float, load: str) -> float | None:
@@ -218,6 +329,7 @@ def catalogue_cells(
         malformed block (names the block and the field).
     """
     data = load_catalogue(protocol, path)
+    check_catalogue(data)
     proto = data.get("protocol", {})
     name = str(proto.get("name", protocol))
     tests = data["tests"]

@@ -7,7 +7,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["NcapResult", "format_matrix", "sweep_table", "format_sweep"]
+__all__ = [
+    "NcapResult",
+    "format_matrix",
+    "sweep_table",
+    "format_sweep",
+    "own_fcw_entries",
+    "OWN_FCW_SYSTEM",
+]
 
 
 @dataclass
@@ -38,15 +45,23 @@ def _cell_label(r: dict) -> str:
 
 
 def _entry(r: dict | None) -> str:
-    """One system's entry of a matrix line: '-', 'ok' or the graded impact speed."""
+    """One system's entry of a matrix line: '-', 'ok' or the graded impact speed.
+
+    Euro NCAP: with the colour band's letter; R152 (no colours): with ``pass`` or
+    ``FAIL`` against the cell's R152 limit (``r152_impact_ok``).
+    """
     if r is None:
         return "-"
     if r["avoided"]:
-        return "ok"
-    txt = f"{r['graded_impact_kph']:.1f}"
-    if r["runs"] > 1 and 0 < r["p_avoid"] < 1:
-        txt += f" p={r['p_avoid']:.2f}"
-    if r.get("colour"):
+        txt = "ok"
+    else:
+        txt = f"{r['graded_impact_kph']:.1f}"
+        if r["runs"] > 1 and 0 < r["p_avoid"] < 1:
+            txt += f" p={r['p_avoid']:.2f}"
+    if r.get("protocol") == "r152":
+        ok = r.get("r152_impact_ok")
+        return txt + ("" if ok is None else " pass" if ok else " FAIL")
+    if r.get("colour") and not r["avoided"]:
         txt += f" {r['colour'][0].upper()}"
     return txt
 
@@ -59,8 +74,9 @@ def _test_block(result: NcapResult, test: str, rows: list[dict]) -> list[str]:
     out = [
         f"{result.protocol} {test}: impact speed [km/h], {what} ('ok' = avoided"
         + (", P(avoid) when random" if result.n_runs > 1 else "")
-        + f"; letter = colour band{ext})"
-    ]
+        + ("; pass/FAIL = within the R152 limit [km/h] of the 'limit' column)" if r152
+           else f"; letter = colour band{ext})")
+    ]  # fmt: skip
     head = f"  {'cell':<30}" + "".join(f"{s:>14}" for s in result.systems)
     if r152:
         head += f"{'limit':>8}"
@@ -92,10 +108,14 @@ def _totals_block(result: NcapResult, rule: str | None) -> list[str]:
                    and x["v2x_rule"] in (None, rule)]  # fmt: skip
             txt = "-" if not hit else f"{hit[0]['points']:.3g}/{hit[0]['max_points']:.3g}"
             line += f"{txt:>16}"
+        if any(x["system"] == s and x.get("protocol_result") is False for x in result.totals):
+            line += "  (not a protocol result: a driver brakes)"
         out.append(line)
-    for x in result.totals:  # 2023: AEB CCRs scores 0 without avoidance up to 20 km/h
+    for x in result.totals:  # 2023: AEB CCRs 0 without avoidance up to 20 km/h; 2026: all 0
         if x.get("precondition") not in (None, "met") and x["v2x_rule"] in (None, rule):
-            out.append(f"  {x['system']} {x['test']}: precondition {x['precondition']}")
+            what = "Frontal Collisions (2026 general requirement)" if (
+                result.protocol == "euroncap2026") else x["test"]  # fmt: skip
+            out.append(f"  {x['system']} {what}: {x['precondition']}")
     out.append("")
     return out
 
@@ -176,21 +196,57 @@ def sweep_table(result: NcapResult) -> list[dict[str, Any]]:
     return out
 
 
-def format_sweep(result: NcapResult) -> str:
-    """The V2X benefit as a function of the danger threshold, as a table."""
-    tab = sweep_table(result)
+#: the sweep's baseline: the AEB without V2X, partial braking from its own FCW threshold
+OWN_FCW_SYSTEM = "AEB@FCW"
+
+
+def own_fcw_entries(result: NcapResult, own: NcapResult, fcw_ttc_s: float) -> list[dict]:
+    """Sweep entries of the AEB braking at its own FCW threshold, against plain ``AEB``.
+
+    ``own`` is the matrix of ``AEB`` alone with ``aeb.partial_ttc_s = fcw_ttc_s`` (no
+    V2X): what the warning at the on-board FCW threshold is to beat, since the warned AEB
+    starts partial braking at the warning's arrival (``warning_response = "brake"``).
+    One entry per test group, in the columns of :func:`sweep_table` (``v2x_rule`` null).
+    """
+    idx = {(r["test"], _cell_label(r)): r for r in result.rows
+           if r["system"] == "AEB" and r["v2x_rule"] is None}  # fmt: skip
+    out = []
+    for test in dict.fromkeys(r["test"] for r in own.rows):
+        pairs = [(r, idx.get((test, _cell_label(r)))) for r in own.rows if r["test"] == test]
+        pairs = [(w, o) for w, o in pairs if o is not None]
+        if pairs:
+            e = _sweep_entry(OWN_FCW_SYSTEM, "AEB", None, test, pairs)
+            e.update(danger_rule=f"no V2X: partial TTC<={fcw_ttc_s:g}s", threshold=fcw_ttc_s)
+            out.append(e)
+    return out
+
+
+def format_sweep(result: NcapResult, tab: list[dict] | None = None) -> str:
+    """The V2X benefit as a function of the danger threshold, as a table.
+
+    ``tab``: the entries to print (default :func:`sweep_table`; the CLI adds the
+    :func:`own_fcw_entries` baseline).
+    """
+    tab = sweep_table(result) if tab is None else tab
     if not tab:
         return ""
     lines = [
         "V2X benefit against the danger threshold (mean graded impact speed removed by the "
         "warning [km/h]; cells avoided with/without; the rows' points with/without)",
-        f"  {'system':<14}{'test':<6}{'rule':<22}{'benefit':>9}{'avoided':>10}{'points':>14}",
+        f"  {'system':<14}{'test':<6}{'rule':<28}{'benefit':>9}{'avoided':>10}{'points':>14}",
     ]
     for t in tab:
         lines.append(
-            f"  {t['system']:<14}{t['test']:<6}{t['danger_rule']:<22}"
+            f"  {t['system']:<14}{t['test']:<6}{t['danger_rule']:<28}"
             f"{round(t['benefit_kph'], 2) + 0.0:>9.2f}"  # + 0.0: no "-0.00" for a -1e-12
             f"{t['avoided']:>5}/{t['avoided_base']:<4}"
             f"{t['points']:>7.2f}/{t['points_base']:<6.2f}"
         )
+    own = [t for t in tab if t["system"] == OWN_FCW_SYSTEM]
+    if own:
+        lines.append(
+            f"  {OWN_FCW_SYSTEM}: the AEB without V2X, its partial braking moved to its own "
+            f"FCW threshold (aeb.partial_ttc_s = {own[0]['threshold']:g} s). The warned AEB "
+            "starts partial braking at the warning's arrival (warning_response = brake), so "
+            "this is the baseline the warning at the FCW threshold is to beat")  # fmt: skip
     return "\n".join(lines)

@@ -19,7 +19,8 @@ __all__ = ["ROW_FIELDS", "cell_row"]
 
 ROW_FIELDS = (
     "protocol", "test", "function", "range", "load", "vut_mass_kg", "vut_speed_kph",
-    "target_speed_kph", "headway_m", "target_decel_mps2", "system", "v2x_rule", "danger_rule",
+    "target_speed_kph", "headway_m", "target_decel_mps2", "system", "protocol_result",
+    "v2x_rule", "danger_rule",
     "danger_threshold", "runs", "phases", "avoided", "p_avoid", "p_avoid_ci95",
     "impact_speed_kph", "impact_speed_best_kph", "impact_speed_max_kph",
     "vut_impact_speed_kph", "graded_speed", "graded_impact_kph", "speed_reduction_kph",
@@ -31,9 +32,14 @@ ROW_FIELDS = (
 
 
 def _med(x) -> float | None:
+    """The median over the runs, or None unless every run has a finite value.
+
+    A median over the few runs where a quantity exists (a TTC at an FCW that most runs
+    never gave, the warning arriving late in a few runs) is not the row's value: null
+    (docs/outputs.md).
+    """
     x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(np.median(x)) if x.size else None
+    return float(np.median(x)) if x.size and bool(np.all(np.isfinite(x))) else None
 
 
 def _r152(cell: TestCell, system: System, phases: list[dict]) -> dict[str, Any]:
@@ -105,6 +111,8 @@ def cell_row(cell: TestCell, system: System, rule: DangerRule | None, phases: li
     return {
         **_cell_fields(cell),
         "system": system.name,
+        # a human driver brakes: no protocol's AEB test allows it (TP v4.3.1 sec. 8.4.5)
+        "protocol_result": not system.driver,
         **_rule_fields(cell, rule),
         "runs": p["coll"].size,
         "phases": len(phases),

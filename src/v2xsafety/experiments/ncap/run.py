@@ -129,17 +129,67 @@ def run_cell(
                     for ph in offsets]  # fmt: skip
             row = cell_row(cell, s, rule, [m for m, _ in done], [t for _, t in done])
             row["vut_mass_kg"] = m_vut
+            if aeb.fcw_ttc_s == 0.0:  # AP v10.4.1 sec. 3.3.6: "not applicable to AEB only"
+                row["fcw_hmi_ok"] = None
             rows.append(row)
     return rows[0] if isinstance(system, System) and len(rows) == 1 else rows
 
 
-def _notes(cells: list[TestCell], n_phases: int, term: str, scoring: str) -> list[str]:
+def _cells_note(cells: list[TestCell], aeb) -> str:
+    """How the AEB and FCW cells ran (who brakes), consistent with an AEB-only system."""
+    if not cells:
+        return "no cells"
+    c = cells[0]
+    fcw = any(x.function == "FCW" for x in cells)
+    if aeb.fcw_ttc_s == 0.0:
+        return ("AEB cells" + (" and FCW cells" if fcw else "") + ": the function alone, no "
+                "driver, no brake robot (aeb.fcw_ttc_s = 0: an AEB-only system, no FCW"
+                + (", so the FCW cells ran as AEB cells, TP v4.3.1 sec. 8.2.2.1" if fcw
+                   else "") + ")")  # fmt: skip
+    text = "AEB cells: the function alone, no driver"
+    if fcw:
+        text += (f"; FCW cells: the FCW and the brake robot ({c.robot_reaction_s:g} s after "
+                 f"the FCW, {c.robot_decel_mps2:g} m/s^2)")  # fmt: skip
+    return text
+
+
+def _robot_note(cells: list[TestCell], aeb) -> str | None:
+    """Whether the brake robot can change anything with this ``[aeb]`` (else None).
+
+    At a constant closing speed the robot brakes at TTC ``fcw_ttc_s - reaction``; when that
+    is at or below ``partial_ttc_s`` and its deceleration does not exceed the partial
+    stage's, the function already brakes at least as hard when the robot starts.
+    """
+    fcw = [c for c in cells if c.function == "FCW"]
+    if not fcw or aeb.fcw_ttc_s == 0.0:
+        return None
+    c = fcw[0]
+    t_robot = aeb.fcw_ttc_s - c.robot_reaction_s
+    if t_robot <= aeb.partial_ttc_s + 1e-9 and c.robot_decel_mps2 <= aeb.partial_decel_mps2:
+        return (f"FCW cells: the robot's {c.robot_decel_mps2:g} m/s^2 starts at the FCW + "
+                f"{c.robot_reaction_s:g} s (TTC about {t_robot:.2g} s), when the partial stage "
+                f"(TTC <= {aeb.partial_ttc_s:g} s) already brakes at "
+                f"{aeb.partial_decel_mps2:g} m/s^2: with this [aeb] the robot changes nothing, "
+                "the FCW cells run as AEB cells would")  # fmt: skip
+    return None
+
+
+#: what the 2023 scoring leaves out (AP SA-CA v10.4.1), printed with every 2023 run
+_UNASSESSED_2023 = (
+    "2023, not assessed (AP SA-CA v10.4.1): the manufacturer's grid prediction and its "
+    "correction factors (sec. 3.3.2.1; a simulation measures every cell); the CCRm "
+    "precondition (sec. 3.3: similar performance at 130/70 km/h as at 80/20 km/h); the AEB "
+    "CCRs whiplash precondition (front seat rated Good, sec. 3.3); the HMI points (sec. "
+    "3.3.6); CCFtap, CCCscp and head-on"
+)
+
+
+def _notes(cells: list[TestCell], n_phases: int, term: str, scoring: str, aeb) -> list[str]:
     """The notes every matrix run prints (how the cells ran, what is not modelled)."""
+    robot = _robot_note(cells, aeb)
     return [
-        "AEB cells: the function alone, no driver; FCW cells: the FCW and the brake robot "
-        f"({cells[0].robot_reaction_s:g} s, {cells[0].robot_decel_mps2:g} m/s^2)"
-        if cells
-        else "no cells",
+        _cells_note(cells, aeb),
+        *([robot] if robot else []),
         f"results: the worst of {n_phases} sensor sampling phase(s); impact speeds relative "
         "(VUT - target) at first contact unless the protocol grades the VUT's own speed",
         "V2X warning: sent when the road side's rule is met (CCRb: the target's brake "
@@ -211,10 +261,13 @@ def run_matrix(
         .get("impact_location_term", "overlap")
     )
     totals, scoring = score_rows(proto, rows)
-    notes = _notes(cells, n_phases, term, scoring)
-    if aeb.fcw_ttc_s == 0.0 and any(c.function == "FCW" for c in cells):
-        notes.insert(1, "aeb.fcw_ttc_s = 0 (no FCW, an AEB-only system): the FCW cells ran "
-                        "as AEB cells, without the robot")  # fmt: skip
+    notes = _notes(cells, n_phases, term, scoring, aeb)
+    if any(s.driver for s in syst) and proto != "r152":
+        notes.append("systems with DRIVER: a human driver brakes, which no protocol allows in "
+                     "its AEB cells (TP v4.3.1 sec. 8.4.5): their points are not a protocol "
+                     "result (protocol_result = false)")  # fmt: skip
+    if proto == "euroncap2023":
+        notes.append(_UNASSESSED_2023)
     if proto == "r152" and any(s.warned for s in syst):
         notes.append(_R152_V2X_NOTE)
     return NcapResult(proto, rows, [s.name for s in syst], n_runs, notes, totals, scoring,

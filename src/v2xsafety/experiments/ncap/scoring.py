@@ -59,6 +59,8 @@ __all__ = [
     "group_score_2026",
     "rating_package",
     "score_rows",
+    "GENERAL_REQUIREMENT_KPH_2026",
+    "general_requirement_2026",
 ]
 
 COLOURS = ("green", "yellow", "orange", "brown", "red")
@@ -260,6 +262,40 @@ def group_score_2026(test: str, cells: list[tuple[str, str]]) -> dict[str, float
     }  # fmt: skip
 
 
+#: euroncap-rating-2026 ``compute_score.check_general_requirements_rules``: all Frontal
+#: Collision scores are 0 when any standard-range CCRs cell at this VUT speed or below is
+#: not Green [km/h]
+GENERAL_REQUIREMENT_KPH_2026 = 20.0
+
+
+def general_requirement_2026(rows: list[dict[str, Any]]) -> str | None:
+    """The 2026 Frontal Collision general requirement over one system's scored rows.
+
+    euroncap-rating-2026 (``crash_avoidance.compute_score.check_general_requirements_rules``)
+    fails Frontal Collisions, and zeroes every one of its scores, when any standard-range
+    CCRs test point at a VUT speed <= 20 km/h is not Green (its other conditions, the
+    verification sheets' general requirements and the CPNA 75 % / 10 km/h cells, are
+    outside a car-to-car rear matrix).
+
+    Returns
+    -------
+    str or None
+        ``"met"``, or ``"not met: ..."`` naming the cells and their colours; None when
+        the rows hold no such cell (``--test`` without CCRs: not assessed).
+    """
+    low = [r for r in rows if r["test"] == "CCRs" and r.get("range", "standard") == "standard"
+           and r["vut_speed_kph"] <= GENERAL_REQUIREMENT_KPH_2026 + 1e-9]  # fmt: skip
+    if not low:
+        return None
+    bad = [r for r in low if r["colour"] != "green"]
+    if not bad:
+        return "met"
+    cells = ", ".join(f"{r['vut_speed_kph']:g} km/h {r['colour']}" for r in bad)
+    return (f"not met: CCRs {cells} (every standard CCRs cell <= 20 km/h must be Green, "
+            "euroncap-rating-2026 check_general_requirements_rules): every Frontal "
+            "Collision score 0")  # fmt: skip
+
+
 def _group_score_package(pkg, test: str, cells: list[tuple[str, str]]) -> dict[str, float]:
     mp, ti = pkg
     from euroncap_rating_2026 import common
@@ -369,12 +405,38 @@ def score_rows(protocol: str, rows: list[dict[str, Any]]) -> tuple[list[dict], s
     overall: dict[tuple, dict] = {}
     for (system, rule, test), rs in groups.items():
         t = _group_total(protocol, pkg, test, rs)
-        totals.append({"system": system, "v2x_rule": rule, "test": test, "cells": len(rs),
-                       **t})  # fmt: skip
-        o = overall.setdefault((system, rule), {"points": 0.0, "max_points": 0.0, "cells": 0})
+        # a DRIVER system's points: not a protocol result (no driver in the AEB cells)
+        ok = all(r.get("protocol_result", True) for r in rs)
+        totals.append({"system": system, "protocol_result": ok, "v2x_rule": rule,
+                       "test": test, "cells": len(rs), **t})  # fmt: skip
+        o = overall.setdefault((system, rule), {"protocol_result": ok, "points": 0.0,
+                                                "max_points": 0.0, "cells": 0})  # fmt: skip
         o["points"] += t["points"]
         o["max_points"] += t["max_points"]
         o["cells"] += len(rs)
+    if protocol == "euroncap2026":
+        _apply_general_requirement(rows, totals, overall)
     for (system, rule), o in overall.items():
         totals.append({"system": system, "v2x_rule": rule, "test": "all", **o})
     return totals, source
+
+
+def _apply_general_requirement(rows: list[dict], totals: list[dict], overall: dict) -> None:
+    """2026: zero every group of a (system, rule) that fails the general requirement.
+
+    The group's points before the rule stay as ``points_before_rule``; the failure is the
+    ``precondition`` of the system's ``all`` entry (printed under the totals).
+    """
+    for (system, rule), o in overall.items():
+        mine = [r for r in rows if r["system"] == system and r["v2x_rule"] == rule]
+        # a warned system's CCRs rows of this rule (CCRb rows carry the first rule only)
+        pre = general_requirement_2026(mine)
+        o["precondition"] = pre
+        if pre in (None, "met"):
+            continue
+        o["points_before_rule"] = o["points"]
+        o["points"] = 0.0
+        for t in totals:
+            if t["system"] == system and t["v2x_rule"] == rule:
+                t["points_before_rule"] = t["points"]
+                t.update(points=0.0, standard=0.0, extended=0.0)
