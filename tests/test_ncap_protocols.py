@@ -83,6 +83,17 @@ def test_ccrb_target_reaches_its_deceleration_within_1s_and_follows_it_to_2kph(p
         held = (t >= 1.0) & (v > 2.0 * KPH)
         assert held.any()
         assert np.all(np.abs(-a[held] - cell.target_decel_mps2) <= 0.25)
+        # TP v4.3.1 sec. 8.2.2.3: once the deceleration is reached, "within +/- 0.5 km/h of
+        # the reference speed profile, derived from the desired deceleration, until the
+        # vehicle speed equals 2km/h" (also the sec. 8.4.2 table: GVT deceleration state
+        # +/- 0.5 km/h).  Our reading: the reference starts where the deceleration is
+        # reached (95 %, at t_r <= 1 s) from the speed there; docs/assumptions.md gives the
+        # offset against a reference from the brake onset itself (the brake lag's a x tau)
+        k_r = int(np.argmax(-a >= 0.95 * cell.target_decel_mps2))
+        ref = v[k_r] - cell.target_decel_mps2 * (t - t[k_r])
+        window = (t >= t[k_r]) & (v > 2.0 * KPH)
+        assert t[k_r] <= 1.0 and window.sum() > 10
+        assert np.max(np.abs(v[window] - ref[window])) <= 0.5 * KPH
 
 
 def test_warning_time_follows_the_ttc_rule_in_closed_form():
@@ -359,7 +370,7 @@ def test_2023_aeb_only_system_runs_the_fcw_cells_as_aeb_tests():
     assert any("AEB-only" in n for n in res.notes)
     assert {t["test"] for t in res.totals} == {"CCRs", "CCRs FCW", "all"}
     # the notes agree: no note says the FCW cells ran with the robot
-    assert not any("brake robot (" in n for n in res.notes), res.notes
+    assert not any("and the brake robot" in n for n in res.notes), res.notes
     assert "no brake robot" in res.notes[0] and "FCW cells ran as AEB cells" in res.notes[0]
     assert all(r["fcw_hmi_ok"] is None for r in res.rows)
 

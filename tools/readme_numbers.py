@@ -339,6 +339,8 @@ NCAP_TABLE = (
     ("CCRb", 130, None, "CCRb 130 km/h, 1 s, 4 m/s²"),
 )
 NCAP_SYSTEMS = ("NC", "AEB", "AEB+V2I", "AEB+SV2I")
+#: the default [aeb]'s on-board FCW threshold [s] (aeb.fcw_ttc_s)
+NCAP_FCW_TTC_S = 2.6
 #: the README's later, weaker AEB on a wet road
 NCAP_WEAK = ("tyre.surface=wet", "aeb.partial_ttc_s=1.0", "aeb.full_ttc_s=0.6",
              "aeb.fcw_ttc_s=1.8")  # fmt: skip
@@ -415,6 +417,21 @@ def _ncap() -> dict[str, float]:
             f["ncap_dry2026_ccrb_impact_max"] = float(max(r["graded_impact_kph"] for r in hit))
         other = [r for r in aeb if not r["avoided"] and r["test"] not in ("CCRs", "CCRb")]
         f[f"ncap_dry{tag}_other_hits"] = float(len(other))
+        # the AEB without V2X, partial braking from its own FCW threshold (the sweep's
+        # AEB@FCW baseline): what the warning at that threshold is to beat
+        own = _ncap_rows(proto, "AEB", f"aeb.partial_ttc_s={NCAP_FCW_TTC_S!r}")["rows"]
+        for grp, tests in (("ccr", ("CCRs", "CCRm")), ("ccrb", ("CCRb",))):
+            mine = [r for r in own if r["test"] in tests]
+            hit = [r for r in mine if not r["avoided"]]
+            f[f"ncap_dry{tag}_own_fcw_{grp}_hits"] = float(len(hit))
+            f[f"ncap_dry{tag}_own_fcw_{grp}_cells"] = float(len(mine))
+            if hit:
+                f[f"ncap_dry{tag}_own_fcw_{grp}_vut_min"] = min(r["vut_speed_kph"] for r in hit)
+                f[f"ncap_dry{tag}_own_fcw_{grp}_vut_max"] = max(r["vut_speed_kph"] for r in hit)
+                f[f"ncap_dry{tag}_own_fcw_{grp}_impact_min"] = min(
+                    r["graded_impact_kph"] for r in hit)
+                f[f"ncap_dry{tag}_own_fcw_{grp}_impact_max"] = max(
+                    r["graded_impact_kph"] for r in hit)  # fmt: skip
     return f
 
 
@@ -710,7 +727,7 @@ SECTIONS: dict[str, tuple[str, ...]] = {
     "Standard AEB tests": (
         *(f"ncap wet {row[3]}" for row in NCAP_TABLE), "ncap wet score", "ncap dry 2023 CCRs",
         "ncap dry 2023 CCRb", "ncap dry 2026 CCRs", "ncap dry 2026 CCRb", "ncap dry scores",
-        "ncap dry warned",
+        "ncap dry warned", "ncap dry own fcw",
     ),
 }  # fmt: skip
 
@@ -774,7 +791,27 @@ def _snippets_ncap(f: dict[str, float]) -> dict[str, str]:
         "threshold (TTC ≤ 2.6 s + 0.1 s) "
         + ("avoids all of them" if hits == 0 else f"leaves {hits} cell rows hit")
     )
+    out["ncap dry own fcw"] = (
+        "an AEB without V2X whose partial braking starts at its own FCW threshold "
+        "(`--set aeb.partial_ttc_s=2.6`, the sweep's `AEB@FCW` row) avoids, "
+        + "; ".join(_own_fcw_text(f, tag) for tag in ("2023", "2026"))
+    )
     return out
+
+
+def _own_fcw_text(f: dict[str, float], tag: str) -> str:
+    """What the AEB@FCW baseline avoids in one protocol (README, "ncap dry own fcw")."""
+    parts = []
+    for grp, what in (("ccr", "CCRs/CCRm"), ("ccrb", "CCRb")):
+        k = f"ncap_dry{tag}_own_fcw_{grp}"
+        hits, n = int(f[k + "_hits"]), int(f[k + "_cells"])
+        if hits == 0:
+            parts.append(f"all {n} {what} cells")
+        else:
+            parts.append(f"{n - hits} of {n} {what} cells ({f[k + '_vut_min']:g}–"
+                         f"{f[k + '_vut_max']:g} km/h hit at {f[k + '_impact_min']:.1f}–"
+                         f"{f[k + '_impact_max']:.1f} km/h)")  # fmt: skip
+    return f"in {tag}, " + " and ".join(parts)
 
 
 def missing(text: str, snips: dict[str, str]) -> list[str]:

@@ -145,7 +145,10 @@ def sweep_figure(result, sweep: list[dict], out_dir: str | Path) -> list[Path]:
             if not pts:
                 continue
             thr, ben = [p[0] for p in pts], [p[1] for p in pts]
-            ax.plot(thr, ben, marker="o", label=s)
+            # the AEB@FCW baseline: no V2X, partial braking from its own FCW threshold
+            ax.plot(thr, ben, marker="s" if s == "AEB@FCW" else "o",
+                    label=f"{s} (no V2X: partial braking at the FCW threshold)"
+                    if s == "AEB@FCW" else s)  # fmt: skip
         onboard = [
             x["threshold"]
             for x in sweep
