@@ -252,6 +252,8 @@ _CATALOGUE_2023 = Path(__file__).resolve().parents[1] / (
         ("decel_rise_s = 1.0", 'decel_rise_s = "1s"', ["[tests.CCRb] decel_rise_s"]),
         ("headways_m = [12.0, 40.0]", "headways_m = [12.0, -40.0]",
          ["[[tests.CCRb.cells]] #1 headways_m", "-40.0", "[0, 10000] m"]),
+        ("reaction_s = 1.2", "reaction = 1.2",
+         ["[protocol.fcw_robot] reaction is not a catalogue field", "reaction_s"]),
         ("vut_speeds_kph = [50]", 'vut_speeds_kph = ["50"]',
          ["[[tests.CCRb.cells]] #1 vut_speeds_kph", "a list of numbers"]),
     ],

@@ -117,8 +117,13 @@ _NUM_TEST = {
     "decel_rise_s": (0.0, 10.0, True, "s"),
     "profile_end_kph": (0.0, 400.0, False, "km/h"),
 }
-_TEXT = ("name", "title", "source", "impact_location_term", "description", "round_to")
-_WORDS = {"graded_speed": ("vut", "relative"), "range": ("standard", "extended")}
+_TEXT = ("name", "title", "source", "impact_location_term", "description")
+#: round_to: the R152 table's rule (r152_limit), the only one implemented
+_WORDS = {
+    "graded_speed": ("vut", "relative"),
+    "range": ("standard", "extended"),
+    "round_to": ("next higher",),
+}
 _LISTS = {
     "vut_speeds_kph": (0.0, 400.0, True, "km/h"),
     "target_speeds_kph": (0.0, 400.0, False, "km/h"),
@@ -126,6 +131,30 @@ _LISTS = {
     "time_headways_s": (0.0, 100.0, False, "s"),
     "target_decels_mps2": (0.0, 15.0, True, "m/s^2"),
 }
+
+
+#: the fields each kind of table may hold (a typo would otherwise be ignored silently)
+_BLOCK_KEYS = frozenset(
+    {"function", "load", "range", "source", "target_speed_kph", *_LISTS}
+)  # fmt: skip
+_KEYS = {
+    "protocol": frozenset({"name", "title", "source", "start_ttc_s", "impact_location_term",
+                           "fcw_hmi_ttc_s", "warning_lead_s", "fcw_robot", "load"}),
+    "fcw_robot": frozenset({"reaction_s", "decel_mps2", "source"}),
+    "load": frozenset({"added_mass_kg", "source"}),
+    # a test table holds a block's fields too (the flat layout: one block, no cells)
+    "test": frozenset({"description", "target", "target_speed_kph", "graded_speed", "cells",
+                       "max_impact_kph", "max_impact_relative_up_to_kph", "round_to",
+                       "decel_rise_s", "profile_end_kph"}) | _BLOCK_KEYS,
+    "block": _BLOCK_KEYS,
+}  # fmt: skip
+
+
+def _check_keys(t: dict, where: str, kind: str) -> None:
+    unknown = sorted(set(t) - _KEYS[kind])
+    if unknown:
+        raise InputError(f"{where} {unknown[0]} is not a catalogue field: allowed "
+                         f"{', '.join(sorted(_KEYS[kind]))}")  # fmt: skip
 
 
 def _interval(lo: float, hi: float, lo_open: bool, unit: str) -> str:
@@ -139,10 +168,12 @@ def _check_number(v: Any, where: str, key: str, spec: tuple) -> None:
                          f"{_interval(lo, hi, lo_open, unit)}")  # fmt: skip
 
 
-def _check_table(t: Any, where: str, numbers: dict, vut_word: bool = False) -> None:
-    """The scalar fields of one catalogue table (``where``: its header as written)."""
+def _check_table(t: Any, where: str, numbers: dict, kind: str, vut_word: bool = False) -> None:
+    """The fields of one catalogue table (``where``: its header as written, ``kind`` its
+    entry of :data:`_KEYS`): known names, and scalars of the right type and range."""
     if not isinstance(t, dict):
         raise InputError(f"{where} is not allowed: it must be a table, got {t!r}")
+    _check_keys(t, where, kind)
     for key, v in t.items():
         if key in numbers and not (vut_word and key == "target_speed_kph" and v == "vut"):
             _check_number(v, where, key, numbers[key])
@@ -186,24 +217,25 @@ def check_catalogue(data: dict[str, Any]) -> None:
         ``[protocol.fcw_robot] reaction_s``) with its allowed range.
     """
     proto = data.get("protocol", {})
-    _check_table(proto, "[protocol]", _NUM_PROTOCOL)
+    _check_table(proto, "[protocol]", _NUM_PROTOCOL, "protocol")
     if "fcw_robot" in proto:
-        _check_table(proto["fcw_robot"], "[protocol.fcw_robot]", _NUM_ROBOT)
+        _check_table(proto["fcw_robot"], "[protocol.fcw_robot]", _NUM_ROBOT, "fcw_robot")
     loads = proto.get("load", {})
     if not isinstance(loads, dict):
         raise InputError("[protocol.load] is not allowed: it must hold [protocol.load.<name>]")
     for name, ld in loads.items():
-        _check_table(ld, f"[protocol.load.{name}]", _NUM_LOAD)
+        _check_table(ld, f"[protocol.load.{name}]", _NUM_LOAD, "load")
     for tname, t in data["tests"].items():
         where = f"[tests.{tname}]"
-        _check_table(t, where, _NUM_TEST, vut_word=True)
+        _check_table(t, where, _NUM_TEST, "test", vut_word=True)
         if "max_impact_kph" in t:
             _check_r152_table(t["max_impact_kph"], where)
         blocks = t.get("cells", [])
         if not isinstance(blocks, list):
             raise InputError(f"{where} cells is not allowed: [[tests.{tname}.cells]] blocks")
         for bi, blk in enumerate(blocks):
-            _check_table(blk, f"[[tests.{tname}.cells]] #{bi + 1}", _NUM_TEST, vut_word=True)
+            bw = f"[[tests.{tname}.cells]] #{bi + 1}"
+            _check_table(blk, bw, _NUM_TEST, "block", vut_word=True)
 
 
 def r152_limit(table: dict, speed_kph: float, load: str) -> float | None:

@@ -262,10 +262,11 @@ def run_matrix(
     )
     totals, scoring = score_rows(proto, rows)
     notes = _notes(cells, n_phases, term, scoring, aeb)
-    if any(s.driver for s in syst) and proto != "r152":
+    if any(s.driver for s in syst):
         notes.append("systems with DRIVER: a human driver brakes, which no protocol allows in "
-                     "its AEB cells (TP v4.3.1 sec. 8.4.5): their points are not a protocol "
-                     "result (protocol_result = false)")  # fmt: skip
+                     "its AEB cells (Euro NCAP TP v4.3.1 sec. 8.4.5): their "
+                     + ("verdicts" if proto == "r152" else "points")
+                     + " are not a protocol result (protocol_result = false)")  # fmt: skip
     if proto == "euroncap2023":
         notes.append(_UNASSESSED_2023)
     if proto == "r152" and any(s.warned for s in syst):
