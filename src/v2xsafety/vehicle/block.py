@@ -281,43 +281,74 @@ def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
     return ABS_OFF if off else res
 
 
+# the Bosch phase codes as floats: the phase machine selects among floats only (the
+# phase is a float state), so its lane loop has no integer selects and conversions
+_OFF = float(ABS_OFF)
+_APPLY = float(ABS_APPLY)
+_HOLD = float(ABS_HOLD)
+_RELEASE = float(ABS_RELEASE)
+_STEP = float(ABS_STEP)
+_HOLD_LOW = float(ABS_HOLD_LOW)
+_HOLD_HIGH = float(ABS_HOLD_HIGH)
+
+
 @_jit
 def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold):
     """Next phase of the Bosch control cycle (1.10b), as selects (``phase`` a float code).
 
     ``slip`` is the braking slip, ``aw`` the wheel's circumferential acceleration of the
     last step [m/s^2], ``t_ph`` the time spent in ``phase`` [s]; thresholds -a = -``a_m``,
-    +a = ``a_p``, +A = ``a_hi``, lambda_1 = ``s_l1``.
+    +a = ``a_p``, +A = ``a_hi``, lambda_1 = ``s_l1``.  Every phase's successor is computed
+    and the one of ``phase`` selected (floats only: no branch, no integer select).
     """
     high = slip > s_l1
     below = aw < -a_m
     # phase 1 (ABS_OFF), build-up
-    r_off = ABS_RELEASE if high else (ABS_HOLD if below else ABS_OFF)
+    r_off = _RELEASE if high else (_HOLD if below else _OFF)
     # phase 2 (ABS_HOLD): held on -a until lambda_1
-    r_hold = ABS_RELEASE if high else (ABS_OFF if aw >= -a_m else ABS_HOLD)
+    r_hold = _RELEASE if high else (_OFF if aw >= -a_m else _HOLD)
     # phases 3 and 8 (ABS_RELEASE)
-    r_rel = ABS_HOLD_LOW if ((aw >= -a_m) & (slip <= s_l1)) else ABS_RELEASE
+    r_rel = _HOLD_LOW if ((aw >= -a_m) & (slip <= s_l1)) else _RELEASE
     # phase 4 (ABS_HOLD_LOW)
-    r_hl = ABS_HOLD_LOW
-    r_hl = (ABS_RELEASE if high else ABS_STEP) if t_ph >= t_hold else r_hl
-    r_hl = ABS_RELEASE if below else r_hl
-    r_hl = ABS_HOLD_HIGH if aw > a_p else r_hl
-    r_hl = ABS_APPLY if aw > a_hi else r_hl
+    r_hl = _HOLD_LOW
+    r_hl = (_RELEASE if high else _STEP) if t_ph >= t_hold else r_hl
+    r_hl = _RELEASE if below else r_hl
+    r_hl = _HOLD_HIGH if aw > a_p else r_hl
+    r_hl = _APPLY if aw > a_hi else r_hl
     # phases 4 and 6 (ABS_HOLD_HIGH)
-    r_hh = ABS_APPLY if aw > a_hi else (ABS_STEP if aw <= a_p else ABS_HOLD_HIGH)
+    r_hh = _APPLY if aw > a_hi else (_STEP if aw <= a_p else _HOLD_HIGH)
     # phase 5 (ABS_APPLY)
-    r_ap = ABS_OFF if t_now >= t_req else (ABS_HOLD_HIGH if aw <= a_hi else ABS_APPLY)
+    r_ap = _OFF if t_now >= t_req else (_HOLD_HIGH if aw <= a_hi else _APPLY)
     # phase 7 (ABS_STEP)
-    r_st = ABS_RELEASE if (below | high) else (ABS_OFF if t_now >= t_req else ABS_STEP)
+    r_st = _RELEASE if (below | high) else (_OFF if t_now >= t_req else _STEP)
     res = r_st
-    res = r_ap if phase == ABS_APPLY else res
-    res = r_hh if phase == ABS_HOLD_HIGH else res
-    res = r_hl if phase == ABS_HOLD_LOW else res
-    res = r_rel if phase == ABS_RELEASE else res
-    res = r_hold if phase == ABS_HOLD else res
-    res = r_off if phase == ABS_OFF else res
+    res = r_ap if phase == _APPLY else res
+    res = r_hh if phase == _HOLD_HIGH else res
+    res = r_hl if phase == _HOLD_LOW else res
+    res = r_rel if phase == _RELEASE else res
+    res = r_hold if phase == _HOLD else res
+    res = r_off if phase == _OFF else res
     off = (not active) | (t_req <= 0.0)
-    return ABS_OFF if off else res
+    return _OFF if off else res
+
+
+@_jit
+def bosch_axle_sel(old, slip, aw, t_old, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold,
+                   step_on, period, h):  # fmt: skip
+    """(1.10b) one axle of a Bosch lane: (its next phase, the torque law of that phase
+    (ABS_OFF .. ABS_RELEASE), the phase clock after the internal step ``h`` [s]).
+
+    The phase clock ``t_old`` [s] restarts at a phase change; in the stepped re-increase
+    (phase 7) the law is ABS_APPLY for ``step_on`` of every ``period`` and ABS_HOLD
+    between; scalars in, scalars out (selects only), so the lane loop vectorizes."""
+    ph = abs_cycle_sel(old, slip, aw, t_old, t_req, t_now, active, s_l1, a_m, a_p, a_hi,
+                       t_hold)  # fmt: skip
+    t = t_old if ph == old else 0.0
+    stp = ph == _STEP
+    tph = ((_APPLY if (stp & (t < step_on)) else _HOLD) if ph >= _STEP else ph)
+    t += h
+    t = t - period if (stp & (t >= period)) else t
+    return ph, tph, t
 
 
 @_jit
@@ -377,8 +408,11 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
 @_jit
 def _lanes_substeps(pl, ws, dt, live, nl):
     """(1.11b) n = ceil(dt / h_max) internal steps of h = dt / n per lane; returns the
-    largest n of the live lanes."""
-    nmax = 0.0
+    largest n of the live lanes.
+
+    Two loops: the fields (a vector loop), then the maximum over the live lanes (a
+    float maximum is a reduction LLVM does not vectorize without fastmath, and in the
+    first loop it would keep the divisions scalar)."""
     for j in range(nl):
         h_max = pl[P_H_MAX * BS + j]
         nf = np.ceil(dt / h_max)
@@ -390,6 +424,9 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         ws[W_INV_H * BS + j] = 1.0 / h
         ws[W_LAG_P * BS + j] = h * pl[P_INV_TAU_P * BS + j]
         ws[W_LAG_D * BS + j] = 0.0
+    nmax = 0.0
+    for j in range(nl):
+        nf = ws[W_NF * BS + j]
         nmax = nf if (live[j] & (nf > nmax)) else nmax
     return nmax
 
@@ -544,44 +581,49 @@ def _lanes_control(st, pl, ws, a_req, nl):
         ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
 
 
-@_inline
-def _bosch_axle(st, pl, ws, j, act, s_ph, s_kap, s_aw, s_t, w_treq, s_tb, w_lb, w_ph, w_tph):
-    """(1.10b) one axle of a Bosch lane: phase, torque law, phase clock."""
-    h = ws[W_H * BS + j]
-    v = st[S_V * BS + j]
-    active = (pl[P_ABS_ON * BS + j] > 0.5) & (v > pl[P_ABS_CUTOFF * BS + j])
-    old = st[s_ph * BS + j]
-    t_old = st[s_t * BS + j]
-    ph = abs_cycle_sel(old, -st[s_kap * BS + j] * ws[w_lb * BS + j], st[s_aw * BS + j], t_old,
-                       ws[w_treq * BS + j], st[s_tb * BS + j], active, pl[P_SLIP_L1 * BS + j],
-                       pl[P_AW_MINUS * BS + j], pl[P_AW_PLUS * BS + j],
-                       pl[P_AW_PLUS_HI * BS + j], pl[P_HOLD_LOW * BS + j])  # fmt: skip
-    t = t_old if ph == old else 0.0
-    stp = ph == ABS_STEP
-    tph = ph
-    tph = (
-        (ABS_APPLY if (stp & (t < pl[P_STEP_ON * BS + j])) else ABS_HOLD) if ph >= ABS_STEP else tph
-    )
-    t += h
-    period = pl[P_STEP_PERIOD * BS + j]
-    t = t - period if (stp & (t >= period)) else t
-    bosch = not (pl[P_ABS_BOSCH * BS + j] < 0.5)
-    ws[w_ph * BS + j] = ph if bosch else ws[w_ph * BS + j]
-    ws[w_tph * BS + j] = tph if bosch else ws[w_tph * BS + j]
-    st[s_t * BS + j] = t if (bosch & act) else t_old
-
-
 @_jit
 def _lanes_bosch(st, pl, ws, live, sub, nl):
-    """(1.10b) the Bosch control cycle of the lanes that use it."""
+    """(1.10b) the Bosch control cycle of the lanes that use it (the others' fields are
+    kept: every lane computes, the Bosch lanes' results are selected)."""
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
-        _bosch_axle(st, pl, ws, j, act, S_ABS_F, S_KAPPA_F, S_AW_F, S_ABS_T_F, W_TREQ_F, S_TB_F,
-                    W_LB_F, W_PH_F, W_TPH_F)  # fmt: skip
-        _bosch_axle(st, pl, ws, j, act, S_ABS_R, S_KAPPA_R, S_AW_R, S_ABS_T_R, W_TREQ_R, S_TB_R,
-                    W_LB_R, W_PH_R, W_TPH_R)  # fmt: skip
         bosch = not (pl[P_ABS_BOSCH * BS + j] < 0.5)
-        ws[W_REAPPLY * BS + j] = pl[P_STEP_RATE * BS + j] if bosch else ws[W_REAPPLY * BS + j]
+        h = ws[W_H * BS + j]
+        v = st[S_V * BS + j]
+        active = (pl[P_ABS_ON * BS + j] > 0.5) & (v > pl[P_ABS_CUTOFF * BS + j])
+        s_l1 = pl[P_SLIP_L1 * BS + j]
+        a_m = pl[P_AW_MINUS * BS + j]
+        a_p = pl[P_AW_PLUS * BS + j]
+        a_hi = pl[P_AW_PLUS_HI * BS + j]
+        t_hold = pl[P_HOLD_LOW * BS + j]
+        step_on = pl[P_STEP_ON * BS + j]
+        period = pl[P_STEP_PERIOD * BS + j]
+        # front axle
+        tf0 = st[S_ABS_T_F * BS + j]
+        ph_f, tph_f, t_f = bosch_axle_sel(
+            st[S_ABS_F * BS + j], -st[S_KAPPA_F * BS + j] * ws[W_LB_F * BS + j],
+            st[S_AW_F * BS + j], tf0, ws[W_TREQ_F * BS + j], st[S_TB_F * BS + j], active, s_l1,
+            a_m, a_p, a_hi, t_hold, step_on, period, h)  # fmt: skip
+        # rear axle
+        tr0 = st[S_ABS_T_R * BS + j]
+        ph_r, tph_r, t_r = bosch_axle_sel(
+            st[S_ABS_R * BS + j], -st[S_KAPPA_R * BS + j] * ws[W_LB_R * BS + j],
+            st[S_AW_R * BS + j], tr0, ws[W_TREQ_R * BS + j], st[S_TB_R * BS + j], active, s_l1,
+            a_m, a_p, a_hi, t_hold, step_on, period, h)  # fmt: skip
+        # the non-Bosch lanes keep the slip cycle's phases (_lanes_control) and clocks
+        ph_f0 = ws[W_PH_F * BS + j]
+        tph_f0 = ws[W_TPH_F * BS + j]
+        ph_r0 = ws[W_PH_R * BS + j]
+        tph_r0 = ws[W_TPH_R * BS + j]
+        reapply0 = ws[W_REAPPLY * BS + j]
+        step_rate = pl[P_STEP_RATE * BS + j]
+        ws[W_PH_F * BS + j] = ph_f if bosch else ph_f0
+        ws[W_TPH_F * BS + j] = tph_f if bosch else tph_f0
+        ws[W_PH_R * BS + j] = ph_r if bosch else ph_r0
+        ws[W_TPH_R * BS + j] = tph_r if bosch else tph_r0
+        st[S_ABS_T_F * BS + j] = t_f if (bosch & act) else tf0
+        st[S_ABS_T_R * BS + j] = t_r if (bosch & act) else tr0
+        ws[W_REAPPLY * BS + j] = step_rate if bosch else reapply0
 
 
 @_inline
