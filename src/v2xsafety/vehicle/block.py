@@ -19,6 +19,11 @@ lane's branch does not serialise the block and LLVM vectorizes the lane loops; t
 features with transcendental functions (the load dependence (1.6b), PAC2002 (1.6c), the
 Magic Formula beyond the table) and the Bosch cycle (1.10b) run only when some lane of the
 block uses them.
+
+This module holds the block's layout and its lane loops (loads and stores of the fields,
+per lane); the physics of one lane is in scalar functions of :mod:`.lane` (ABS cycles,
+controller, hydraulics, drive torque, the implicit step) and :mod:`.tyre` (the table
+argument, the load factors, mu of an axle), which LLVM inlines into the loops.
 """
 
 from __future__ import annotations
@@ -28,20 +33,23 @@ import math
 import numba as nb
 import numpy as np
 
+from v2xsafety.vehicle.lane import (  # noqa: F401  (re-exported)
+    abs_cycle_sel,
+    abs_phase_sel,
+    advance,
+    axle_loads,
+    bosch_axle_sel,
+    bounded_step,
+    brake_torque_sel,
+    cap,
+    controller,
+    drive_torque,
+    hydraulics,
+    jacobian,
+    rosenbrock,
+    slips,
+)
 from v2xsafety.vehicle.layout import (
-    _JAC_EPS,
-    _KAPPA_EPS,
-    _OMEGA_EPS,
-    _SCALE_MIN,
-    ABS_APPLY,
-    ABS_HOLD,
-    ABS_HOLD_HIGH,
-    ABS_HOLD_LOW,
-    ABS_OFF,
-    ABS_RELEASE,
-    ABS_STEP,
-    CAP_TOL,
-    FULL_BRAKE_MPS2,
     L_EXACT_D,
     L_EXACT_P,
     L_MU1,
@@ -133,10 +141,9 @@ from v2xsafety.vehicle.layout import (
     S_TD,
     S_V,
     S_X,
-    TC_CUT,
     G,
 )
-from v2xsafety.vehicle.tyre import hermite, magic_formula, pac_mu
+from v2xsafety.vehicle.tyre import axle_mu, magic_formula, pac_mu, scales, table_arg
 
 BS = 32  #: lanes per block (a compile-time constant: fixed distances between fields)
 
@@ -262,148 +269,6 @@ def block_flags(pl, live, nl):
     return ld, bo, ex
 
 
-# ------------------------------------------------------------------ the phase machines
-@_jit
-def abs_phase_sel(phase, slip, aw, t_req, t_now, active, s_rel, s_re, a_end):
-    """Next phase of the slip cycle (1.10), as selects (``phase`` a float code).
-
-    The same decisions as the branches of the row step: ``aw`` is the wheel's
-    circumferential acceleration of the last step [m/s^2]; a wheel re-accelerating faster
-    than ``a_end`` ends a release (hold) even above ``s_rel``.
-    """
-    res = phase
-    res = ABS_OFF if ((phase == ABS_APPLY) & (t_now >= t_req)) else res
-    res = ABS_APPLY if ((phase == ABS_HOLD) & (slip < s_re)) else res
-    res = ABS_HOLD if phase == ABS_RELEASE else res
-    rec = (aw > a_end) & ((phase == ABS_RELEASE) | (phase == ABS_HOLD))
-    res = (ABS_HOLD if rec else ABS_RELEASE) if slip > s_rel else res
-    off = (not active) | (t_req <= 0.0)
-    return ABS_OFF if off else res
-
-
-# the Bosch phase codes as floats: the phase machine selects among floats only (the
-# phase is a float state), so its lane loop has no integer selects and conversions
-_OFF = float(ABS_OFF)
-_APPLY = float(ABS_APPLY)
-_HOLD = float(ABS_HOLD)
-_RELEASE = float(ABS_RELEASE)
-_STEP = float(ABS_STEP)
-_HOLD_LOW = float(ABS_HOLD_LOW)
-_HOLD_HIGH = float(ABS_HOLD_HIGH)
-
-
-@_jit
-def abs_cycle_sel(phase, slip, aw, t_ph, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold):
-    """Next phase of the Bosch control cycle (1.10b), as selects (``phase`` a float code).
-
-    ``slip`` is the braking slip, ``aw`` the wheel's circumferential acceleration of the
-    last step [m/s^2], ``t_ph`` the time spent in ``phase`` [s]; thresholds -a = -``a_m``,
-    +a = ``a_p``, +A = ``a_hi``, lambda_1 = ``s_l1``.  Every phase's successor is computed
-    and the one of ``phase`` selected (floats only: no branch, no integer select).
-    """
-    high = slip > s_l1
-    below = aw < -a_m
-    # phase 1 (ABS_OFF), build-up
-    r_off = _RELEASE if high else (_HOLD if below else _OFF)
-    # phase 2 (ABS_HOLD): held on -a until lambda_1
-    r_hold = _RELEASE if high else (_OFF if aw >= -a_m else _HOLD)
-    # phases 3 and 8 (ABS_RELEASE)
-    r_rel = _HOLD_LOW if ((aw >= -a_m) & (slip <= s_l1)) else _RELEASE
-    # phase 4 (ABS_HOLD_LOW)
-    r_hl = _HOLD_LOW
-    r_hl = (_RELEASE if high else _STEP) if t_ph >= t_hold else r_hl
-    r_hl = _RELEASE if below else r_hl
-    r_hl = _HOLD_HIGH if aw > a_p else r_hl
-    r_hl = _APPLY if aw > a_hi else r_hl
-    # phases 4 and 6 (ABS_HOLD_HIGH)
-    r_hh = _APPLY if aw > a_hi else (_STEP if aw <= a_p else _HOLD_HIGH)
-    # phase 5 (ABS_APPLY)
-    r_ap = _OFF if t_now >= t_req else (_HOLD_HIGH if aw <= a_hi else _APPLY)
-    # phase 7 (ABS_STEP)
-    r_st = _RELEASE if (below | high) else (_OFF if t_now >= t_req else _STEP)
-    res = r_st
-    res = r_ap if phase == _APPLY else res
-    res = r_hh if phase == _HOLD_HIGH else res
-    res = r_hl if phase == _HOLD_LOW else res
-    res = r_rel if phase == _RELEASE else res
-    res = r_hold if phase == _HOLD else res
-    res = r_off if phase == _OFF else res
-    off = (not active) | (t_req <= 0.0)
-    return _OFF if off else res
-
-
-@_jit
-def bosch_axle_sel(old, slip, aw, t_old, t_req, t_now, active, s_l1, a_m, a_p, a_hi, t_hold,
-                   step_on, period, h):  # fmt: skip
-    """(1.10b) one axle of a Bosch lane: (its next phase, the torque law of that phase
-    (ABS_OFF .. ABS_RELEASE), the phase clock after the internal step ``h`` [s]).
-
-    The phase clock ``t_old`` [s] restarts at a phase change; in the stepped re-increase
-    (phase 7) the law is ABS_APPLY for ``step_on`` of every ``period`` and ABS_HOLD
-    between; scalars in, scalars out (selects only), so the lane loop vectorizes."""
-    ph = abs_cycle_sel(old, slip, aw, t_old, t_req, t_now, active, s_l1, a_m, a_p, a_hi,
-                       t_hold)  # fmt: skip
-    t = t_old if ph == old else 0.0
-    stp = ph == _STEP
-    tph = ((_APPLY if (stp & (t < step_on)) else _HOLD) if ph >= _STEP else ph)
-    t += h
-    t = t - period if (stp & (t >= period)) else t
-    return ph, tph, t
-
-
-@_jit
-def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt):
-    """Brake torque after one step of the hydraulics (1.9) under the torque law ``phase``
-    (ABS_OFF: the lag, ABS_APPLY, ABS_HOLD, ABS_RELEASE), as selects."""
-    dtq = (t_req - t_now) * lag
-    lim = rate * dt
-    dtq = lim if dtq > lim else (-lim if dtq < -lim else dtq)
-    t_off = t_now + dtq
-    t_ap = t_now + reapply * dt
-    t_ap = (t_req if t_req > t_now else t_now) if t_ap > t_req else t_ap
-    t_ho = t_now if t_now < t_req else t_req
-    t_re = t_now - release * dt
-    t_new = t_re
-    t_new = t_ho if phase == ABS_HOLD else t_new
-    t_new = t_ap if phase == ABS_APPLY else t_new
-    t_new = t_off if phase == ABS_OFF else t_new
-    return 0.0 if t_new < 0.0 else (t_max if t_new > t_max else t_new)
-
-
-@_jit
-def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, fx_r,
-               f_res, df_res, q_f, q_r):  # fmt: skip
-    """The closed-form linearly implicit step (1.11) of (omega_f, omega_r, v).
-
-    ``q_k = F_z,k max(d mu / d kappa, 0) / m_k^2`` carries the tyre-force Jacobian.
-    Returns (dv, d omega_f, d omega_r).
-    """
-    f_wf = (td - tb_f - r_e * fx_f) * inv_jf
-    f_wr = (-tb_r - r_e * fx_r) * inv_jr
-    f_v = (fx_f + fx_r - f_res) * inv_m
-    rwf = r_e * wf
-    rwr = r_e * wr
-    a_f = r_e * r_e * v * q_f * inv_jf
-    b_f = r_e * rwf * q_f * inv_jf
-    c_f = r_e * v * q_f * inv_m
-    a_r = r_e * r_e * v * q_r * inv_jr
-    b_r = r_e * rwr * q_r * inv_jr
-    c_r = r_e * v * q_r * inv_m
-    dd = (rwf * q_f + rwr * q_r + df_res) * inv_m
-    p_f = 1.0 + dt * a_f
-    p_r = 1.0 + dt * a_r
-    inv_p = 1.0 / (p_f * p_r)
-    ip_f = p_r * inv_p
-    ip_r = p_f * inv_p
-    dt2 = dt * dt
-    num = dt * f_v + dt2 * (c_f * f_wf * ip_f + c_r * f_wr * ip_r)
-    den = 1.0 + dt * dd - dt2 * (c_f * b_f * ip_f + c_r * b_r * ip_r)
-    dv = num / den
-    dwf = (dt * f_wf + dt * b_f * dv) * ip_f
-    dwr = (dt * f_wr + dt * b_r * dv) * ip_r
-    return dv, dwf, dwr
-
-
 # ------------------------------------------------------------------------ lane loops
 @_jit
 def _lanes_substeps(pl, ws, dt, live, nl):
@@ -448,50 +313,31 @@ def _lanes_exact_lags(pl, ws, nl):
 
 @_jit
 def _lanes_loads(st, pl, ws, live, sub, nl):
-    """(1.3) quasi-static or (1.3b) pitch-mode axle loads; one semi-implicit Euler step of
-    the pitch mode; load factors 1 (:func:`_lanes_load_scales` sets them when needed)."""
+    """(1.3) quasi-static or (1.3b) pitch-mode axle loads (:func:`.lane.axle_loads`); load
+    factors 1 (:func:`_lanes_load_scales` sets them when needed)."""
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
-        h = ws[W_H * BS + j]
-        mg = pl[P_MASS * BS + j] * G
-        a_last = st[S_A * BS + j]
         th = st[S_PITCH * BS + j]
         om = st[S_PITCH_RATE * BS + j]
-        k_p = pl[P_K_PITCH * BS + j]
-        c_p = pl[P_C_PITCH * BS + j]
-        inv_iy = pl[P_INV_IY * BS + j]
-        fz0 = pl[P_FZ0_F * BS + j]
         pitch = pl[P_PITCH_ON * BS + j] > 0.5
-        fz_p = fz0 - pl[P_AD_MH_L * BS + j] * a_last + (k_p * th + c_p * om) * pl[P_INV_L * BS + j]
-        om_n = (om - h * inv_iy * (pl[P_MH_PITCH * BS + j] * a_last + k_p * th)) / (
-            1.0 + h * inv_iy * c_p
-        )
-        fz_q = fz0 - pl[P_MH_L * BS + j] * a_last
-        fz_f = fz_p if pitch else fz_q
-        fz_f = 0.0 if fz_f < 0.0 else (mg if fz_f > mg else fz_f)
-        fz_r = mg - fz_f
+        fz_f, fz_r, th_n, om_n = axle_loads(
+            st[S_A * BS + j], th, om, ws[W_H * BS + j], pl[P_MASS * BS + j] * G,
+            pl[P_FZ0_F * BS + j], pl[P_AD_MH_L * BS + j], pl[P_MH_L * BS + j],
+            pl[P_MH_PITCH * BS + j], pl[P_K_PITCH * BS + j], pl[P_C_PITCH * BS + j],
+            pl[P_INV_IY * BS + j], pl[P_INV_L * BS + j], pitch)  # fmt: skip
+        fz_f0 = st[S_FZ_F * BS + j]
+        fz_r0 = st[S_FZ_R * BS + j]
         ap = act & pitch
-        st[S_PITCH * BS + j] = th + h * om_n if ap else th
+        st[S_PITCH * BS + j] = th_n if ap else th
         st[S_PITCH_RATE * BS + j] = om_n if ap else om
-        st[S_FZ_F * BS + j] = fz_f if act else st[S_FZ_F * BS + j]
-        st[S_FZ_R * BS + j] = fz_r if act else st[S_FZ_R * BS + j]
+        st[S_FZ_F * BS + j] = fz_f if act else fz_f0
+        st[S_FZ_R * BS + j] = fz_r if act else fz_r0
         ws[W_LD_F * BS + j] = 1.0
         ws[W_LB_F * BS + j] = 1.0
         ws[W_LD_R * BS + j] = 1.0
         ws[W_LB_R * BS + j] = 1.0
         ws[W_KP_F * BS + j] = pl[P_KAPPA_PEAK * BS + j]
         ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
-
-
-@_jit
-def _scales(fz, fz0, p_dx2, p_kx2r, p_kx3):
-    """Load factors (lambda_D, lambda_B) of (1.6b) at load ``fz`` [N]."""
-    dfz = (fz - fz0) / fz0
-    lam_d = 1.0 + p_dx2 * dfz
-    lam_d = _SCALE_MIN if lam_d < _SCALE_MIN else lam_d
-    lam_b = (1.0 + p_kx2r * dfz) * math.exp(p_kx3 * dfz) / lam_d
-    lam_b = _SCALE_MIN if lam_b < _SCALE_MIN else lam_b
-    return lam_d, lam_b
 
 
 @_jit
@@ -503,8 +349,8 @@ def _lanes_load_scales(st, pl, ws, nl):
         p_dx2 = pl[P_PDX2 * BS + j]
         p_kx2r = pl[P_PKX2R * BS + j]
         p_kx3 = pl[P_PKX3 * BS + j]
-        ld_f, lb_f = _scales(st[S_FZ_F * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
-        ld_r, lb_r = _scales(st[S_FZ_R * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
+        ld_f, lb_f = scales(st[S_FZ_F * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
+        ld_r, lb_r = scales(st[S_FZ_R * BS + j], fz0, p_dx2, p_kx2r, p_kx3)
         ws[W_LD_F * BS + j] = ld_f if dep else 1.0
         ws[W_LB_F * BS + j] = lb_f if dep else 1.0
         ws[W_LD_R * BS + j] = ld_r if dep else 1.0
@@ -516,47 +362,17 @@ def _lanes_load_scales(st, pl, ws, nl):
 
 @_jit
 def _lanes_control(st, pl, ws, a_req, nl):
-    """(1.4) road load, (1.8) low-level controller, (1.9b) EBD; the slip cycle (1.10)."""
+    """(1.4) road load, (1.8) low-level controller, (1.9b) EBD (:func:`.lane.controller`);
+    the slip cycle (1.10) (:func:`.lane.abs_phase_sel`)."""
     for j in range(nl):
         mg = pl[P_MASS * BS + j] * G
-        r_e = pl[P_RE * BS + j]
         v = st[S_V * BS + j]
-        drag = pl[P_DRAG * BS + j]
-        moving = v > 0.0
-        f_res = drag * v * v + pl[P_ROLL * BS + j] * mg if moving else 0.0
-        df_res = 2.0 * drag * v if moving else 0.0
-        tmax_f = pl[P_TB_MAX_F * BS + j]
-        tmax_r = pl[P_TB_MAX_R * BS + j]
-        a = a_req[j]
-        full = a <= FULL_BRAKE_MPS2
-        f_need = pl[P_MEFF * BS + j] * a + f_res
-        share = pl[P_SHARE_F * BS + j]
-        bf = -f_need * share * r_e
-        br = -f_need * (1.0 - share) * r_e
-        bf = tmax_f if bf > tmax_f else bf
-        br = tmax_r if br > tmax_r else br
-        tdc = f_need * r_e
-        td_max = pl[P_TD_MAX * BS + j]
-        tdc = td_max if tdc > td_max else tdc
-        brk = f_need < 0.0
-        treq_f = tmax_f if full else (bf if brk else 0.0)
-        treq_r = tmax_r if full else (br if brk else 0.0)
-        td_cmd = 0.0 if (full | brk) else tdc
-        # (1.9b) EBD: the rear request capped, the withheld torque to the front axle
-        ebd = pl[P_EBD_ON * BS + j] > 0.5
-        t_ebd = (
-            pl[P_EBD_KEEP * BS + j]
-            * r_e
-            * pl[P_MF_D * BS + j]
-            * ws[W_LD_R * BS + j]
-            * st[S_FZ_R * BS + j]
-        )
-        t_ebd = t_ebd if ebd else 0.0
-        cut = ebd & (treq_r > t_ebd)
-        tf2 = treq_f + (treq_r - t_ebd)
-        tf2 = tmax_f if tf2 > tmax_f else tf2
-        treq_f = tf2 if (cut & (a > FULL_BRAKE_MPS2)) else treq_f
-        treq_r = t_ebd if cut else treq_r
+        treq_f, treq_r, td_cmd, t_ebd, f_res, df_res = controller(
+            a_req[j], v, mg, pl[P_RE * BS + j], pl[P_DRAG * BS + j], pl[P_ROLL * BS + j],
+            pl[P_MEFF * BS + j], pl[P_SHARE_F * BS + j], pl[P_TB_MAX_F * BS + j],
+            pl[P_TB_MAX_R * BS + j], pl[P_TD_MAX * BS + j], pl[P_EBD_ON * BS + j] > 0.5,
+            pl[P_EBD_KEEP * BS + j], pl[P_MF_D * BS + j], ws[W_LD_R * BS + j],
+            st[S_FZ_R * BS + j])  # fmt: skip
         ws[W_TREQ_F * BS + j] = treq_f
         ws[W_TREQ_R * BS + j] = treq_r
         ws[W_TD_CMD * BS + j] = td_cmd
@@ -582,9 +398,32 @@ def _lanes_control(st, pl, ws, a_req, nl):
 
 
 @_jit
+def _lanes_index(st, pl, ws, nl):
+    """Table arguments (:func:`.tyre.table_arg`) of every lane (vectorized); returns the
+    number of axles that need the formula (1.6) or PAC2002 (1.6c) instead of the table."""
+    n_special = 0
+    for j in range(nl):
+        pac = pl[P_PAC * BS + j] > 0.5
+        t, jf, x, mode_f = table_arg(st[S_KAPPA_F * BS + j], ws[W_LD_F * BS + j],
+                                     ws[W_LB_F * BS + j], pac)  # fmt: skip
+        ws[(W_G0 + G_T) * BS + j] = t
+        ws[(W_G0 + G_J) * BS + j] = jf
+        ws[(W_G0 + G_X) * BS + j] = x
+        ws[(W_G0 + G_MODE) * BS + j] = mode_f
+        t, jf, x, mode_r = table_arg(st[S_KAPPA_R * BS + j], ws[W_LD_R * BS + j],
+                                     ws[W_LB_R * BS + j], pac)  # fmt: skip
+        ws[(W_G0 + NG + G_T) * BS + j] = t
+        ws[(W_G0 + NG + G_J) * BS + j] = jf
+        ws[(W_G0 + NG + G_X) * BS + j] = x
+        ws[(W_G0 + NG + G_MODE) * BS + j] = mode_r
+        n_special += (1 if mode_f > 0.5 else 0) + (1 if mode_r > 0.5 else 0)
+    return n_special
+
+
+@_jit
 def _lanes_bosch(st, pl, ws, live, sub, nl):
-    """(1.10b) the Bosch control cycle of the lanes that use it (the others' fields are
-    kept: every lane computes, the Bosch lanes' results are selected)."""
+    """(1.10b) the Bosch control cycle (:func:`.lane.bosch_axle_sel`) of the lanes that use
+    it (every lane computes, the Bosch lanes' results are selected: a vector loop)."""
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
         bosch = not (pl[P_ABS_BOSCH * BS + j] < 0.5)
@@ -610,55 +449,20 @@ def _lanes_bosch(st, pl, ws, live, sub, nl):
             st[S_ABS_R * BS + j], -st[S_KAPPA_R * BS + j] * ws[W_LB_R * BS + j],
             st[S_AW_R * BS + j], tr0, ws[W_TREQ_R * BS + j], st[S_TB_R * BS + j], active, s_l1,
             a_m, a_p, a_hi, t_hold, step_on, period, h)  # fmt: skip
-        # the non-Bosch lanes keep the slip cycle's phases (_lanes_control) and clocks
+        # the other lanes keep the slip cycle's phases (_lanes_control) and clocks
         ph_f0 = ws[W_PH_F * BS + j]
         tph_f0 = ws[W_TPH_F * BS + j]
         ph_r0 = ws[W_PH_R * BS + j]
         tph_r0 = ws[W_TPH_R * BS + j]
-        reapply0 = ws[W_REAPPLY * BS + j]
-        step_rate = pl[P_STEP_RATE * BS + j]
         ws[W_PH_F * BS + j] = ph_f if bosch else ph_f0
         ws[W_TPH_F * BS + j] = tph_f if bosch else tph_f0
         ws[W_PH_R * BS + j] = ph_r if bosch else ph_r0
         ws[W_TPH_R * BS + j] = tph_r if bosch else tph_r0
         st[S_ABS_T_F * BS + j] = t_f if (bosch & act) else tf0
         st[S_ABS_T_R * BS + j] = t_r if (bosch & act) else tr0
+        reapply0 = ws[W_REAPPLY * BS + j]
+        step_rate = pl[P_STEP_RATE * BS + j]
         ws[W_REAPPLY * BS + j] = step_rate if bosch else reapply0
-
-
-@_inline
-def _index_axle(st, pl, ws, j, s_kap, w_ld, w_lb, g0):
-    """The table argument (1.6a) of one axle of lane ``j``, its interval and position, and
-    which curve the axle uses; returns True where the table is not used."""
-    kappa = st[s_kap * BS + j]
-    lam_d = ws[w_ld * BS + j]
-    lam_b = ws[w_lb * BS + j]
-    one = (lam_d == 1.0) & (lam_b == 1.0)
-    pac = pl[P_PAC * BS + j] > 0.5
-    x = kappa if one else lam_b * kappa
-    s = x if x >= 0.0 else -x
-    u = s * N_TAB
-    # int(u) below N_TAB, N_TAB - 1 above (and for nan: in bounds, never used)
-    jj = np.int64(u if u < N_TAB - 1.0 else N_TAB - 1.0)
-    ws[(g0 + G_T) * BS + j] = u - jj
-    ws[(g0 + G_J) * BS + j] = jj
-    ws[(g0 + G_X) * BS + j] = x
-    inside = (-1.0 <= x) & (x <= 1.0)
-    mode = 2.0 if pac else (0.0 if (one | inside) else 1.0)
-    ws[(g0 + G_MODE) * BS + j] = mode
-    return mode > 0.5
-
-
-@_jit
-def _lanes_index(st, pl, ws, nl):
-    """Table arguments of every lane (vectorized); returns the number of axles that need
-    the formula (1.6) or PAC2002 (1.6c) instead of the table."""
-    n_special = 0
-    for j in range(nl):
-        f = _index_axle(st, pl, ws, j, S_KAPPA_F, W_LD_F, W_LB_F, W_G0)
-        r = _index_axle(st, pl, ws, j, S_KAPPA_R, W_LD_R, W_LB_R, W_G0 + NG)
-        n_special += (1 if f else 0) + (1 if r else 0)
-    return n_special
 
 
 @_jit
@@ -667,7 +471,7 @@ def _gather(ws, vp, krow, live, sub, nl):
     in a loop that stores stops LLVM's vectorizer).
 
     Branch-free over all ``nl`` lanes: every lane's row ``krow[j]`` is a valid row (the
-    block was filled from it, :func:`lane_params`) and :func:`_lanes_index` keeps every
+    block was filled from it, :func:`lane_params`) and :func:`.tyre.table_arg` keeps every
     interval in the table, so the inactive lanes read in bounds (their fields are not
     used); unsigned indices spare numba's negative-index wrap-around."""
     hh = 1.0 / N_TAB
@@ -704,22 +508,11 @@ def _gather_special(st, ws, vp, krow, live, sub, nl):
             ws[(g0 + G_DMU) * BS + j] = dmu
 
 
-@_jit
-def _tyre(x, t, y0, m0, y1, m1, mode, mu_s, dmu_s, lam_d, lam_b):
-    """mu, d mu / d kappa of one axle from its gathered fields (:func:`_index_axle`,
-    :func:`_gather`, :func:`_gather_special`): the table (1.6a) times the load factors
-    (1.6b), the formula (1.6) beyond it (mode 1), or PAC2002 (1.6c) (mode 2)."""
-    mu, dmu = hermite(x, t, y0, m0, y1, m1)
-    mu = mu_s if mode > 0.5 else mu
-    dmu = dmu_s if mode > 0.5 else dmu
-    pac = mode > 1.5
-    return (mu if pac else lam_d * mu), (dmu if pac else lam_d * lam_b * dmu)
-
-
 @_inline
 def _lanes_step(st, pl, ws, live, sub, nl, full):
     """(1.9) hydraulics, drive torque (1.8)-(1.8d), (1.12) hold, tyre forces (1.6) and the
-    bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c).
+    bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c), per lane the
+    pieces of :mod:`.lane`.
 
     Inlined twice with a constant ``full``.  ``full=False``, the common path: the branches
     that are rare in a stop (the power limit (1.8b), the second pass of (1.11a), the guard
@@ -735,173 +528,84 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
         act = (act & (ws[W_RARE * BS + j] > 0.5)) if full else act
         dt = ws[W_H * BS + j]
         r_e = pl[P_RE * BS + j]
-        inv_m = pl[P_INV_M * BS + j]
-        inv_jf = pl[P_INV_JF * BS + j]
-        inv_jr = pl[P_INV_JR * BS + j]
         v = st[S_V * BS + j]
         wf = st[S_OMEGA_F * BS + j]
         wr = st[S_OMEGA_R * BS + j]
-        x0 = st[S_X * BS + j]
-        kf = st[S_KAPPA_F * BS + j]
-        kr = st[S_KAPPA_R * BS + j]
         fz_f = st[S_FZ_F * BS + j]
         fz_r = st[S_FZ_R * BS + j]
         ld_f = ws[W_LD_F * BS + j]
-        lb_f = ws[W_LB_F * BS + j]
         ld_r = ws[W_LD_R * BS + j]
-        lb_r = ws[W_LB_R * BS + j]
+        lb_f = ws[W_LB_F * BS + j]
         tb_f0 = st[S_TB_F * BS + j]
         tb_r0 = st[S_TB_R * BS + j]
         td0 = st[S_TD * BS + j]
         f_res = ws[W_F_RES * BS + j]
-        df_res = ws[W_DF_RES * BS + j]
-        treq_f = ws[W_TREQ_F * BS + j]
-        treq_r = ws[W_TREQ_R * BS + j]
-        t_ebd = ws[W_T_EBD * BS + j]
-        # (1.9) hydraulics under the ABS's torque law (the lag's share per step: explicit
-        # h / tau_p, or exactly 1 - exp(-h / tau_p) for a fast lag, (1.11b))
-        lag = ws[W_LAG_P * BS + j]
-        rate = pl[P_TB_RATE * BS + j]
-        release = pl[P_ABS_REL_RATE * BS + j]
-        reapply = ws[W_REAPPLY * BS + j]
-        tb_f = brake_torque_sel(ws[W_TPH_F * BS + j], tb_f0, treq_f, pl[P_TB_MAX_F * BS + j], lag,
-                                rate, reapply, release, dt)  # fmt: skip
-        tb_r = brake_torque_sel(ws[W_TPH_R * BS + j], tb_r0, treq_r, pl[P_TB_MAX_R * BS + j], lag,
-                                rate, reapply, release, dt)  # fmt: skip
-        # (1.9b) a falling EBD cap is followed at the release rate
-        lo = tb_r0 - release * dt
-        capped = t_ebd if t_ebd > lo else lo
-        tb_r = capped if ((pl[P_EBD_ON * BS + j] > 0.5) & (tb_r > t_ebd)) else tb_r
-        # (1.8) drive torque through the powertrain lag, its ceilings (1.8b)-(1.8d)
-        e_d = ws[W_TD_CMD * BS + j] - td0
-        exact_d = pl[L_EXACT_D * BS + j] >= 0.5
-        td = td0 + (e_d * ws[W_LAG_D * BS + j] if exact_d else e_d * dt * pl[P_INV_TAU_D * BS + j])
-        td = 0.0 if td < 0.0 else td
-        td_cap = (pl[P_MEFF * BS + j] * pl[P_ACCEL_CAP * BS + j] + f_res) * r_e
-        td = td_cap if td > td_cap else td
-        p_max = pl[P_POWER * BS + j]
-        pw = (wf > _OMEGA_EPS) & (td * wf > p_max)
-        td = (p_max / wf if full else td) if pw else td
-        past = kf * lb_f > pl[P_KAPPA_PEAK * BS + j]
-        td_tc = (
-            TC_CUT * r_e * fz_f * pl[L_MU1 * BS + j] * ld_f
-            if past
-            else r_e * fz_f * pl[P_MF_D * BS + j] * ld_f
-        )
-        tc = (td > 0.0) & (pl[P_TC_ON * BS + j] > 0.5) & (td > td_tc)
-        td = (td_tc if td_tc > 0.0 else 0.0) if tc else td
-        td = 0.0 if ((td > 0.0) & (r_e * wf > pl[P_WHEEL_V_MAX * BS + j])) else td
-
+        d_peak = pl[P_MF_D * BS + j]
+        tb_f, tb_r = hydraulics(
+            ws[W_TPH_F * BS + j], ws[W_TPH_R * BS + j], tb_f0, tb_r0, ws[W_TREQ_F * BS + j],
+            ws[W_TREQ_R * BS + j], pl[P_TB_MAX_F * BS + j], pl[P_TB_MAX_R * BS + j],
+            ws[W_LAG_P * BS + j], pl[P_TB_RATE * BS + j], ws[W_REAPPLY * BS + j],
+            pl[P_ABS_REL_RATE * BS + j], dt, pl[P_EBD_ON * BS + j] > 0.5,
+            ws[W_T_EBD * BS + j])  # fmt: skip
+        past = st[S_KAPPA_F * BS + j] * lb_f > pl[P_KAPPA_PEAK * BS + j]
+        td, pw = drive_torque(
+            ws[W_TD_CMD * BS + j], td0, ws[W_LAG_D * BS + j], pl[L_EXACT_D * BS + j] >= 0.5, dt,
+            pl[P_INV_TAU_D * BS + j], pl[P_MEFF * BS + j], pl[P_ACCEL_CAP * BS + j], f_res,
+            r_e, pl[P_POWER * BS + j], wf, past, fz_f, pl[L_MU1 * BS + j], d_peak, ld_f,
+            pl[P_TC_ON * BS + j] > 0.5, pl[P_WHEEL_V_MAX * BS + j], full)  # fmt: skip
         # (1.12) standstill hold
         hold = (v <= 0.0) & (tb_f + tb_r >= td) & ((tb_f + tb_r) > 0.0)
-
-        # (1.5), (1.6a) tyre forces at the start of the step
+        # (1.5), (1.6a) tyre forces at the start of the step, (1.11) their Jacobian
         gf0 = W_G0 * BS + j  # the front axle's gathered fields, then the rear's
         gr0 = (W_G0 + NG) * BS + j
-        mu_f, dmu_f = _tyre(ws[gf0 + G_X * BS], ws[gf0 + G_T * BS], ws[gf0 + G_Y0 * BS],
-                            ws[gf0 + G_M0 * BS], ws[gf0 + G_Y1 * BS], ws[gf0 + G_M1 * BS],
-                            ws[gf0 + G_MODE * BS], ws[gf0 + G_MU * BS], ws[gf0 + G_DMU * BS],
-                            ld_f, lb_f)  # fmt: skip
-        mu_r, dmu_r = _tyre(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
-                            ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
-                            ws[gr0 + G_MODE * BS], ws[gr0 + G_MU * BS], ws[gr0 + G_DMU * BS],
-                            ld_r, lb_r)  # fmt: skip
+        mu_f, dmu_f = axle_mu(ws[gf0 + G_X * BS], ws[gf0 + G_T * BS], ws[gf0 + G_Y0 * BS],
+                              ws[gf0 + G_M0 * BS], ws[gf0 + G_Y1 * BS], ws[gf0 + G_M1 * BS],
+                              ws[gf0 + G_MODE * BS], ws[gf0 + G_MU * BS], ws[gf0 + G_DMU * BS],
+                              ld_f, lb_f)  # fmt: skip
+        mu_r, dmu_r = axle_mu(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
+                              ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
+                              ws[gr0 + G_MODE * BS], ws[gr0 + G_MU * BS], ws[gr0 + G_DMU * BS],
+                              ld_r, ws[W_LB_R * BS + j])  # fmt: skip
         fx_f = fz_f * mu_f
         fx_r = fz_r * mu_r
-        # (1.11) Jacobian of the stiff tyre coupling
-        g_f = fz_f * dmu_f if dmu_f > 0.0 else 0.0
-        g_r = fz_r * dmu_r if dmu_r > 0.0 else 0.0
-        rwf = r_e * wf
-        rwr = r_e * wr
-        mf = rwf if rwf > v else v
-        mr = rwr if rwr > v else v
-        mf = _JAC_EPS if mf < _JAC_EPS else mf
-        mr = _JAC_EPS if mr < _JAC_EPS else mr
-        mf2 = mf * mf
-        mr2 = mr * mr
-        inv_m2 = 1.0 / (mf2 * mr2)
-        q_f = g_f * mr2 * inv_m2
-        q_r = g_r * mf2 * inv_m2
-        # (1.11a) the linearised force bounded by the road's peak: a second pass with the
-        # saturated axle's force held at the bound
-        d_peak = pl[P_MF_D * BS + j]
-        cap_f = CAP_TOL * d_peak * ld_f * fz_f
-        cap_r = CAP_TOL * d_peak * ld_r * fz_r
-        dv, dwf, dwr = rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r,
-                                  fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
-        lin_f = fx_f + q_f * r_e * (v * dwf - wf * dv)
-        lin_r = fx_r + q_r * r_e * (v * dwr - wr * dv)
-        sat_f = (lin_f > cap_f) | (lin_f < -cap_f)
-        sat_r = (lin_r > cap_r) | (lin_r < -cap_r)
-        fx_f = (cap_f if lin_f > 0.0 else -cap_f) if sat_f else fx_f
-        q_f = 0.0 if sat_f else q_f
-        fx_r = (cap_r if lin_r > 0.0 else -cap_r) if sat_r else fx_r
-        q_r = 0.0 if sat_r else q_r
-        dv2, dwf2, dwr2 = rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r,
-                                     fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
-        sat = sat_f | sat_r
-        dv = dv2 if (sat & full) else dv
-        dwf = dwf2 if (sat & full) else dwf
-        dwr = dwr2 if (sat & full) else dwr
-
-        v_new = v + dv
-        wf_new = wf + dwf
-        wr_new = wr + dwr
-        wf_new = 0.0 if wf_new < 0.0 else wf_new
-        wr_new = 0.0 if wr_new < 0.0 else wr_new
-        stop = v_new <= 0.0
-        v_new = 0.0 if stop else v_new
-        lock = stop & (tb_f + tb_r >= td)
-        wf_new = 0.0 if lock else wf_new
-        wr_new = 0.0 if lock else wr_new
-        # (1.11c) a braked wheel cannot overtake the road by more than its peak slip
-        mov = v_new > 0.0
-        kp_f = ws[W_KP_F * BS + j]  # kappa* / lambda_B
-        kp_r = ws[W_KP_R * BS + j]
-        gf = mov & (td <= tb_f) & (rwf <= v) & (r_e * wf_new - v_new > kp_f * (r_e * wf_new))
-        gr = mov & (rwr <= v) & (r_e * wr_new - v_new > kp_r * (r_e * wr_new))
-        wf_new = (v_new / r_e if full else wf_new) if gf else wf_new
-        wr_new = (v_new / r_e if full else wr_new) if gr else wr_new
-
-        inv_dt = ws[W_INV_H * BS + j]
-        x_new = x0 + 0.5 * dt * (v + v_new)
-        a_new = (v_new - v) * inv_dt
-        awf = r_e * (wf_new - wf) * inv_dt
-        awr = r_e * (wr_new - wr) * inv_dt
-        # (1.5) with one division for both axles
-        rwf = r_e * wf_new
-        rwr = r_e * wr_new
-        mf = rwf if rwf > v_new else v_new
-        mr = rwr if rwr > v_new else v_new
-        both = (mf >= _KAPPA_EPS) & (mr >= _KAPPA_EPS)
-        inv = 1.0 / (mf * mr)
-        k_f1 = (rwf - v_new) * mr * inv
-        k_r1 = (rwr - v_new) * mf * inv
-        k_f2 = 0.0 if mf < _KAPPA_EPS else (rwf - v_new) / mf
-        k_r2 = 0.0 if mr < _KAPPA_EPS else (rwr - v_new) / mr
-        kf_new = k_f1 if both else (k_f2 if full else k_f1)
-        kr_new = k_r1 if both else (k_r2 if full else k_r1)
-
+        q_f, q_r = jacobian(fz_f, fz_r, dmu_f, dmu_r, r_e, wf, wr, v)
+        dv, dwf, dwr, fx_f, fx_r, sat = bounded_step(
+            dt, v, wf, wr, r_e, pl[P_INV_M * BS + j], pl[P_INV_JF * BS + j],
+            pl[P_INV_JR * BS + j], td, tb_f, tb_r, fx_f, fx_r, f_res, ws[W_DF_RES * BS + j],
+            q_f, q_r, cap(d_peak, ld_f, fz_f), cap(d_peak, ld_r, fz_r), full)  # fmt: skip
+        v_new, wf_new, wr_new, gf, gr = advance(
+            v, wf, wr, dv, dwf, dwr, r_e, td, tb_f, tb_r, ws[W_KP_F * BS + j],
+            ws[W_KP_R * BS + j], full)  # fmt: skip
+        kf_new, kr_new, both = slips(r_e, wf_new, wr_new, v_new, full)
         # the rare branches (a held lane needs none of them)
         rare = (not hold) & (pw | sat | gf | gr | (not both))
         ws[W_RARE * BS + j] = 1.0 if rare else 0.0
         n_rare += 1 if (act & rare) else 0
         act = act if full else (act & (not rare))
+        # the lane's new state: torques and phases where act; the motion where run, zero
+        # where held (act but not run); untouched elsewhere
         run = act & (not hold)
+        inv_dt = ws[W_INV_H * BS + j]
+        x0 = st[S_X * BS + j]
+        a0 = st[S_A * BS + j]
+        kf0 = st[S_KAPPA_F * BS + j]
+        kr0 = st[S_KAPPA_R * BS + j]
         st[S_TB_F * BS + j] = tb_f if act else tb_f0
         st[S_TB_R * BS + j] = tb_r if act else tb_r0
         st[S_TD * BS + j] = td if act else td0
         st[S_ABS_F * BS + j] = ws[W_PH_F * BS + j] if act else st[S_ABS_F * BS + j]
         st[S_ABS_R * BS + j] = ws[W_PH_R * BS + j] if act else st[S_ABS_R * BS + j]
-        st[S_X * BS + j] = x_new if run else x0
+        st[S_X * BS + j] = x0 + 0.5 * dt * (v + v_new) if run else x0
         st[S_V * BS + j] = v_new if run else (0.0 if act else v)
-        st[S_A * BS + j] = a_new if run else (0.0 if act else st[S_A * BS + j])
+        st[S_A * BS + j] = (v_new - v) * inv_dt if run else (0.0 if act else a0)
         st[S_OMEGA_F * BS + j] = wf_new if run else (0.0 if act else wf)
         st[S_OMEGA_R * BS + j] = wr_new if run else (0.0 if act else wr)
-        st[S_KAPPA_F * BS + j] = kf_new if run else (0.0 if act else kf)
-        st[S_KAPPA_R * BS + j] = kr_new if run else (0.0 if act else kr)
+        st[S_KAPPA_F * BS + j] = kf_new if run else (0.0 if act else kf0)
+        st[S_KAPPA_R * BS + j] = kr_new if run else (0.0 if act else kr0)
         st[S_FX_F * BS + j] = fx_f if run else (0.0 if act else st[S_FX_F * BS + j])
         st[S_FX_R * BS + j] = fx_r if run else (0.0 if act else st[S_FX_R * BS + j])
+        awf = r_e * (wf_new - wf) * inv_dt
+        awr = r_e * (wr_new - wr) * inv_dt
         st[S_AW_F * BS + j] = awf if run else (0.0 if act else st[S_AW_F * BS + j])
         st[S_AW_R * BS + j] = awr if run else (0.0 if act else st[S_AW_R * BS + j])
     return n_rare
@@ -956,7 +660,8 @@ def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch
         _lanes_control(st, pl, ws, a_req, nl)
         if any_bosch:
             _lanes_bosch(st, pl, ws, live, fsub, nl)
-        if _lanes_index(st, pl, ws, nl) > 0:
+        n_special = _lanes_index(st, pl, ws, nl)
+        if n_special > 0:
             _gather_special(st, ws, vp, krow, live, fsub, nl)
         _gather(ws, vp, krow, live, fsub, nl)
         if _lanes_step_common(st, pl, ws, live, fsub, nl) > 0:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 from v2xsafety.vehicle.layout import (
     _KAPPA_EPS,
@@ -192,3 +193,49 @@ def pac_mu(vp, k, kappa, fz):
         kk = klo
     mu, dmu = magic_formula(kx, kk / (c * mux), c, mux, e)
     return mu + vp[k, P_PVX1] + vp[k, P_PVX2] * dfz, dmu
+
+
+# ----------------------------------------------- the block step's per-lane tyre pieces
+# (scalars in, scalars out, selects only: LLVM inlines them into the block's lane loops
+# and vectorizes those; the same arithmetic as load_scales and tyre_mu above)
+@_jit
+def scales(fz, fz0, p_dx2, p_kx2r, p_kx3):
+    """Load factors (lambda_D, lambda_B) of (1.6b) at load ``fz`` [N] (the arithmetic of
+    :func:`load_scales` for a load-dependent tyre, without the row)."""
+    dfz = (fz - fz0) / fz0
+    lam_d = 1.0 + p_dx2 * dfz
+    lam_d = _SCALE_MIN if lam_d < _SCALE_MIN else lam_d
+    lam_b = (1.0 + p_kx2r * dfz) * math.exp(p_kx3 * dfz) / lam_d
+    lam_b = _SCALE_MIN if lam_b < _SCALE_MIN else lam_b
+    return lam_d, lam_b
+
+
+@_jit
+def table_arg(kappa, lam_d, lam_b, pac):
+    """The table argument (1.6a) of an axle at slip ``kappa``: (position t in its interval,
+    the interval as a float, the argument x (its sign gives mu's sign), the curve: 0 the
+    table, 1 the formula (1.6) beyond it, 2 PAC2002 (1.6c) when ``pac``).
+
+    The interval is int(|x| N_TAB) below N_TAB, N_TAB - 1 above (and for nan: in bounds,
+    never used), so a gather from it reads inside the table."""
+    one = (lam_d == 1.0) & (lam_b == 1.0)
+    x = kappa if one else lam_b * kappa
+    s = x if x >= 0.0 else -x
+    u = s * N_TAB
+    jj = np.int64(u if u < N_TAB - 1.0 else N_TAB - 1.0)
+    inside = (-1.0 <= x) & (x <= 1.0)
+    mode = 2.0 if pac else (0.0 if (one | inside) else 1.0)
+    return u - jj, float(jj), x, mode
+
+
+@_jit
+def axle_mu(x, t, y0, m0, y1, m1, mode, mu_s, dmu_s, lam_d, lam_b):
+    """mu, d mu / d kappa of one axle from its table interval (:func:`table_arg` and the
+    gathered nodes ``y0, m0, y1, m1``): the table (1.6a) times the load factors (1.6b),
+    or ``mu_s, dmu_s`` (evaluated beforehand) of the formula (1.6) beyond it (mode 1) or
+    of PAC2002 (1.6c) (mode 2)."""
+    mu, dmu = hermite(x, t, y0, m0, y1, m1)
+    mu = mu_s if mode > 0.5 else mu
+    dmu = dmu_s if mode > 0.5 else dmu
+    pac = mode > 1.5
+    return (mu if pac else lam_d * mu), (dmu if pac else lam_d * lam_b * dmu)
