@@ -16,9 +16,12 @@ actuators (``brakes.tau_p_s = 0.001``, ``brakes.max_torque_rate_nmps = 1e7``), w
 without ABS, against the default stop, and their ratio (docs/model.md, (1.11b): the fast
 brake lag is updated exactly and forces no internal steps; the issue's target: at most 3).
 
+``--bosch`` runs the same stops with the Bosch ABS cycle (``abs.cycle = "bosch"``, eq. 1.10b)
+instead of the default slip cycle (1.10).
+
 Usage::
 
-    python benchmarks/bench_vehicle.py [--runs 10000] [--repeat 3] [--threads N]
+    python benchmarks/bench_vehicle.py [--runs 10000] [--repeat 3] [--threads N] [--bosch]
     python benchmarks/bench_vehicle.py --vectorization
     python benchmarks/bench_vehicle.py --fast-actuators [--runs 2000] [--repeat 3]
 """
@@ -143,6 +146,7 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=0.001)
     ap.add_argument("--vectorization", action="store_true")
     ap.add_argument("--fast-actuators", action="store_true")
+    ap.add_argument("--bosch", action="store_true", help='abs.cycle = "bosch" (eq. 1.10b)')
     args = ap.parse_args()
     if args.vectorization:
         vectorization()
@@ -152,7 +156,12 @@ def main() -> None:
         fast_actuators(args.runs, args.repeat, args.dt)
         return
 
-    row = pack_vehicle_params()
+    if args.bosch:
+        from v2xsafety.vehicle import AbsParams
+
+        row = pack_vehicle_params(abs=AbsParams(cycle="bosch"))
+    else:
+        row = pack_vehicle_params()
     vp = row[None, :]  # identical vehicles share one parameter row
     v0 = np.full(args.runs, 100.0 / 3.6)
     a_req = np.full(args.runs, -np.inf)
@@ -166,6 +175,7 @@ def main() -> None:
         steps = float(out[:, k.M_STEPS].sum())
         best_wall = max(best_wall, steps / wall)
         best_cpu = max(best_cpu, steps / cpu)
+    print(f"ABS cycle                     {'bosch (1.10b)' if args.bosch else 'slip (1.10)'}")
     print(f"threads                       {args.threads}")
     print(f"runs x steps                  {args.runs} x {steps / args.runs:.0f}")
     print(f"vehicle-steps/s (wall)        {best_wall / 1e6:.2f} M")

@@ -192,6 +192,11 @@ _jit = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 # _lanes_step), are inlined at numba's IR level (a call with array arguments costs
 # reference counts and stops the vectorizer); that inlining is most of the compile time.
 _inline = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")
+# The drivers step_lanes, prepare_lanes and step_prepared are inlined the same way into
+# step_block_ws and the batch drivers: each call of a function with array arguments
+# increments and decrements the arrays' reference counts (two atomic calls per array that
+# numba's pruning leaves where the callee branches), about 10 % of a block step at three
+# levels of calls.
 
 
 # ----------------------------------------------------------------------------- set-up
@@ -625,7 +630,7 @@ def _lanes_step_rare(st, pl, ws, live, sub, nl):
 
 
 # ----------------------------------------------------------------------------- the step
-@_jit
+@_inline
 def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch, any_exact):
     """:func:`step_block` on the first ``nl`` lanes, with a caller's work array
     ``ws[NW * BS]`` and the block's feature flags (:func:`block_flags`) given."""
@@ -633,7 +638,7 @@ def step_lanes(st, pl, vp, krow, a_req, dt, live, ws, nl, any_ld, any_bosch, any
     step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)
 
 
-@_jit
+@_inline
 def prepare_lanes(pl, ws, dt, live, nl, any_exact):
     """The internal steps of a step ``dt`` (1.11b) and the lags' shares per lane into
     ``ws``; returns the largest number of internal steps of the live lanes.
@@ -647,7 +652,7 @@ def prepare_lanes(pl, ws, dt, live, nl, any_exact):
     return nmax
 
 
-@_jit
+@_inline
 def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
     """:func:`step_lanes` after :func:`prepare_lanes` (``nmax`` its result): the lanes'
     internal steps, the finished lanes masked."""
