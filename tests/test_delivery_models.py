@@ -479,3 +479,96 @@ def test_an_expected_delay_of_the_old_interface_warns_and_gets_the_scenario():
         assert expected_delay_s(sc, "SV2I") == pytest.approx(0.015 + 0.01)
     finally:
         unregister_delivery_model("OLDDELAY")
+
+
+@dataclass(frozen=True)
+class _PrivParams(Params):
+    section: ClassVar[str] = "priv"
+
+    delay_s: float = param(0.07, "s", "the delay of every warning", ge=0.0, le=10.0)
+
+
+@dataclass(frozen=True)
+class _PrivLaw(Params):
+    section: ClassVar[str] = "privlaw"
+
+    time_gap_s: float = param(1.4, "s", "the ACC time gap this private law holds", gt=0.0)
+
+
+def _priv_parts():
+    """An unregistered delivery model and an unregistered law, each with its own section
+    (the law packs the built-in ACC row from its own time gap, so it runs the cached
+    ACC kernel)."""
+    import dataclasses
+
+    from v2xsafety.control.laws import get_law
+    from v2xsafety.control.laws.acc import AccParams
+
+    acc = get_law("acc")
+
+    def pack(params, ctx):
+        return acc.pack(AccParams(time_gap_s=params.time_gap_s), ctx)
+
+    law = dataclasses.replace(acc, name="privacc", params=_PrivLaw, pack=pack)
+    return _FixedSec("PRIV", params=_PrivParams), law
+
+
+def test_unregistered_parts_own_their_sections_through_simulate_platoon():
+    """Issue 22 review, item 1: a model and a law handed in unregistered get the
+    scenario's table of their section when it has one, else the bound section (the
+    model), else their params class's defaults; a scenario file's table for their
+    section loads when they are handed in.  Item 2: the result names the law that ran."""
+    from v2xsafety.experiments import simulate_platoon
+    from v2xsafety.experiments.paper import case_scenario
+    from v2xsafety.scenario import dump_scenario, load_scenario
+
+    model, law = _priv_parts()
+    sc = case_scenario("case2")
+    kw = {"n_runs": 2, "n_trace": 0, "warn": False}
+    delay = lambda res: res.metrics["warning_delay_s"][:, 1]  # noqa: E731
+    # no [priv] table: the defaults, then the bound section
+    res = simulate_platoon(sc, scheme=model, law=law, **kw)
+    np.testing.assert_array_equal(delay(res), np.full(2, 0.07))
+    assert res.scheme == "PRIV" and res.law == res.law_name == "privacc"
+    assert res.scenario.controller.law == "privacc"  # the result names the law that ran
+    ref = simulate_platoon(sc.replace(acc=AccLike(1.4)), scheme=model, law="acc", **kw)
+    for m in ("collision", "min_gap_m", "stop_time_s"):
+        np.testing.assert_array_equal(res.metrics[m], ref.metrics[m], err_msg=m)
+    bound = model.bind(_PrivParams(delay_s=0.2))
+    np.testing.assert_array_equal(delay(simulate_platoon(sc, scheme=bound, **kw)), 0.2)
+    assert sc.delivery_part(bound) is bound
+    # a [priv] / [privlaw] table in the scenario wins (given in Python with replace)
+    mine = sc.replace(priv=_PrivParams(delay_s=0.3), privlaw=_PrivLaw(time_gap_s=2.0))
+    res = simulate_platoon(mine, scheme=bound, law=law, **kw)
+    np.testing.assert_array_equal(delay(res), 0.3)
+    ref = simulate_platoon(sc.replace(acc=AccLike(2.0)), scheme=model.bind(mine.section_params("priv")), law="acc",
+                           **kw)  # fmt: skip
+    np.testing.assert_array_equal(res.metrics["min_gap_m"], ref.metrics["min_gap_m"])
+    # the result's scenario written and read back, with the parts handed in
+    text = dump_scenario(res.scenario)
+    assert 'law = "privacc"' in text and "[privlaw]" in text and "handed in" in text
+    with pytest.raises(InputError, match="unknown section"):  # not handed in
+        scenario_from_dict(_toml(text))
+    back = scenario_from_dict(_toml(text), parts=[law, model])
+    assert back == res.scenario and back.law_part() is law
+    again = simulate_platoon(back, scheme=model, **kw)
+    np.testing.assert_array_equal(again.metrics["min_gap_m"], res.metrics["min_gap_m"])
+    assert load_scenario(None, ["priv.delay_s=0.4"], parts=[model]).delivery_part(
+        model
+    ).own == _PrivParams(delay_s=0.4)
+    with pytest.raises(InputError, match="unknown section 'priv'"):
+        scenario_from_dict({"priv": {"delay_s": 0.2}})
+    with pytest.raises(InputError, match="unknown section 'nosuch'"):
+        sc.replace(nosuch=_PrivParams())
+
+
+def AccLike(gap):  # noqa: N802 - reads as the section it builds
+    from v2xsafety.control.laws.acc import AccParams
+
+    return AccParams(time_gap_s=gap)
+
+
+def _toml(text: str) -> dict:
+    import tomllib
+
+    return tomllib.loads(text)

@@ -32,6 +32,7 @@ import os
 import sys
 from dataclasses import dataclass
 
+from v2xsafety.constants import MAX_VEHICLES as _MAX_VEHICLES
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -110,10 +111,9 @@ SUMO_SECONDS_PER_STEP = 0.0
 SUMO_SECONDS_PER_VEHICLE_STEP = 7.6e-6
 
 # --- bounds that follow from the model (docs/assumptions.md, "Resources") ---
-#: Platoon length a scenario may have: the per-vehicle checks and the neighbour graph grow
-#: as N^2, the consensus law's stability check as N^3; one run of 1000 vehicles over case
-#: 2's 12 s horizon takes about 0.5 CPU-s at the measured rate.
-MAX_VEHICLES = 1000
+#: Platoon length a scenario may have (:data:`v2xsafety.constants.MAX_VEHICLES`, re-exported
+#: here: the scenario layer reads it from the constants, not from this module).
+MAX_VEHICLES = _MAX_VEHICLES
 #: The string-stability analysis (``--vehicles`` has the same bound): its dense
 #: (2N x 2N) eigen-problems and frequency sweeps grow as N^3.
 MAX_STABILITY_VEHICLES = 200

@@ -95,7 +95,7 @@ def initial_requests(sc: Scenario, law=None, law_row=None, W=None) -> np.ndarray
     from v2xsafety.control.laws.base import N_OBS, O_GAP, O_LEN, O_P, O_V, O_VE, O_X
     from v2xsafety.control.spacing import spacing_errors_array
 
-    law = get_law(sc.controller.law) if law is None else law
+    law = sc.law_part() if law is None else law
     law_row = parts.law_row(sc) if law_row is None else law_row
     n = sc.platoon.n_vehicles
     W = adjacency(n, sc.controller.topology) if W is None else W
@@ -227,8 +227,11 @@ def simulate_platoon(
         the model.
     law : str or ControlLaw, optional
         Overrides ``controller.law`` likewise: a registered name or the law itself
-        (:class:`v2xsafety.control.laws.base.ControlLaw`); an unregistered law packs
-        its row from the scenario with its own ``pack``.
+        (:class:`v2xsafety.control.laws.base.ControlLaw`).  An unregistered law is
+        handed in to the result's scenario (``Scenario.handed_in``), whose
+        ``controller.law`` then names it, and :attr:`PlatoonResult.law_name` too; it
+        packs its row with its own ``pack`` from its own section of the scenario (its
+        params class's defaults when the scenario has none).
     n_runs : int
         Number of runs B.  Run ``first_run + b`` depends only on the seed and its
         index, never on ``n_runs`` or on the thread count.
@@ -249,7 +252,7 @@ def simulate_platoon(
         candidate scenarios (tuning, budget) pass False.
     """
     sc, model, private = _with_scheme(scenario, scheme)
-    sc, law = _with_law(sc, law)
+    sc, law, private_law = _with_law(sc, law)
     run_ids = _run_ids(sc, n_runs, first_run)
     n = sc.platoon.n_vehicles
     W = adjacency(n, sc.controller.topology)
@@ -282,6 +285,7 @@ def simulate_platoon(
             "in_system": n_q,
         },
         model_name=model.name if private else None,
+        law_name=law.name if private_law else None,
     )
 
 
@@ -290,30 +294,38 @@ def _with_scheme(
 ) -> tuple[Scenario, DeliveryModel, bool]:
     """The scenario with ``scheme`` applied, its delivery model, and whether that model
     is private (not registered under its name: ``comm.scheme`` is then left as it is)."""
-    if scheme is None:
-        return scenario, delivery_model(scenario.comm.scheme), False
+    if scheme is None:  # a handed-in model of the scenario's, else the registry's
+        return scenario, scenario.delivery_part(), False
     model, registered = resolve_model(scheme)
     if not registered:
         return scenario, model, True
     return scenario.replace(comm=scenario.comm.replace(scheme=model.name)), model, False
 
 
-def _with_law(scenario: Scenario, law: str | ControlLaw | None) -> tuple[Scenario, ControlLaw]:
-    """The scenario with ``law`` applied (a registered one) and the law itself."""
+def _with_law(
+    scenario: Scenario, law: str | ControlLaw | None
+) -> tuple[Scenario, ControlLaw, bool]:
+    """The scenario with ``law`` applied, the law itself, and whether it is unregistered.
+
+    An unregistered law is handed in to the scenario (``Scenario.handed_in``, first, so
+    that it wins over a registered law of the same name), whose ``controller.law`` then
+    names it.
+    """
     if law is None:
-        return scenario, get_law(scenario.controller.law)
-    if isinstance(law, ControlLaw):
-        try:
-            registered = get_law(law.name) is law
-        except InputError:
-            registered = False
-        if not registered:
-            return scenario, law
-    else:
+        law = scenario.law_part()
+    elif not isinstance(law, ControlLaw):
         law = get_law(law)
-    if law.name == scenario.controller.law:
-        return scenario, law
-    return scenario.replace(controller=scenario.controller.replace(law=law.name)), law
+    try:
+        registered = get_law(law.name) is law
+    except InputError:
+        registered = False
+    if scenario.law_part() is law:
+        return scenario, law, not registered
+    ctrl = scenario.controller.replace(law=law.name)
+    if registered:
+        return scenario.replace(controller=ctrl), law, False
+    handed = (law, *(p for p in scenario.handed_in if p is not law))
+    return scenario.replace(controller=ctrl, handed_in=handed), law, True
 
 
 def _run_ids(sc: Scenario, n_runs: int, first_run: int) -> np.ndarray:

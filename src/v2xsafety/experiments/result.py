@@ -32,7 +32,7 @@ class PlatoonResult:
     Attributes
     ----------
     scenario : Scenario
-        The resolved scenario (scheme applied).
+        The resolved scenario (scheme and law applied; an unregistered law handed in).
     run_ids : ndarray, shape (B,)
         Monte Carlo scenario indices of the runs.
     metrics : dict of str -> ndarray, shape (B, N)
@@ -53,11 +53,20 @@ class PlatoonResult:
     #: the delivery model's name when it differs from ``scenario.comm.scheme`` (a model
     #: handed to :func:`simulate_platoon` as an object, not registered under its name)
     model_name: str | None = None
+    #: the control law's name when the law is not registered under it (a law handed to
+    #: :func:`simulate_platoon` as an object); ``scenario.controller.law`` names it too,
+    #: and the scenario holds it in ``handed_in``
+    law_name: str | None = None
 
     @property
     def scheme(self) -> str:
         """The delivery model that ran: ``comm.scheme``, or the unregistered model's name."""
         return self.scenario.comm.scheme if self.model_name is None else self.model_name
+
+    @property
+    def law(self) -> str:
+        """The control law that ran (``scenario.controller.law``)."""
+        return self.scenario.controller.law if self.law_name is None else self.law_name
 
     def follower_table(self) -> dict[str, np.ndarray]:
         """One row per (run, follower): columns run, vehicle, scheme, then the metrics.

@@ -172,16 +172,26 @@ def _field_default(cls: type, name: str) -> Any:
 
 
 def scenario_from_dict(
-    data: dict[str, Any], overrides: list[str] | tuple[str, ...] = ()
+    data: dict[str, Any], overrides: list[str] | tuple[str, ...] = (), *, parts: Any = ()
 ) -> Scenario:
     """Validate a nested dict (as read from TOML) and overrides into a :class:`Scenario`.
 
     ``vehicle.preset`` fills the [vehicle] and [brakes] fields the data does not give
     (:func:`v2xsafety.vehicle.params.preset_fields`); given values win.
+
+    ``parts``: unregistered parts (ControlLaw, DeliveryModel objects) handed in: their
+    names are values ``controller.law`` and ``comm.scheme`` may take, and their sections
+    tables the data may have (``Scenario.handed_in``).  Without them such a table is an
+    unknown section.
     """
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
     _move_deprecated_keys(data)  # [controller] cp -> [consensus] cp (issue 22)
+    parts = tuple(parts)
     SECTION_TYPES = section_types()  # noqa: N806 - fixed sections and registered parts'
+    for part in parts:  # a handed-in part's section (checked by Scenario)
+        cls = getattr(part, "params", None)
+        if cls is not None and getattr(cls, "section", "") not in SECTION_TYPES:
+            SECTION_TYPES[cls.section] = cls
     scalars: dict[tuple[str, str], Any] = {}  # list fields set to one number: key -> old value
     for sec, key, value in _canonical_overrides(overrides):
         if sec not in SECTION_TYPES:
@@ -201,8 +211,8 @@ def scenario_from_dict(
         from v2xsafety.vehicle.params import fill_tyre_curve
 
         data["tyre"] = fill_tyre_curve(data["tyre"])
-    kwargs: dict[str, Any] = {}
-    parts: dict[str, Any] = {}
+    kwargs: dict[str, Any] = {"handed_in": parts}
+    own: dict[str, Any] = {}
     for key, value in data.items():
         if key in _TOP_KEYS:
             if not isinstance(value, str):
@@ -225,8 +235,8 @@ def scenario_from_dict(
         if key in Scenario.SECTIONS:
             kwargs[key] = section
         else:
-            parts[key] = section
-    return Scenario(**kwargs, parts=tuple(parts.items()))
+            own[key] = section
+    return Scenario(**kwargs, parts=tuple(own.items()))
 
 
 def _read_bounded(fh, limit: int, block: int = 1 << 16) -> bytes:
@@ -242,7 +252,9 @@ def _read_bounded(fh, limit: int, block: int = 1 << 16) -> bytes:
     return b"".join(parts)
 
 
-def load_scenario(path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+def load_scenario(
+    path: str | Path | None, overrides: list[str] | tuple[str, ...] = (), *, parts: Any = ()
+) -> Scenario:
     """Read a scenario file (or the defaults when ``path`` is None) and apply ``--set`` overrides.
 
     Parameters
@@ -251,6 +263,10 @@ def load_scenario(path: str | Path | None, overrides: list[str] | tuple[str, ...
         TOML scenario file.
     overrides : sequence of str
         ``section.key=value`` strings, applied after the file.
+    parts : sequence of ControlLaw or DeliveryModel, optional
+        Unregistered parts handed in: the file may name them (``controller.law``,
+        ``comm.scheme``) and hold their sections (:func:`scenario_from_dict`), as a
+        file written from a run with such a part does.
 
     A relative ``comm.trace_file`` in the file is resolved against the file's directory,
     one given by an override (or with no file) against the current directory; the resolved
@@ -293,7 +309,7 @@ def load_scenario(path: str | Path | None, overrides: list[str] | tuple[str, ...
                 "tables"
             ) from None
         _resolve_paths(data, p.parent)
-    return _checked_trace(scenario_from_dict(data, overrides))
+    return _checked_trace(scenario_from_dict(data, overrides, parts=parts))
 
 
 def _checked_trace(sc: Scenario) -> Scenario:
@@ -348,9 +364,21 @@ def _toml_value(v: Any) -> str:
 
 
 def dump_scenario(scenario: Scenario) -> str:
-    """The resolved scenario as TOML text; loading it back gives an equal scenario."""
+    """The resolved scenario as TOML text; loading it back gives an equal scenario.
+
+    A scenario with unregistered parts handed in (``Scenario.handed_in``) says so in a
+    comment: the file loads back with the same parts handed in,
+    ``load_scenario(path, parts=[...])``.
+    """
     d = scenario.to_dict()
-    lines = ["# Resolved v2xsafety scenario: every value used, defaults included.", ""]
+    lines = ["# Resolved v2xsafety scenario: every value used, defaults included."]
+    for part in scenario.handed_in:
+        kind = "control law" if hasattr(part, "kernel") else "delivery model"
+        lines.append(
+            f"# {kind} {part.name!r} was handed in, not registered: load this file with "
+            "load_scenario(path, parts=[...]) holding it"
+        )
+    lines.append("")
     for k in _TOP_KEYS:
         lines.append(f"{k} = {_toml_value(d[k])}")
     for sec in scenario.section_names:

@@ -40,6 +40,8 @@ def _law(scenario, law: ControlLaw | str | None) -> ControlLaw:
 
     if isinstance(law, ControlLaw):
         return law
+    if law is None and hasattr(scenario, "law_part"):  # a handed-in law, else registered
+        return scenario.law_part()
     return get_law(scenario.controller.law if law is None else law)
 
 

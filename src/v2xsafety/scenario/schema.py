@@ -26,8 +26,9 @@ from v2xsafety.comm.models.base import DeliveryModel
 from v2xsafety.comm.models.registry import delivery_model, model_sections
 from v2xsafety.comm.params import CommParams
 from v2xsafety.context import EngineContext
+from v2xsafety.constants import MAX_VEHICLES
+from v2xsafety.control.laws.base import ControlLaw
 from v2xsafety.control.params import ConsensusParams, ControllerParams
-from v2xsafety.cost import MAX_VEHICLES
 from v2xsafety.errors import InputError
 from v2xsafety.params import Params, param
 from v2xsafety.scenario.lead import LeadParams
@@ -195,9 +196,16 @@ class Scenario:
     traffic: TrafficParams = field(default_factory=TrafficParams)
     lead: LeadParams = field(default_factory=LeadParams)
     contact: ContactParams = field(default_factory=ContactParams)
-    #: sections owned by registered parts (control laws: ``[acc]``, ``[cacc]``, a user's):
-    #: (name, section) pairs; every registered part's section is present, defaults if not set
+    #: sections owned by parts (control laws: ``[acc]``, ``[cacc]``, a user's; delivery
+    #: models): (name, section) pairs; every registered part's section is present, defaults
+    #: if not set, and so is every handed-in part's (below); a section of an unregistered
+    #: part may be given too (``replace(priv=PrivParams(...))``)
     parts: tuple[tuple[str, Params], ...] = ()
+    #: parts handed in, not registered (ControlLaw, DeliveryModel objects): names that
+    #: ``controller.law`` and ``comm.scheme`` may take in this scenario besides the
+    #: registered ones, and their sections a scenario file may hold
+    #: (``load_scenario(path, parts=[law, model])``); not compared, not written
+    handed_in: tuple[Any, ...] = field(default=(), compare=False, repr=False)
 
     SECTIONS: ClassVar[tuple[str, ...]] = (
         "vehicle", "tyre", "brakes", "abs", "controller", "comm", "platoon", "danger", "sim",
@@ -205,26 +213,68 @@ class Scenario:
     )  # fmt: skip
 
     def __post_init__(self) -> None:
+        self._check_handed_in()
         self._canonical_names()
         given = dict(self.parts)
-        for name, cls in part_sections().items():
+        for name, cls in {**part_sections(), **self._handed_in_sections()}.items():
             if name not in given:
                 given[name] = cls()
+        for name, sec in given.items():
+            if name in self.SECTIONS or not isinstance(sec, Params):
+                raise InputError(
+                    f"section [{name}] is not a part's section: a part's section is a "
+                    "Params instance under a name that is not a fixed section's"
+                )
         self._move_legacy_gains(given)
         object.__setattr__(self, "parts", tuple(sorted(given.items())))
         if self.platoon.start == "equilibrium":
             object.__setattr__(self, "platoon", self._equilibrium_platoon())
         self._check()
 
-    def _canonical_names(self) -> None:
-        """``comm.scheme`` and ``controller.law`` checked against the registries and
-        stored in their registered spelling (InputError naming the field otherwise)."""
+    def _check_handed_in(self) -> None:
+        """InputError unless every handed-in part is a ControlLaw or a DeliveryModel."""
+        for part in self.handed_in:
+            if not isinstance(part, ControlLaw | DeliveryModel):
+                raise InputError(
+                    f"part {part!r} is not allowed: a ControlLaw or a DeliveryModel object"
+                )
+
+    def _handed(self, kind: type, name: Any) -> Any:
+        """The handed-in part of type ``kind`` called ``name`` (any letter case), or None."""
+        low = str(name).lower()
+        for part in self.handed_in:
+            if isinstance(part, kind) and part.name.lower() == low:
+                return part
+        return None
+
+    def _handed_in_sections(self) -> dict[str, type[Params]]:
+        """The sections of the handed-in parts, name -> class."""
+        out = {p.params.section: p.params for p in self.handed_in if p.params is not None}
+        for name in out:
+            if name in self.SECTIONS:
+                raise InputError(
+                    f"a handed-in part's section [{name}] is a fixed section: give its params "
+                    "class a section name of its own"
+                )
+        return out
+
+    def law_part(self) -> ControlLaw:
+        """The control law ``controller.law`` names: a handed-in one, else the registry's."""
         from v2xsafety.control.laws import get_law
 
-        scheme = delivery_model(self.comm.scheme).name
+        return self._handed(ControlLaw, self.controller.law) or get_law(self.controller.law)
+
+    def _model_named(self, name: Any) -> DeliveryModel:
+        """The delivery model called ``name``: a handed-in one, else the registry's."""
+        return self._handed(DeliveryModel, name) or delivery_model(name)
+
+    def _canonical_names(self) -> None:
+        """``comm.scheme`` and ``controller.law`` checked against the handed-in parts and
+        the registries, stored in their spelling (InputError naming the field otherwise)."""
+        scheme = self._model_named(self.comm.scheme).name
         if scheme != self.comm.scheme:
             object.__setattr__(self, "comm", self.comm.replace(scheme=scheme))
-        law = get_law(self.controller.law).name
+        law = self.law_part().name
         if law != self.controller.law:
             object.__setattr__(self, "controller", self.controller.replace(law=law))
 
@@ -274,17 +324,26 @@ class Scenario:
         """The delivery model ``scheme`` (default ``comm.scheme``), bound to its section.
 
         A model that owns a section (``DeliveryModel.params``) gets this scenario's
-        instance of it (:meth:`~v2xsafety.comm.models.base.DeliveryModel.bind`); a model
-        without one is returned as registered.  ``scheme`` may be a name (any letter
-        case) or a model object.
+        instance of it (:meth:`~v2xsafety.comm.models.base.DeliveryModel.bind`) when the
+        scenario has that section (every registered or handed-in model's is there); an
+        unregistered model handed in as an object whose section the scenario lacks keeps
+        the section it was bound to, or gets its params class's defaults.  A model
+        without a section is returned as it is.  ``scheme`` may be a name (any letter
+        case: a handed-in part's or a registered one) or a model object.
         """
         if isinstance(scheme, DeliveryModel):
             model = scheme
         else:
-            model = delivery_model(self.comm.scheme if scheme is None else scheme)
+            model = self._model_named(self.comm.scheme if scheme is None else scheme)
         if model.params is None:
             return model
-        sec = self.section_params(model.params.section)
+        name = model.params.section
+        if name in self.section_names:
+            sec = self.section_params(name)
+        elif model.section is not None:
+            return model
+        else:
+            sec = model.params()
         return model if model.section is sec else model.bind(sec)
 
     def _equilibrium_platoon(self) -> PlatoonParams:
@@ -296,10 +355,9 @@ class Scenario:
         written in ``platoon.initial_gap_reference``.
         """
         from v2xsafety.constants import KPH
-        from v2xsafety.control.laws import get_law
 
         pl = self.platoon
-        law = get_law(self.controller.law)
+        law = self.law_part()
         if law.spacing is None:
             raise InputError(
                 f"platoon.start = 'equilibrium' is not allowed with controller.law = "
@@ -446,7 +504,12 @@ class Scenario:
         return out
 
     def replace(self, **sections: Any) -> Scenario:
-        """A validated copy with some sections replaced (fixed or parts' sections)."""
+        """A validated copy with some sections replaced (fixed or parts' sections).
+
+        A keyword that is neither a field nor a part's section of this scenario adds the
+        section of an unregistered part: ``replace(priv=PrivParams(...))`` (its
+        ``section`` must be the keyword); ``handed_in=(law, model)`` hands parts in.
+        """
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         parts = dict(self.parts)
         ctrl = sections.get("controller")
@@ -458,8 +521,15 @@ class Scenario:
         for name, sec in sections.items():
             if name in parts:
                 parts[name] = sec
-            else:
+            elif name in kw:
                 kw[name] = sec
+            elif isinstance(sec, Params) and getattr(sec, "section", None) == name:
+                parts[name] = sec  # an unregistered part's own section
+            else:
+                raise InputError(
+                    f"unknown section {name!r}: a fixed section, a part's, or a Params "
+                    f"instance whose section is {name!r}"
+                )
         kw["parts"] = tuple(parts.items())
         return Scenario(**kw)
 

@@ -222,8 +222,18 @@ class ControlLaw:
 
     # -- the law against one scenario: its own section and the engine context only ----
     def own_params(self, scenario: Any) -> Params | None:
-        """The law's own section of ``scenario`` (None when it has none)."""
-        return None if self.params is None else scenario.section_params(self.params.section)
+        """The law's own section of ``scenario`` (None when it has none).
+
+        A law handed in unregistered whose section the scenario lacks gets its params
+        class's defaults (the scenario holds the section of every registered or
+        handed-in law, and any other given with ``replace(name=section)``).
+        """
+        if self.params is None:
+            return None
+        name = self.params.section
+        if name in getattr(scenario, "section_names", (name,)):
+            return scenario.section_params(name)
+        return self.params()
 
     def row(self, scenario: Any) -> np.ndarray:
         """The packed row for ``scenario``: ``pack(own section, engine context)``.
