@@ -541,8 +541,8 @@ def test_unregistered_parts_own_their_sections_through_simulate_platoon():
     mine = sc.replace(priv=_PrivParams(delay_s=0.3), privlaw=_PrivLaw(time_gap_s=2.0))
     res = simulate_platoon(mine, scheme=bound, law=law, **kw)
     np.testing.assert_array_equal(delay(res), 0.3)
-    ref = simulate_platoon(sc.replace(acc=AccLike(2.0)), scheme=model.bind(mine.section_params("priv")), law="acc",
-                           **kw)  # fmt: skip
+    same = model.bind(mine.section_params("priv"))
+    ref = simulate_platoon(sc.replace(acc=AccLike(2.0)), scheme=same, law="acc", **kw)
     np.testing.assert_array_equal(res.metrics["min_gap_m"], ref.metrics["min_gap_m"])
     # the result's scenario written and read back, with the parts handed in
     text = dump_scenario(res.scenario)

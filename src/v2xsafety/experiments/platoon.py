@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from v2xsafety.comm.models import DeliveryModel, delivery_model
+from v2xsafety.comm.models import DeliveryModel
 from v2xsafety.constants import KPH
 from v2xsafety.control.consensus import adjacency, require_stable
 from v2xsafety.control.laws import get_law

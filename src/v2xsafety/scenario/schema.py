@@ -25,8 +25,8 @@ from typing import Any, ClassVar
 from v2xsafety.comm.models.base import DeliveryModel
 from v2xsafety.comm.models.registry import delivery_model, model_sections
 from v2xsafety.comm.params import CommParams
-from v2xsafety.context import EngineContext
 from v2xsafety.constants import MAX_VEHICLES
+from v2xsafety.context import EngineContext
 from v2xsafety.control.laws.base import ControlLaw
 from v2xsafety.control.params import ConsensusParams, ControllerParams
 from v2xsafety.errors import InputError
