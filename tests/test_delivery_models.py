@@ -480,6 +480,13 @@ def test_an_expected_delay_of_the_old_interface_warns_and_gets_the_scenario():
     finally:
         unregister_delivery_model("OLDDELAY")
 
+    class Odd(Old):  # one parameter, neither the scenario nor [comm]: not guessed
+        def expected_delay_s(self, params):
+            return 0.0
+
+    with pytest.raises(InputError, match=r"'ODD': expected_delay_s takes \(comm, load=None\)"):
+        expected_delay_s(sc, Odd("ODD"))
+
 
 @dataclass(frozen=True)
 class _PrivParams(Params):

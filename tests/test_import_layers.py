@@ -107,3 +107,49 @@ def test_the_parts_do_not_import_the_scenario(graph):
     assert not found, f"parts importing the scenario: {found}"
     for section in ("comm.params", "control.params"):
         assert not {m for m in graph[P + section] if ".models" in m or ".laws" in m}
+
+
+def test_the_checker_sees_through_the_facade_and_the_lazy_maps(tmp_path):
+    """Issue 22 review, item 3: ``from v2xsafety import Scenario`` inside a function of
+    a part is an upward import to the scenario layer: the name is followed through the
+    root's lazy map (``_lazy.attach``) and the sub-package's re-export to the module
+    that defines it; the root itself is the top layer (the façade)."""
+    root = tmp_path / "v2xsafety"
+    for d in ("comm", "scenario"):
+        (root / d).mkdir(parents=True)
+        (root / d / "__init__.py").write_text("")
+    (root / "_lazy.py").write_text("def attach(package, submodules): ...\n")
+    (root / "_cache.py").write_text("VERSION = '1'\n")
+    (root / "__init__.py").write_text(
+        "from v2xsafety import _cache, _lazy\n"
+        "__version__ = _cache.VERSION\n"
+        '__getattr__, _d, _n = _lazy.attach("v2xsafety", {"scenario": ["Scenario"]})\n'
+    )
+    (root / "scenario" / "__init__.py").write_text(
+        "from v2xsafety.scenario.schema import Scenario\n"
+    )
+    (root / "scenario" / "schema.py").write_text("class Scenario: ...\n")
+    (root / "comm" / "params.py").write_text(
+        "def check(name):\n    from v2xsafety import Scenario\n    return Scenario\n"
+    )
+    (root / "comm" / "version.py").write_text("from v2xsafety import __version__\n")
+    edges = layers.imports(layers.modules(tmp_path))
+    assert edges[P + "comm.params"] == {P + "scenario.schema"}
+    assert edges[P + "comm.version"] == {P + "_cache"}  # the root's name, from _cache
+    assert P + "scenario.schema" in edges["v2xsafety"]  # the lazy map is a dependency
+    assert (P + "comm.params", P + "scenario.schema") in layers.upward(edges)
+    assert layers.layer("v2xsafety") == max(layers.LAYERS.values())
+
+
+def test_a_facade_import_planted_in_the_real_tree_fails(tmp_path):
+    """The same import planted in a copy of the real ``comm/params.py`` is reported."""
+    import shutil
+
+    shutil.copytree(ROOT / "src" / "v2xsafety", tmp_path / "v2xsafety",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))  # fmt: skip
+    params = tmp_path / "v2xsafety" / "comm" / "params.py"
+    params.write_text(
+        params.read_text() + "\n\ndef _planted():\n    from v2xsafety import Scenario\n"
+    )
+    rep = layers.report(tmp_path)
+    assert ["v2xsafety.comm.params", "v2xsafety.scenario.schema"] in rep["upward"]

@@ -416,8 +416,8 @@ def test_plugin_law_on_the_command_line(tmp_path):
         "def gap_law(i, obs, W, theta_i, row):\n"
         "    e = obs[i, O_GAP] - 5.0 - obs[i, O_V]\n"
         "    return 0.3 * e + 0.9 * (obs[i - 1, O_V] - obs[i, O_V])\n"
-        "register_law('gap_lin', gap_law, pack=lambda sc: [0.0], linearization='numeric')\n"
-        "register_law('gap_nolin', gap_law, pack=lambda sc: [0.0])\n"
+        "register_law('gap_lin', gap_law, pack=lambda p, ctx: [0.0], linearization='numeric')\n"
+        "register_law('gap_nolin', gap_law, pack=lambda p, ctx: [0.0])\n"
     )
     r = run_cli("--plugin", str(mod), "stability", "scenarios/case2.toml", "--vehicles", "4",
                 "--set", "controller.law=gap_lin", "--json")  # fmt: skip

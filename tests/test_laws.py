@@ -470,3 +470,49 @@ def test_pack_law_row_takes_a_law_object_or_a_name():
                                   get_law("cacc").row(sc))  # fmt: skip
     np.testing.assert_array_equal(pack_law_row(sc, "CACC"), get_law("cacc").row(sc))
     np.testing.assert_array_equal(pack_law_row(sc), get_law("acc").row(sc))
+
+
+def test_a_one_argument_pack_is_legacy_only_when_it_takes_the_scenario():
+    """Issue 22 review, item 4: ``pack(scenario)`` (or ``sc``) is the old interface, with a
+    DeprecatedInterfaceWarning (a DeprecationWarning shown by default); a one-argument
+    ``pack`` of any other name is an InputError, not silently handed a scenario."""
+    from v2xsafety.control.params import DeprecatedInterfaceWarning
+
+    with pytest.raises(InputError, match=r"^control law 'onearg_law': pack takes \(params, ctx\)$"):
+        register_law("onearg_law", _proportional_gap, pack=lambda params: [5.0, 0.5, 1.2])
+    assert "onearg_law" not in law_names()
+    for old in (lambda scenario: [5.0, 0.5, 1.2], lambda sc: [5.0, 0.5, 1.2]):
+        with pytest.warns(DeprecatedInterfaceWarning, match="'The house as parts'"):
+            law = register_law("legacy_law", _proportional_gap, pack=old, replace=True)
+        assert law.legacy
+    unregister_law("legacy_law")
+    assert issubclass(DeprecatedInterfaceWarning, DeprecationWarning)  # shown: the CLI test
+
+
+OLD_PLUGIN = textwrap.dedent(
+    """
+    from numba import njit
+    from v2xsafety.control.laws import register_law
+
+    @njit
+    def old_gap_law(i, obs, W, theta_i, row):
+        return row[0]
+
+    register_law("old_plugin_law", old_gap_law, pack=lambda scenario: [0.0])
+    """
+)
+
+
+def test_the_cli_prints_a_plugin_interface_deprecation_as_one_line(tmp_path):
+    """Item 5: a --plugin of the old form gets one ``warning:`` line on stderr; one whose
+    one-argument pack does not take the scenario gets one ``error:`` line, exit 2."""
+    plugin = tmp_path / "old_laws.py"
+    plugin.write_text(OLD_PLUGIN)
+    out = run_cli("--plugin", str(plugin), "scenario", "scenarios/case2.toml")
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: "), out.stderr
+    assert "pack(scenario) is deprecated" in lines[0] and "The house as parts" in lines[0]
+    plugin.write_text(OLD_PLUGIN.replace("lambda scenario:", "lambda params:"))
+    bad = run_cli("--plugin", str(plugin), "scenario", "scenarios/case2.toml")
+    assert_input_error(bad, "old_plugin_law", "pack takes (params, ctx)")

@@ -8,15 +8,23 @@ that loads its built-ins on first use, ``importlib.import_module``), is an edge 
 The layers, bottom up (docs/model.md, "Layers of the package"):
 
 ====  ==========================================================================
-0     the package root (version), constants, errors, rng, params, context (what the
-      engine hands a part) and the utilities (``_lazy``, ``tables``, ``io``,
-      ``progress``, ``outdir``)
+0     constants, errors, rng, params, context (what the engine hands a part) and the
+      utilities (``_cache``, ``_lazy``, ``tables``, ``io``, ``progress``, ``outdir``)
 1     the parts: ``vehicle``, ``comm``, ``control``, ``traffic``; ``cost``
 2     ``scenario``
 3     ``experiments``, ``analysis``
 4     ``plots``
-5     ``cli``, ``plugins``
+5     ``cli``, ``plugins``, and the package root ``v2xsafety`` itself: the façade
+      (``v2xsafety.Scenario``, ``v2xsafety.load_scenario``, lazily attached)
 ====  ==========================================================================
+
+A package's names are resolved to the module that defines them: ``from v2xsafety import
+Scenario`` depends on ``v2xsafety.scenario.schema``, not on the root, whether the
+package re-exports the name (``from .schema import Scenario``), attaches it lazily
+(``_lazy.attach(__name__, {"schema": ["Scenario"]})``, PEP 562) or assigns it from a
+submodule (``__version__ = _cache.VERSION``); the package itself depends on its lazily
+attached modules too.  So a part importing the façade is an upward import, and a circle
+through a lazy map is a circle.
 
 An import from a module to one of a higher layer is *upward*.  A set of modules that
 import each other, directly or through others, is a *circle* (a strongly connected
@@ -77,26 +85,105 @@ def _owner(name: str, mods: dict[str, Path]) -> str | None:
     return name or None
 
 
+def _from_base(node: ast.ImportFrom, package: str) -> str:
+    """The absolute module name of ``from <base> import ...`` inside ``package``."""
+    if node.level:
+        base = package.split(".")[: len(package.split(".")) - node.level + 1]
+        return ".".join(base + ([node.module] if node.module else []))
+    return node.module or ""
+
+
+def _attach_map(call: ast.Call, mod: str) -> dict[str, str]:
+    """``name -> module`` of a ``_lazy.attach(package, {sub: [names]})`` call (else {})."""
+    fn = call.func
+    fname = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", "")
+    if fname != "attach" or len(call.args) < 2 or not isinstance(call.args[1], ast.Dict):
+        return {}
+    pkg = call.args[0]
+    if isinstance(pkg, ast.Constant) and isinstance(pkg.value, str):
+        pkg = pkg.value
+    elif isinstance(pkg, ast.Name) and pkg.id == "__name__":
+        pkg = mod
+    else:
+        return {}
+    out = {}
+    for key, names in zip(call.args[1].keys, call.args[1].values, strict=True):
+        if isinstance(key, ast.Constant) and isinstance(names, ast.List | ast.Tuple):
+            for n in names.elts:
+                if isinstance(n, ast.Constant) and isinstance(n.value, str):
+                    out[n.value] = f"{pkg}.{key.value}.{n.value}"
+    return out
+
+
+def facades(mods: dict[str, Path]) -> dict[str, dict[str, str]]:
+    """Package -> {name: dotted name it stands for}: the names each package's
+    ``__init__`` re-exports (``from m import name``), attaches lazily (``_lazy.attach``)
+    or assigns from a submodule it imported (``name = sub.attr``), read from its
+    top-level statements."""
+    out: dict[str, dict[str, str]] = {}
+    for mod, path in mods.items():
+        if path.name != "__init__.py":
+            continue
+        names: dict[str, str] = {}
+        for node in ast.parse(path.read_text(), str(path)).body:
+            if isinstance(node, ast.ImportFrom):
+                base = _from_base(node, mod)
+                for a in node.names:
+                    names[a.asname or a.name] = f"{base}.{a.name}"
+            elif isinstance(node, ast.Assign | ast.Expr):
+                value = node.value
+                if isinstance(value, ast.Call):
+                    names.update(_attach_map(value, mod))
+                elif (
+                    isinstance(node, ast.Assign)
+                    and isinstance(value, ast.Attribute)
+                    and isinstance(value.value, ast.Name)
+                    and value.value.id in names
+                ):
+                    for t in node.targets:
+                        if isinstance(t, ast.Name):
+                            names[t.id] = names[value.value.id]
+        out[mod] = names
+    return out
+
+
+def _resolve(name: str, mods: dict[str, Path], fac: dict[str, dict[str, str]]) -> str | None:
+    """The module defining dotted ``name``: a module itself, or a package's name followed
+    through its re-exports and lazy maps (:func:`facades`) to the real module."""
+    for _ in range(16):  # a re-export of a re-export ...; bounded against a loop
+        if name in mods:
+            return name
+        pkg, _, attr = name.rpartition(".")
+        target = fac.get(pkg, {}).get(attr)
+        if target is None or target == name:
+            break
+        name = target
+    return _owner(name, mods)
+
+
 def imports(mods: dict[str, Path]) -> dict[str, set[str]]:
-    """Module -> the package modules it imports (each import read from the source)."""
+    """Module -> the package modules it imports (each import read from the source).
+
+    Names imported from a package are resolved to the module that defines them
+    (:func:`facades`); a package depends on the modules it attaches lazily.
+    """
+    fac = facades(mods)
     edges: dict[str, set[str]] = {m: set() for m in mods}
     for mod, path in mods.items():
         package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        for name, target in fac.get(mod, {}).items():
+            owner = _resolve(target, mods, fac)
+            if owner and owner != mod and target != f"{mod}.{name}":
+                edges[mod].add(owner)  # a lazily attached (or re-exported) module
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             targets: list[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                    name = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    name = node.module or ""
-                # ``from pkg import sub`` imports the submodule when there is one
-                targets = [
-                    f"{name}.{a.name}" if f"{name}.{a.name}" in mods else name
-                    for a in node.names
-                ]
+                name = _from_base(node, package)
+                # ``from pkg import sub`` imports the submodule when there is one, and
+                # ``from pkg import Name`` the module that defines Name (a facade's)
+                targets = [f"{name}.{a.name}" for a in node.names]
             elif (
                 isinstance(node, ast.Constant)
                 and isinstance(node.value, str)
@@ -106,16 +193,20 @@ def imports(mods: dict[str, Path]) -> dict[str, set[str]]:
                 targets = [node.value.partition(":")[0]]  # an import by name
             for t in targets:
                 if t == PACKAGE or t.startswith(PACKAGE + "."):
-                    owner = _owner(t, mods)
+                    owner = _resolve(t, mods, fac)
                     if owner and owner != mod:
                         edges[mod].add(owner)
     return edges
 
 
+#: layer of the package root, the façade (``v2xsafety.Scenario``): the top one
+FACADE = max(LAYERS.values())
+
+
 def layer(mod: str) -> int:
     """The layer of a module (:data:`LAYERS`); KeyError for a first-level name not listed."""
     parts = mod.split(".")
-    return 0 if len(parts) == 1 else LAYERS[parts[1]]
+    return FACADE if len(parts) == 1 else LAYERS[parts[1]]
 
 
 def circles(edges: dict[str, set[str]]) -> list[frozenset[str]]:

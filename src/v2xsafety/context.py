@@ -1,9 +1,11 @@
 """What the engine hands a part besides its own section: the :class:`EngineContext`.
 
-A part (a control law, a delivery model, a lead profile) receives its own typed section
-and this context, never the whole scenario (issue 22; docs/model.md, "Layers of the
-package").  The scenario builds it (:meth:`v2xsafety.scenario.Scenario.engine_context`);
-a test or a user builds one directly.
+A part (a control law, a delivery model) receives its own typed section and this
+context, never the whole scenario (issue 22; docs/model.md, "Layers of the package"); the
+lead's behaviour is data of the scenario layer (``[lead]``,
+:mod:`v2xsafety.scenario.lead`), built from its own section in the same way.  The
+scenario builds the context (:meth:`v2xsafety.scenario.Scenario.engine_context`); a test
+or a user builds one directly.
 """
 
 from __future__ import annotations

@@ -30,7 +30,11 @@ import numpy as np
 import scipy.linalg
 
 from v2xsafety.constants import G
-from v2xsafety.control.params import ConsensusParams, ControllerParams
+from v2xsafety.control.params import (
+    ConsensusParams,
+    ControllerParams,
+    DeprecatedInterfaceWarning,
+)
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -496,7 +500,7 @@ def require_stable(
         warnings.warn(
             "require_stable(controller, n_vehicles) is deprecated (issue 22): call "
             "require_stable(consensus, controller, n_vehicles) with the [consensus] section",
-            DeprecationWarning,
+            DeprecatedInterfaceWarning,
             stacklevel=2,
         )
         consensus, controller, n_vehicles = consensus.gains_section(), consensus, controller

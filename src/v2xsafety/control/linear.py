@@ -71,6 +71,7 @@ from v2xsafety.control.laws.base import (
     O_VE,
     O_X,
 )  # fmt: skip
+from v2xsafety.control.params import DeprecatedInterfaceWarning
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -279,7 +280,7 @@ def numeric_jacobian(law, params, ctx, controller, W=None, theta=None, time_gap_
             "numeric_jacobian(law, scenario, n, W, theta, time_gap_s, v_star, analysis) is "
             "deprecated (issue 22): give numeric_jacobian(law, params, ctx, controller, W, "
             "theta, time_gap_s, v_star, analysis, lengths=...), what the engine hands the law",
-            DeprecationWarning,
+            DeprecatedInterfaceWarning,
             stacklevel=2,
         )
         sc, n = params, int(ctx)

@@ -34,6 +34,7 @@ __all__ = [
     "GAIN_KEYS",
     "DEPRECATED_KEYS",
     "DeprecatedKeyWarning",
+    "DeprecatedInterfaceWarning",
     "deprecated_key_note",
 ]
 
@@ -53,7 +54,17 @@ class DeprecatedKeyWarning(DeprecationWarning):
     """
 
 
+class DeprecatedInterfaceWarning(DeprecationWarning):
+    """A plugin part, or a caller, using a function's interface from before issue 22
+    (``pack(scenario)``, ``f(scenario, ...)``): its sibling for code, not keys.
+
+    Shown by default, like :class:`DeprecatedKeyWarning`, so that the command line (a
+    ``--plugin`` module of the old form) prints it as one ``warning: ...`` line.
+    """
+
+
 warnings.filterwarnings("default", category=DeprecatedKeyWarning)
+warnings.filterwarnings("default", category=DeprecatedInterfaceWarning)
 
 
 def deprecated_key_note(old: str) -> str:

@@ -25,6 +25,8 @@ import numpy as np
 
 from v2xsafety.comm.models.base import CellLoad, DeliveryModel
 from v2xsafety.control.laws.base import ControlLaw
+from v2xsafety.control.params import DeprecatedInterfaceWarning
+from v2xsafety.errors import InputError
 
 __all__ = [
     "cell_load",
@@ -103,7 +105,9 @@ def expected_delay_s(scenario, model: DeliveryModel | str | None = None) -> floa
     Calls :meth:`DeliveryModel.expected_delay_s` with the ``[comm]`` section and, for a
     model that meets the traffic load (``meets_traffic_load``), :func:`cell_load`.  A
     user model overriding the method with the signature before issue 22,
-    ``expected_delay_s(scenario)``, gets the scenario, with a DeprecationWarning.
+    ``expected_delay_s(scenario)`` (the parameter named ``scenario`` or ``sc``), gets the
+    scenario, with a DeprecatedInterfaceWarning; a one-parameter override of any other
+    name than ``comm`` is an InputError.
     """
     model = scenario.delivery_part(model)
     method = model.expected_delay_s
@@ -111,15 +115,17 @@ def expected_delay_s(scenario, model: DeliveryModel | str | None = None) -> floa
         names = list(inspect.signature(method).parameters)
     except (TypeError, ValueError):
         names = ["comm", "load"]
-    if len(names) == 1 and names[0] != "comm":
+    if len(names) == 1 and names[0] in ("scenario", "sc"):
         warnings.warn(
             f"delivery model {model.name!r}: expected_delay_s(scenario) is deprecated "
             "(issue 22): define expected_delay_s(comm, load=None), which receives the "
-            "[comm] section and the traffic load as data",
-            DeprecationWarning,
+            "[comm] section and the traffic load as data (README, 'The house as parts')",
+            DeprecatedInterfaceWarning,
             stacklevel=2,
         )
         return method(scenario)
+    if len(names) == 1 and names[0] != "comm":
+        raise InputError(f"delivery model {model.name!r}: expected_delay_s takes (comm, load=None)")
     load = cell_load(scenario) if model.meets_traffic_load else None
     if len(names) == 1:
         return method(scenario.comm)

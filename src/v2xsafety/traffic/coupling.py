@@ -3,7 +3,7 @@
 Each function receives the sections it reads, ``[traffic]`` and ``[comm]`` (the service
 rate mu, and the constant load without traffic), the seed and the run indices; the
 caller (the scenario layer or above) unpacks the scenario.  The form before issue 22,
-``f(scenario, run_ids)``, still works and warns (DeprecationWarning).
+``f(scenario, run_ids)``, still works and warns (DeprecatedInterfaceWarning, shown by default).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from v2xsafety.control.params import DeprecatedInterfaceWarning
 from v2xsafety.errors import InputError
 from v2xsafety.rng import STREAM_QUEUE, STREAM_TRAFFIC, uniforms
 
@@ -39,7 +40,7 @@ def _unpack(name: str, traffic: Any, comm: Any, seed: Any, run_ids: Any = None) 
             f"{name}(scenario, ...) is deprecated (issue 22): pass the sections, "
             f"{name}(scenario.traffic, scenario.comm, scenario.sim.seed"
             f"{'' if name == 'trace_arrival_rates' else ', run_ids'})",
-            DeprecationWarning,
+            DeprecatedInterfaceWarning,
             stacklevel=3,
         )
         return traffic.traffic, traffic.comm, traffic.sim.seed, comm

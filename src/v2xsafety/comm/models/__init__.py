@@ -16,7 +16,6 @@ from v2xsafety.comm.models.base import CellLoad, DelayComponent, DeliveryModel
 from v2xsafety.comm.models.registry import (
     delivery_model,
     model_sections,
-    private_delivery_model,
     register_delivery_model,
     scheme_colour,
     scheme_names,
@@ -29,7 +28,6 @@ __all__ = [
     "DeliveryModel",
     "delivery_model",
     "model_sections",
-    "private_delivery_model",
     "register_delivery_model",
     "scheme_colour",
     "scheme_names",

@@ -7,10 +7,7 @@ The built-ins NC, V2I, SV2I and TRACE are registered first, in that order; their
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import threading
-from collections.abc import Iterator
 
 from v2xsafety.comm.models.base import DeliveryModel
 from v2xsafety.errors import InputError
@@ -21,7 +18,6 @@ __all__ = [
     "delivery_model",
     "scheme_names",
     "scheme_colour",
-    "private_delivery_model",
     "model_sections",
 ]
 
@@ -35,49 +31,6 @@ _models: dict[str, DeliveryModel | str] = {
     "trace": "v2xsafety.comm.models.trace:TRACE",
 }
 _canonical: dict[str, str] = {"nc": "NC", "v2i": "V2I", "sv2i": "SV2I", "trace": "TRACE"}
-# models visible to one thread only, for a ``with private_delivery_model(...)`` block
-_private = threading.local()
-
-
-def _private_models() -> dict[str, DeliveryModel]:
-    models = getattr(_private, "models", None)
-    if models is None:
-        models = _private.models = {}
-    return models
-
-
-@contextlib.contextmanager
-def private_delivery_model(model: DeliveryModel) -> Iterator[str]:
-    """Make ``model`` a value of ``comm.scheme`` in the calling thread, for one block.
-
-    The global registry is not touched: other threads never see the model, and it is
-    gone when the block ends (even on an error).  An analysis that needs a delivery
-    model of its own for one simulation batch (the latency budget's probe) uses it to
-    call :func:`~v2xsafety.experiments.simulate_platoon` with ``scheme=model.name``.
-
-    Parameters
-    ----------
-    model : DeliveryModel
-        The model; its name must not be a registered one (any letter case).
-
-    Yields
-    ------
-    str
-        ``model.name``.
-    """
-    if not isinstance(model, DeliveryModel):
-        raise InputError(
-            f"delivery model {model!r} is not a DeliveryModel (v2xsafety.comm.models.base)"
-        )
-    low = model.name.lower()
-    models = _private_models()
-    if low in _models or low in models:
-        raise InputError(f"comm.scheme = {model.name!r} is registered already: pick another name")
-    models[low] = model
-    try:
-        yield model.name
-    finally:
-        del models[low]
 
 
 def register_delivery_model(model: DeliveryModel, *, replace: bool = False) -> DeliveryModel:
@@ -157,11 +110,10 @@ def unregister_delivery_model(name: str) -> None:
 
 
 def scheme_names() -> tuple[str, ...]:
-    """Names of the registered models in registration order (NC, V2I, SV2I, TRACE first),
-    then those private to the calling thread (:func:`private_delivery_model`)."""
-    private = getattr(_private, "models", None)
-    if private:
-        return (*_canonical.values(), *(m.name for m in private.values()))
+    """Names of the registered models in registration order (NC, V2I, SV2I, TRACE first).
+
+    A model need not be registered to run: :func:`~v2xsafety.experiments.simulate_platoon`
+    takes the model itself (``scheme=model``)."""
     return tuple(_canonical.values())
 
 
@@ -174,9 +126,6 @@ def delivery_model(name: str) -> DeliveryModel:
         No model has that name; the message names ``comm.scheme`` and lists the choices.
     """
     low = name.lower() if isinstance(name, str) else None
-    private = getattr(_private, "models", None)
-    if private and low in private:
-        return private[low]
     if low not in _models:
         raise InputError(
             f"comm.scheme = {name!r} is not allowed: choose one of {', '.join(scheme_names())}"

@@ -18,13 +18,16 @@ A user law is one ``numba.njit`` kernel registered with :func:`register_law` (se
 
 A law sees only its own section and the engine context: ``pack(params, ctx)``,
 ``spacing(params)``, ``warning_response(params)``.  A law registered with the interface
-before issue 22, ``pack(scenario)`` (one argument), still runs: its callables then get the
-whole scenario, and the registration warns (DeprecationWarning); README, "Parts", shows
-the one-line change.
+before issue 22, ``pack(scenario)`` (one argument named ``scenario`` or ``sc``), still
+runs: its callables then get the whole scenario, and the registration warns
+(:class:`~v2xsafety.control.params.DeprecatedInterfaceWarning`, shown by default); README,
+"The house as parts", shows the one-line change.  A one-argument ``pack`` of any other
+name is an InputError: ``pack`` takes ``(params, ctx)``.
 """
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import fields
@@ -35,6 +38,7 @@ import numpy as np
 from v2xsafety.control.laws import acc, aeb, cacc, consensus
 from v2xsafety.control.laws.base import N_OBS, ControlLaw
 from v2xsafety.control.laws.base import positional_arity as _positional_arity
+from v2xsafety.control.params import DeprecatedInterfaceWarning
 from v2xsafety.errors import InputError
 
 __all__ = [
@@ -202,17 +206,33 @@ def _check_hooks(name: str, linearization: Any, events: Sequence[str], event_tim
     return events
 
 
+#: the names a one-argument ``pack`` of the interface before issue 22 gave its parameter
+_LEGACY_PACK_NAMES = ("scenario", "sc")
+
+
+def _is_legacy_pack(name: str, pack: Any) -> bool:
+    """Whether ``pack`` is the old ``pack(scenario)``: one positional parameter named
+    ``scenario`` (or ``sc``, as the old examples spelled it).  Any other one-argument
+    ``pack`` is an InputError: it would be handed a scenario it does not expect."""
+    if pack is None or _positional_arity(pack) != 1:
+        return False
+    first = next(iter(inspect.signature(pack).parameters))
+    if first not in _LEGACY_PACK_NAMES:
+        raise InputError(f"control law {name!r}: pack takes (params, ctx)")
+    return True
+
+
 def _warn_old_interfaces(name: str, pack: Any, linearization: Any) -> bool:
-    """DeprecationWarning for each callable in the interface before issue 22; whether
-    ``pack`` is the old ``pack(scenario)`` (the law is then *legacy*)."""
-    legacy = pack is not None and _positional_arity(pack) == 1
+    """A DeprecatedInterfaceWarning for each callable in the interface before issue 22;
+    whether ``pack`` is the old ``pack(scenario)`` (the law is then *legacy*)."""
+    legacy = _is_legacy_pack(name, pack)
     if legacy:
         warnings.warn(
             f"control law {name!r}: pack(scenario) is deprecated (issue 22): give "
             "pack(params, ctx), which receives the law's own section and the engine "
             "context; spacing and warning_response then receive the section (README, "
-            "'Parts')",
-            DeprecationWarning,
+            "'The house as parts')",
+            DeprecatedInterfaceWarning,
             stacklevel=3,
         )
     if callable(linearization) and _positional_arity(linearization) == 4:
@@ -220,8 +240,8 @@ def _warn_old_interfaces(name: str, pack: Any, linearization: Any) -> bool:
             f"control law {name!r}: linearization(scenario, n_vehicles, W, theta) is "
             "deprecated (issue 22): define linearization(params, ctx, controller, W, theta), "
             "which receives the law's own section, the engine context (n_vehicles, "
-            "sample_time_s) and [controller] (README, 'Parts')",
-            DeprecationWarning,
+            "sample_time_s) and [controller] (README, 'The house as parts')",
+            DeprecatedInterfaceWarning,
             stacklevel=3,
         )
     return legacy
@@ -256,7 +276,7 @@ def _warn_scenario_form(name: str, new: str) -> None:
     warnings.warn(
         f"{name}(scenario) is deprecated (issue 22): pass the law and its own section, "
         f"{new} (or, holding a scenario, use v2xsafety.scenario.parts)",
-        DeprecationWarning,
+        DeprecatedInterfaceWarning,
         stacklevel=3,
     )
 
@@ -421,7 +441,7 @@ def pack_law_row(law: Any = None, /, params: Any = None, ctx: Any = None, **old:
             "pack_law_row(scenario, law) is deprecated (issue 22): pass the law, its own "
             "section and the engine context, pack_law_row(law, params, ctx) (or, holding a "
             "scenario, use v2xsafety.scenario.parts.law_row)",
-            DeprecationWarning,
+            DeprecatedInterfaceWarning,
             stacklevel=2,
         )
         scenario, law = law, old.pop("law", params)
