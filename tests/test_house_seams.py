@@ -51,8 +51,21 @@ def test_a_plugin_part_needs_nothing_from_scenario(graph, contract):
 
 
 def test_the_params_sections_do_not_import_their_registry(graph):
-    assert "v2xsafety.comm.models" not in _reach(graph, "v2xsafety.comm.params")
-    assert "v2xsafety.control.laws" not in _reach(graph, "v2xsafety.control.params")
+    # the graph names the defining modules (comm.models.registry, not comm.models)
+    for section, registry in (("comm.params", "comm.models"), ("control.params", "control.laws")):
+        reached = _reach(graph, f"v2xsafety.{section}")
+        assert not {m for m in reached if m.startswith(f"v2xsafety.{registry}")}, section
+
+
+def test_the_scenario_takes_max_vehicles_from_the_constants(graph):
+    """Issue 22: ``scenario/schema.py`` took a constant from ``cost.py``; it is in
+    ``constants.py`` now, and ``cost`` re-exports the same value."""
+    import v2xsafety.constants as constants
+    import v2xsafety.cost as cost
+
+    assert "v2xsafety.cost" not in graph["v2xsafety.scenario.schema"]
+    assert "v2xsafety.constants" in graph["v2xsafety.scenario.schema"]
+    assert cost.MAX_VEHICLES == constants.MAX_VEHICLES == 1000
 
 
 def test_results_and_summaries_do_not_import_each_other(graph):
