@@ -18,6 +18,11 @@ a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback t
 engine's cached kernel calls as it calls the vehicle's, so the rate is that of the
 engine's own loops (controller, contact test, per-step metrics, bookkeeping); it also
 prints the engine's cost per scenario-step (all vehicles of one scenario advanced by one dt) [ns].
+
+Each line also gives the simulated time per scenario [s] (about the last vehicle's stop,
+the horizon when some vehicle still moves at its end: the engine stops a scenario when
+nothing can move any more) and so the simulated scenario-seconds per CPU-second: two laws
+whose runs last differently long compare by this one.
 """
 
 from __future__ import annotations
@@ -36,17 +41,20 @@ def _trivial_engine():
     """Patch the engine's time loop to run on a kinematic vehicle step (--trivial-step)."""
     from numba import njit
 
-    from v2xsafety.control.laws._dispatch import builtin_law
+    from v2xsafety.control.laws._dispatch import law_of_rows
     from v2xsafety.experiments import engine
     from v2xsafety.experiments import platoon as platoon_mod
     from v2xsafety.vehicle import kernels as vk
+    from v2xsafety.vehicle.block import W_H, W_NF
 
     bs = engine.BS
     cx, cv, ca = vk.S_X * bs, vk.S_V * bs, vk.S_A * bs
+    ch, cn = W_H * bs, W_NF * bs
 
     @njit
-    def kinematic_step(st, pl, vp, krow, a_req, dt, live, ws):
+    def kinematic_step(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
         for j in range(bs):  # selects, no branch: a vector loop
+            dt = ws[ch + j] * ws[cn + j]  # the step prepared (prepare_lanes): h n
             v = st[cv + j]
             a = a_req[j] if a_req[j] > -8.0 else -8.0
             nv = v + a * dt
@@ -69,7 +77,7 @@ def _trivial_engine():
         W = np.ascontiguousarray(W, np.float64)
         args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
                 np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address),
-                np.int64(engine._law_address(law_kernel or builtin_law)))  # fmt: skip
+                np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))))  # fmt: skip
         engine._run_blocks(engine.kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
@@ -80,6 +88,16 @@ def _trivial_engine():
 
     platoon_mod.run_kernel = run_kernel
     return steps
+
+
+def _simulated_s(res, horizon_s: float) -> float:
+    """The mean simulated time per scenario [s]: its last vehicle's stop, or the horizon
+    when a vehicle still moves at the end."""
+    t_stop = res.metrics["stop_time_s"]
+    moving = res.metrics["stopped"] < 1.0
+    with np.errstate(all="ignore"):
+        last = np.nanmax(np.where(np.isnan(t_stop), -np.inf, t_stop), axis=1)
+    return float(np.mean(np.where(moving.any(axis=1), horizon_s, last)))
 
 
 def main() -> None:
@@ -107,9 +125,10 @@ def main() -> None:
             steps[0] = 0
         for _ in range(args.repeat):
             t = clock()
-            simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
+            res = simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
             best = min(best, clock() - t)
         out[scheme] = args.runs / best
+        out[f"{scheme}_sim_s"] = _simulated_s(res, sc.sim.horizon_s)
         if steps is not None:
             out[f"{scheme}_ns_per_scenario_step"] = best / (steps[0] / args.repeat) * 1e9
     if args.json:
@@ -124,6 +143,8 @@ def main() -> None:
     print(f"Case 2, law {args.law}{extra}, {args.runs} runs, {what}:")
     for s in ("NC", "V2I", "SV2I"):
         line = f"  {s:<5} {out[s]:8.0f} scenarios per second"
+        sim = out[f"{s}_sim_s"]
+        line += f" ({sim:5.2f} s simulated each: {out[s] * sim:7.0f} scenario-s per second)"
         if steps is not None:
             line += f", {out[f'{s}_ns_per_scenario_step']:6.1f} ns per scenario-step"
         print(line)

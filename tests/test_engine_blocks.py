@@ -221,15 +221,19 @@ def test_contact_on_a_lane_is_the_contact_on_rows(n, j, seed, e):
 
 
 def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
-    """The engine calls the block step through a C callback (block_step_cfunc): on the
-    same block it gives the direct call's result bit for bit, and it is keyed on the
-    step's own source file (numba then recompiles it when that file changes)."""
+    """The engine calls the block step through a C callback (block_step_cfunc of
+    step_prepared, each vehicle's work array prepared once per block by prepare_block):
+    on the same block it gives the direct call's result (step_block, which prepares at
+    every step) bit for bit, also when lanes leave ``live`` after the preparation, and it
+    is keyed on the step's own source file (numba then recompiles it when that file
+    changes)."""
     import ctypes
 
     from v2xsafety.experiments.engine import NPL, block_step_cfunc, lane_params, step_block
-    from v2xsafety.vehicle.kernels import NW, step_block_ws
+    from v2xsafety.experiments.engine.loop import prepare_block
+    from v2xsafety.vehicle.kernels import NW, step_prepared
 
-    cb = block_step_cfunc(step_block_ws)
+    cb = block_step_cfunc(step_prepared)
     assert cb._pyfunc.__code__.co_filename == step_block.py_func.__code__.co_filename
     rng = np.random.default_rng(3)
     vp = np.vstack([pack_vehicle_params(), pack_vehicle_params()])
@@ -241,13 +245,17 @@ def test_the_engine_calls_the_block_step_through_its_c_callback_unchanged():
     a_req = rng.choice([-np.inf, -4.0, 0.0, 1.0], BS)
     live = rng.random(BS) < 0.8
     direct = blk.copy()
-    ws = np.full(NW * BS, np.nan)  # any contents: the step writes before it reads
-    for _ in range(30):
+    ws = np.full((1, NW * BS), np.nan)  # any contents: prepared, then written before read
+    nmax, flags = np.zeros(1), np.zeros(1, dtype=np.int64)
+    prepare_block(pl.reshape(1, -1), ws, live, 0.001, nmax, flags)
+    for s in range(30):
+        if s == 15:  # lanes leave live (as the engine retires them); none joins
+            live &= rng.random(BS) < 0.5
         step_block(direct, pl, vp, krow, a_req, 0.001, live)
         p = [ctypes.c_void_p(a.ctypes.data) for a in (blk, pl, vp)]
         cb.ctypes(*p, vp.shape[0], vp.shape[1], ctypes.c_void_p(krow.ctypes.data),
-                  ctypes.c_void_p(a_req.ctypes.data), 0.001,
-                  ctypes.c_void_p(live.ctypes.data), ctypes.c_void_p(ws.ctypes.data))  # fmt: skip
+                  ctypes.c_void_p(a_req.ctypes.data), ctypes.c_void_p(live.ctypes.data),
+                  ctypes.c_void_p(ws.ctypes.data), nmax[0], int(flags[0]))  # fmt: skip
     np.testing.assert_array_equal(_bits(blk), _bits(direct))
 
 
@@ -276,12 +284,13 @@ def test_the_law_through_its_c_callback_is_the_direct_call(name):
     call's request bit for bit, and leaves ``obs`` as the direct call does."""
     import ctypes
 
-    from v2xsafety.control.laws._dispatch import builtin_law
+    from v2xsafety.control.laws._dispatch import builtin_law, law_of_rows
     from v2xsafety.control.laws.base import N_OBS
 
     W, law_rows, law_kernel = _law_rows(name)
     law = builtin_law if law_kernel is None else law_kernel
-    cb = engine.law_cfunc(law)
+    # the engine calls a batch of one built-in law through that law's own callback
+    cb = engine.law_cfunc(law if law_kernel is not None else law_of_rows(law_rows))
     rng = np.random.default_rng(11)
     n = W.shape[0]
     W = np.ascontiguousarray(W, dtype=np.float64)

@@ -243,28 +243,25 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
 
     Notes
     -----
-    One lane of a block step (:func:`step_block`): the row is copied into lane 0 of a
-    block, stepped, and copied back (a block's buffers per call: meant for tests and
-    single vehicles; batches step blocks).  When ``dt`` exceeds the internal step
-    ``h_max = vp[k, P_H_MAX]`` the step is made of ``n = ceil(dt / h_max)`` equal
-    internal steps (1.11b).
+    One lane of a block step (:func:`step_block_ws`): the row is copied into every lane
+    of a block (lane 0 live, the others its never-live copies), stepped, and lane 0
+    copied back (a block's buffers per call: meant for tests and single vehicles;
+    batches step blocks).  It calls the very compiled step the engine and the tests'
+    ``step_block`` call (the same argument types, one compilation).  When ``dt`` exceeds
+    the internal step ``h_max = vp[k, P_H_MAX]`` the step is made of
+    ``n = ceil(dt / h_max)`` equal internal steps (1.11b).
     """
-    buf = np.empty((NS + NPL + NW + 1) * BS)
-    st = buf[: NS * BS]
-    pl = buf[NS * BS : (NS + NPL) * BS]
-    ws = buf[(NS + NPL) * BS : (NS + NPL + NW) * BS]
-    ab = buf[(NS + NPL + NW) * BS :]
-    krow = np.empty(BS, np.int64)
+    st = np.empty(NS * BS)
+    pl = np.empty(NPL * BS)
+    krow = np.full(BS, k, np.int64)
+    ab = np.full(BS, a_req)
     live = np.zeros(BS, np.bool_)
-    for c in range(NS):
-        st[c * BS] = state[i, c]
-    for c in range(NPL):
-        pl[c * BS] = vp[k, param_column(c)]
-    krow[0] = k
-    ab[0] = a_req
     live[0] = True
-    any_ld, any_bosch, any_exact = block_flags(pl, live, 1)
-    step_lanes(st, pl, vp, krow, ab, dt, live, ws, 1, any_ld, any_bosch, any_exact)
+    for c in range(NS):
+        st[c * BS : (c + 1) * BS] = state[i, c]
+    for c in range(NPL):
+        pl[c * BS : (c + 1) * BS] = vp[k, param_column(c)]
+    step_block_ws(st, pl, vp, krow, ab, dt, live, np.empty(NW * BS))
     for c in range(NS):
         state[i, c] = st[c * BS]
 
@@ -273,6 +270,145 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
 def vehicle_step(state, i, a_req, vp, dt):
     """:func:`vehicle_step_row` with the parameters in row ``i`` of ``vp`` (one row per vehicle)."""
     vehicle_step_row(state, i, a_req, vp, i, dt)
+
+
+# ------------------------------------------------------------------- the batch drivers
+# One straight-line stop per lane of a block.  The block step is called on all BS lanes
+# (padding lanes: copies of the block's last stop, never live), with the literal BS as
+# the lane count, as the engine and step_block call it: one compilation of the block
+# step serves them all (a run-time lane count would be a second specialisation).
+
+
+@_jit
+def _load_stops(vp, stride, i0, nl, v0, a_req, st, pl, krow, ab, v0b):
+    """Lanes ``0 .. nl - 1`` take stops ``i0 ..`` (parameter row ``i * stride``), the
+    padding lanes copies of the last; parameters, requests and initial states filled."""
+    for j in range(BS):
+        jj = i0 + (j if j < nl else nl - 1)
+        krow[j] = jj * stride
+        ab[j] = a_req[jj]
+        v0b[j] = v0[jj]
+    lane_params(pl, vp, krow)
+    init_lanes(st, v0b, pl)
+
+
+# the float accumulators of a block of stops, rows of fm[_NFM, BS]
+_F_V0 = 0  #: initial speed [m/s]
+_F_VB = 1  #: MFDD window: 0.8 v0 and 0.1 v0 [m/s]
+_F_VE = 2
+_F_XB = 3  #: the window's ends [m] (-1 until reached)
+_F_XE = 4
+_F_DEC = 5  #: largest deceleration [m/s^2]
+_F_SLF = 6  #: largest |slip| front, rear (while moving)
+_F_SLR = 7
+_F_XO = 8  #: the last step's position [m] and speed [m/s]
+_F_VO = 9
+_NFM = 10
+# the counters, rows of im[_NIM, BS]
+_I_STEPS = 0
+_I_ABS = 1  #: steps with an ABS active
+_I_LOCK = 2  #: steps with a locked wheel (while moving)
+_NIM = 3
+
+
+@_jit
+def _start_stops(st, nl, max_steps, fm, im, live, stopped):
+    """The accumulators at the start of the stops; returns the number of live lanes."""
+    nlive = 0
+    for j in range(BS):
+        for r in range(_NIM):
+            im[r, j] = 0
+        for r in range(_NFM):
+            fm[r, j] = 0.0
+        fm[_F_XB, j] = -1.0
+        fm[_F_XE, j] = -1.0
+    for j in range(nl):
+        v_s = st[S_V * BS + j]
+        fm[_F_V0, j] = v_s
+        fm[_F_VB, j] = 0.8 * v_s
+        fm[_F_VE, j] = 0.1 * v_s
+        fm[_F_XO, j] = st[S_X * BS + j]
+        fm[_F_VO, j] = v_s
+        stopped[j] = v_s <= 0.0
+        live[j] = (not stopped[j]) and max_steps > 0
+        nlive += live[j]
+    return nlive
+
+
+@nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always")
+def _stop_step(st, nl, max_steps, fm, im, live, stopped):
+    """The per-step bookkeeping of the stops after a block step (one select loop over the
+    lanes): counters, extremes, the MFDD window's ends (interpolated at the step that
+    crosses 0.8 v0 and 0.1 v0), a lane's stop; returns the number of live lanes left."""
+    nlive = 0
+    for j in range(nl):
+        lv = live[j]
+        im[_I_STEPS, j] += 1 if lv else 0
+        v = st[S_V * BS + j]
+        x = st[S_X * BS + j]
+        xo = fm[_F_XO, j]
+        vo = fm[_F_VO, j]
+        vb = fm[_F_VB, j]
+        ve = fm[_F_VE, j]
+        hit_b = lv & (v <= vb) & (fm[_F_XB, j] < 0.0)
+        hit_e = lv & (v <= ve) & (fm[_F_XE, j] < 0.0)
+        fm[_F_XB, j] = xo + (x - xo) * (vo - vb) / (vo - v) if hit_b else fm[_F_XB, j]
+        fm[_F_XE, j] = xo + (x - xo) * (vo - ve) / (vo - v) if hit_e else fm[_F_XE, j]
+        fm[_F_XO, j] = x  # this step's state is the next step's start
+        fm[_F_VO, j] = v
+        dec = -st[S_A * BS + j]
+        fm[_F_DEC, j] = dec if (lv & (dec > fm[_F_DEC, j])) else fm[_F_DEC, j]
+        on = (st[S_ABS_F * BS + j] != ABS_OFF) | (st[S_ABS_R * BS + j] != ABS_OFF)
+        im[_I_ABS, j] += 1 if (lv & on) else 0
+        mov = lv & (v > V_MOVING)
+        sf = abs(st[S_KAPPA_F * BS + j])
+        sr = abs(st[S_KAPPA_R * BS + j])
+        fm[_F_SLF, j] = sf if (mov & (sf > fm[_F_SLF, j])) else fm[_F_SLF, j]
+        fm[_F_SLR, j] = sr if (mov & (sr > fm[_F_SLR, j])) else fm[_F_SLR, j]
+        im[_I_LOCK, j] += 1 if (mov & ((sf >= LOCK_SLIP) | (sr >= LOCK_SLIP))) else 0
+        stop_now = lv & (not (v > V_MOVING)) & (v <= 0.0)
+        stopped[j] = stopped[j] | stop_now
+        live[j] = lv & (not stop_now) & (im[_I_STEPS, j] < max_steps)
+        nlive += live[j]
+    return nlive
+
+
+@_jit
+def _trace_row(trace, r, t, st):
+    """Trace row ``r``: time ``t`` [s] and the state of lane 0."""
+    trace[r, 0] = t
+    for c in range(NS):
+        trace[r, c + 1] = st[c * BS]
+
+
+@_jit
+def _stop_metrics(out, i0, nl, st, dt, fm, im, stopped):
+    """The metrics ``M_*`` of stops ``i0 .. i0 + nl - 1`` into ``out`` from their lanes."""
+    for j in range(nl):
+        i = i0 + j
+        xs = st[S_X * BS + j]
+        steps = im[_I_STEPS, j]
+        out[i, M_DIST] = xs
+        out[i, M_TIME] = steps * dt
+        out[i, M_MAX_DECEL] = fm[_F_DEC, j]
+        vb = fm[_F_VB, j]
+        ve = fm[_F_VE, j]
+        x_b = fm[_F_XB, j]
+        x_e = fm[_F_XE, j]
+        if x_e > x_b >= 0.0:
+            out[i, M_MFDD] = (vb * vb - ve * ve) / (2.0 * (x_e - x_b))
+        else:
+            out[i, M_MFDD] = np.nan
+        if stopped[j] and xs > 0.0:
+            out[i, M_AVG_DECEL] = fm[_F_V0, j] * fm[_F_V0, j] / (2.0 * xs)
+        else:
+            out[i, M_AVG_DECEL] = np.nan
+        out[i, M_SLIP_F] = fm[_F_SLF, j]
+        out[i, M_SLIP_R] = fm[_F_SLR, j]
+        out[i, M_ABS_S] = im[_I_ABS, j] * dt
+        out[i, M_LOCK_S] = im[_I_LOCK, j] * dt
+        out[i, M_STOPPED] = 1.0 if stopped[j] else 0.0
+        out[i, M_STEPS] = steps
 
 
 @_jit
@@ -292,121 +428,28 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
     ws = np.zeros(NW * BS)
     krow = np.zeros(BS, np.int64)
     ab = np.zeros(BS)
-    v0b = np.zeros(BS)
-    for j in range(BS):
-        jj = i0 + (j if j < nl else nl - 1)  # padding lanes: a copy of the last, never live
-        krow[j] = jj * stride
-        ab[j] = a_req[jj]
-        v0b[j] = v0[jj]
-    lane_params(pl, vp, krow)
-    init_lanes(st, v0b, pl)
+    _load_stops(vp, stride, i0, nl, v0, a_req, st, pl, krow, ab, np.zeros(BS))
     live = np.zeros(BS, np.bool_)
     stopped = np.zeros(BS, np.bool_)
-    steps = np.zeros(BS, np.int64)
-    abs_steps = np.zeros(BS, np.int64)
-    lock_steps = np.zeros(BS, np.int64)
-    x_b = np.full(BS, -1.0)
-    x_e = np.full(BS, -1.0)
-    max_decel = np.zeros(BS)
-    slip_f = np.zeros(BS)
-    slip_r = np.zeros(BS)
-    v_b = np.zeros(BS)
-    v_e = np.zeros(BS)
-    x_old = np.zeros(BS)
-    v_old = np.zeros(BS)
-    hits = np.zeros(BS, np.int64)
-    nlive = 0
-    for j in range(nl):
-        v_s = st[S_V * BS + j]
-        v0b[j] = v_s
-        v_b[j] = 0.8 * v_s
-        v_e[j] = 0.1 * v_s
-        stopped[j] = v_s <= 0.0
-        live[j] = (not stopped[j]) and max_steps > 0
-        nlive += live[j]
-    any_ld, any_bosch, any_exact = block_flags(pl, live, nl)
+    fm = np.empty((_NFM, BS))
+    im = np.empty((_NIM, BS), np.int64)
+    nlive = _start_stops(st, nl, max_steps, fm, im, live, stopped)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, BS)
     n_tr = 0
     n_keep = trace.shape[0] if nl == 1 else 0
     if n_keep > 0:
-        trace[0, 0] = 0.0
-        for c in range(NS):
-            trace[0, c + 1] = st[c * BS]
+        _trace_row(trace, 0, 0.0, st)
         n_tr = 1
     # the internal steps of dt, once per run (the lanes only leave ``live``)
-    nmax = prepare_lanes(pl, ws, dt, live, nl, any_exact)
-    for j in range(nl):
-        x_old[j] = st[S_X * BS + j]
-        v_old[j] = st[S_V * BS + j]
-    x_cur = np.zeros(BS)
-    v_cur = np.zeros(BS)
+    nmax = prepare_lanes(pl, ws, dt, live, BS, any_exact)
     while nlive > 0:
-        step_prepared(st, pl, vp, krow, ab, live, ws, nl, nmax, any_ld, any_bosch)
-        nlive = 0
-        n_hits = 0
-        for j in range(nl):
-            lv = live[j]
-            steps[j] += 1 if lv else 0
-            v = st[S_V * BS + j]
-            x = st[S_X * BS + j]
-            x_cur[j] = x
-            v_cur[j] = v
-            hit_b = lv & (v <= v_b[j]) & (x_b[j] < 0.0)
-            hit_e = lv & (v <= v_e[j]) & (x_e[j] < 0.0)
-            hits[j] = (1 if hit_b else 0) + (2 if hit_e else 0)
-            n_hits += 1 if (hit_b | hit_e) else 0
-            dec = -st[S_A * BS + j]
-            max_decel[j] = dec if (lv & (dec > max_decel[j])) else max_decel[j]
-            on = (st[S_ABS_F * BS + j] != ABS_OFF) | (st[S_ABS_R * BS + j] != ABS_OFF)
-            abs_steps[j] += 1 if (lv & on) else 0
-            mov = lv & (v > V_MOVING)
-            sf = abs(st[S_KAPPA_F * BS + j])
-            sr = abs(st[S_KAPPA_R * BS + j])
-            slip_f[j] = sf if (mov & (sf > slip_f[j])) else slip_f[j]
-            slip_r[j] = sr if (mov & (sr > slip_r[j])) else slip_r[j]
-            lock_steps[j] += 1 if (mov & ((sf >= LOCK_SLIP) | (sr >= LOCK_SLIP))) else 0
-            stop_now = lv & (not (v > V_MOVING)) & (v <= 0.0)
-            stopped[j] = stopped[j] | stop_now
-            live[j] = lv & (not stop_now) & (steps[j] < max_steps)
-            nlive += live[j]
-        if n_hits > 0:  # the MFDD window's ends (once per stop: out of the vectorized loop)
-            for j in range(nl):
-                v = st[S_V * BS + j]
-                x = st[S_X * BS + j]
-                xo = x_old[j]
-                vo = v_old[j]
-                if hits[j] & 1:
-                    x_b[j] = xo + (x - xo) * (vo - v_b[j]) / (vo - v)
-                if hits[j] & 2:
-                    x_e[j] = xo + (x - xo) * (vo - v_e[j]) / (vo - v)
-        x_old, x_cur = x_cur, x_old  # this step's state is the next step's start
-        v_old, v_cur = v_cur, v_old
-        if n_tr < n_keep and (steps[0] % every == 0 or stopped[0]):
-            trace[n_tr, 0] = steps[0] * dt
-            for c in range(NS):
-                trace[n_tr, c + 1] = st[c * BS]
+        step_prepared(st, pl, vp, krow, ab, live, ws, BS, nmax, any_ld, any_bosch)
+        nlive = _stop_step(st, nl, max_steps, fm, im, live, stopped)
+        steps = im[_I_STEPS, 0]
+        if n_tr < n_keep and (steps % every == 0 or stopped[0]):
+            _trace_row(trace, n_tr, steps * dt, st)
             n_tr += 1
-    for j in range(nl):
-        i = i0 + j
-        xs = st[S_X * BS + j]
-        out[i, M_DIST] = xs
-        out[i, M_TIME] = steps[j] * dt
-        out[i, M_MAX_DECEL] = max_decel[j]
-        vb = v_b[j]
-        ve = v_e[j]
-        if x_e[j] > x_b[j] >= 0.0:
-            out[i, M_MFDD] = (vb * vb - ve * ve) / (2.0 * (x_e[j] - x_b[j]))
-        else:
-            out[i, M_MFDD] = np.nan
-        if stopped[j] and xs > 0.0:
-            out[i, M_AVG_DECEL] = v0b[j] * v0b[j] / (2.0 * xs)
-        else:
-            out[i, M_AVG_DECEL] = np.nan
-        out[i, M_SLIP_F] = slip_f[j]
-        out[i, M_SLIP_R] = slip_r[j]
-        out[i, M_ABS_S] = abs_steps[j] * dt
-        out[i, M_LOCK_S] = lock_steps[j] * dt
-        out[i, M_STOPPED] = 1.0 if stopped[j] else 0.0
-        out[i, M_STEPS] = steps[j]
+    _stop_metrics(out, i0, nl, st, dt, fm, im, stopped)
     return n_tr
 
 

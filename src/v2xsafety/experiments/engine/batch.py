@@ -11,7 +11,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from v2xsafety.control.laws._dispatch import builtin_law
+from v2xsafety.control.laws._dispatch import law_of_rows
 from v2xsafety.experiments.engine.callback import _law_address, _step_address
 from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
 from v2xsafety.experiments.engine.loop import kernel
@@ -96,9 +96,12 @@ def run_kernel(
     n_trace : int
         Trace the first ``n_trace`` runs.
     law_kernel : numba dispatcher, optional
-        A user law's kernel; None runs the built-in law coded in ``law_rows[:, 0]``.
-        Either is called through its C callback (:func:`.callback.law_cfunc`, compiled
-        once per process for a user's law), by the one cached :func:`.loop.kernel`.
+        A user law's kernel; None runs the built-in law coded in ``law_rows[:, 0]``
+        (that law's own kernel when every row has the same code, else the switch over
+        all of them: :func:`v2xsafety.control.laws._dispatch.law_of_rows`).  Either is
+        called through its C callback (:func:`.callback.law_cfunc`: cached for the
+        built-in laws, compiled once per process for a user's law), by the one cached
+        :func:`.loop.kernel`.
 
     Returns
     -------
@@ -110,6 +113,8 @@ def run_kernel(
     n_samples = (n_ctrl * substeps) // every + 1
     trace = np.full((max(n_trace, 1), n, n_samples if n_trace > 0 else 1, NCH), np.nan)
     out = np.zeros((nb, n, NM))
+    law_rows = np.ascontiguousarray(law_rows, dtype=np.float64)
+    law = law_of_rows(law_rows) if law_kernel is None else law_kernel
     args = (
         state,
         vp,
@@ -118,7 +123,7 @@ def run_kernel(
         np.ascontiguousarray(timing, dtype=np.int64),
         np.ascontiguousarray(danger_k, dtype=np.int64),
         np.ascontiguousarray(W, dtype=np.float64),
-        np.ascontiguousarray(law_rows, dtype=np.float64),
+        law_rows,
         np.ascontiguousarray(cfg, dtype=np.float64),
         np.ascontiguousarray(lead_t, dtype=np.float64),
         np.ascontiguousarray(lead_v, dtype=np.float64),
@@ -128,7 +133,7 @@ def run_kernel(
         int(n_trace),
         out,
         np.int64(_step_address()),
-        np.int64(_law_address(builtin_law if law_kernel is None else law_kernel)),
+        np.int64(_law_address(law)),
     )
     n_blocks = (nb + BS - 1) // BS
     _run_blocks(kernel, n_blocks, args)

@@ -5,9 +5,11 @@ block step behind a C function pointer.
   reference count (numba's views increment and decrement their parent's count
   atomically, several times the engine's own work per lane).
 * :func:`block_step_cfunc` compiles a block step (the signature of
-  :func:`v2xsafety.vehicle.kernels.step_block_ws`: the block's arrays and the caller's
-  work array) as a C callback, and :func:`_call_step` calls it through its address from
-  inside a kernel: the engine's compiled code holds no copy of the vehicle step.
+  :func:`v2xsafety.vehicle.block.step_prepared`: the block's arrays, its work array
+  prepared once per run by :func:`~v2xsafety.vehicle.block.prepare_lanes`, and the
+  block's feature flags) as a C callback, and :func:`_call_step` calls it through its
+  address from inside a kernel: the engine's compiled code holds no copy of the vehicle
+  step.
 * :func:`law_cfunc` does the same for a control law (:func:`_call_law`), so one cached
   engine kernel serves every law and a user's plugin law compiles only its callback.
 """
@@ -21,9 +23,9 @@ from llvmlite import ir
 from numba import carray, cfunc, njit, types
 from numba.extending import intrinsic
 
-from v2xsafety.control.laws._dispatch import builtin_law
+from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.kernels import BS, NPL, NW, step_block_ws
+from v2xsafety.vehicle.kernels import BS, NPL, NW, step_prepared
 
 __all__ = ["block_step_cfunc", "law_cfunc"]
 
@@ -64,26 +66,33 @@ def _plane(a, i):
 # The block step behind a C function pointer: the engine calls it through its address
 # (an argument of the kernel), so the engine's compiled code holds no copy of the vehicle
 # step (numba would link the step's IR into every caller and optimise it there again) and
-# the engine's cache entries do not depend on the vehicle kernel's source.
+# the engine's cache entries do not depend on the vehicle kernel's source.  The step is
+# step_prepared: the engine prepares each vehicle's work array once per block (the
+# internal steps of dt and the lags' shares, vehicle.block.prepare_lanes) and passes the
+# block's feature flags, bit 0 a load-dependent tyre, bit 1 the Bosch cycle
+# (vehicle.block.block_flags); the lane count is the literal BS, as the brake drivers and
+# step_block pass it, so one compilation of the step serves all of them.
 _STEP_C_SIG = types.void(
     types.voidptr, types.voidptr, types.voidptr, types.intp, types.intp, types.voidptr,
-    types.voidptr, types.float64, types.voidptr, types.voidptr,
+    types.voidptr, types.voidptr, types.voidptr, types.float64, types.intp,
 )  # fmt: skip
 
 
 _STEP_C_SRC = """
-def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, dt, live, ws):
+def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, live, ws, nmax, flags):
     step(carray(st, (NSL,), float64), carray(pl, (NPLL,), float64),
          carray(vp, (n_vp, n_cols), float64), carray(krow, (BS,), int64),
-         carray(a_req, (BS,), float64), dt, carray(live, (BS,), bool_),
-         carray(ws, (NWL,), float64))
+         carray(a_req, (BS,), float64), carray(live, (BS,), bool_),
+         carray(ws, (NWL,), float64), BS, nmax, (flags & 1) != 0, (flags & 2) != 0)
 """
 
 
 def block_step_cfunc(step, cache=True):
-    """``step`` (a block step with the signature of ``step_block_ws``: the arrays of
-    ``step_block`` and the caller's work array ``ws``, NW * BS floats) as a C callback
-    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, dt, live*, ws*)`` for the engine.
+    """``step`` (a block step with the signature of ``step_prepared``:
+    ``(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)``, ``ws`` the
+    work array ``prepare_lanes`` filled, NW * BS floats) as a C callback
+    ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, live*, ws*, nmax, flags)`` for the
+    engine (``nl`` is BS; ``flags`` bit 0 is ``any_ld``, bit 1 ``any_bosch``).
 
     The callback is compiled as if it were written in ``step``'s own source file, so
     numba keys its cache entry on that file (a change of the vehicle kernel recompiles
@@ -97,12 +106,13 @@ def block_step_cfunc(step, cache=True):
 
 
 @intrinsic
-def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live, ws):
+def _call_step(typingctx, addr, st, pl, vp, krow, a_req, live, ws, nmax, flags):
     """Call the block step at address ``addr`` (:func:`block_step_cfunc`) on these arrays
-    (``ws``: the caller's work array, NW * BS floats, any contents)."""
+    (``ws``: the work array ``prepare_lanes`` filled for this block and vehicle, NW * BS
+    floats; ``nmax`` its result; ``flags`` the block's feature flags)."""
     if not isinstance(addr, types.Integer):
         return None
-    sig = types.void(addr, st, pl, vp, krow, a_req, dt, live, ws)
+    sig = types.void(addr, st, pl, vp, krow, a_req, live, ws, nmax, flags)
 
     def codegen(context, builder, signature, args):
         a = signature.args
@@ -115,14 +125,16 @@ def _call_step(typingctx, addr, st, pl, vp, krow, a_req, dt, live, ws):
             return builder.bitcast(ary.data, i8p)
 
         fnty = ir.FunctionType(
-            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, ir.DoubleType(), i8p, i8p]
+            ir.VoidType(), [i8p, i8p, i8p, i64, i64, i8p, i8p, i8p, i8p, ir.DoubleType(), i64]
         )
         fn = builder.inttoptr(args[0], fnty.as_pointer())
-        dt_ = context.cast(builder, args[6], a[6], types.float64)
+        nmax_ = context.cast(builder, args[8], a[8], types.float64)
+        flags_ = context.cast(builder, args[9], a[9], types.intp)
         builder.call(
             fn,
             [ptr(1), ptr(2), builder.bitcast(vp_.data, i8p), builder.extract_value(vp_.shape, 0),
-             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), dt_, ptr(7), ptr(8)],
+             builder.extract_value(vp_.shape, 1), ptr(4), ptr(5), ptr(6), ptr(7), nmax_,
+             flags_],
         )  # fmt: skip
         return context.get_dummy_value()
 
@@ -135,7 +147,7 @@ _step_c_cache: list = []
 def _step_address() -> int:
     """Address of the package's block step as a C callback (compiled or loaded once)."""
     if not _step_c_cache:
-        _step_c_cache.append(block_step_cfunc(step_block_ws))
+        _step_c_cache.append(block_step_cfunc(step_prepared))
     return _step_c_cache[0].address
 
 
@@ -203,10 +215,10 @@ _law_c_cache: dict[int, tuple[object, object]] = {}
 
 
 def _law_address(law) -> int:
-    """Address of ``law``'s C callback, compiled (or, for the built-in laws, loaded from
+    """Address of ``law``'s C callback, compiled (or, for the package's laws, loaded from
     numba's cache) once per process; the law is kept alive beside it."""
     c = _law_c_cache.get(id(law))
     if c is None:
-        c = (law, law_cfunc(law, cache=law is builtin_law))
+        c = (law, law_cfunc(law, cache=any(law is b for b in BUILTIN_LAWS)))
         _law_c_cache[id(law)] = c
     return c[1].address

@@ -1,10 +1,24 @@
 """The engine's time loop: :func:`kernel`, one compiled kernel for every control law.
 
-The loop body is "control, step, measure" (docs/model.md, "The engine's block layout"):
-every ``T_s`` the controller lane by lane (observe, the law, eq. (4), and the request's
-limits), every ``dt`` the vehicle step of the whole block through its C callback, then
-the contact test and the per-step metrics; the rare work (impacts, trace samples, the end
-of a lane's scenario, set-up and final metrics) is in :mod:`.lanes`, called when due.
+The loop body is "control, step, measure" (docs/model.md, "The engine's block layout"),
+cut by what each part does:
+
+* :func:`kernel`: the batch's blocks in turn, each from its set-up to its final
+  metrics, the time loop over controller steps (per batch and per run);
+* :func:`control_lane`: every ``T_s``, the controller of one lane's scenario: observe,
+  then per vehicle :func:`_events` (informed, holding, standing) and :func:`_request`
+  (the lead's program, the law, eq. (4), or nothing), and the request's limits (per
+  controller step);
+* :func:`advance`: the ``dt`` steps of a controller step: the vehicle step of the whole
+  block through its C callback, the contact test, the per-step metrics and trace samples
+  (per step).
+
+``control_lane`` and ``advance`` are compiled functions of their own, called once per
+lane and controller step and once per controller step (numba links a callee into its
+caller, so a nest of calls is optimised once per level: the nest stays flat);
+``_events`` and ``_request`` are inlined into ``control_lane`` at numba's IR level.  The
+rare work (impacts, trace samples, the end of a lane's scenario, set-up and final
+metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 """
 
 from __future__ import annotations
@@ -58,6 +72,156 @@ from v2xsafety.vehicle.kernels import BS, NPL
 
 __all__ = ["kernel"]
 
+_inline = njit(cache=True, nogil=True, inline="always")
+
+# the per-vehicle, per-lane quantities of a block: planes of vf[NVF, N, BS] (float) and
+# vb[NVB, N, BS] (bool), lanes innermost
+V_AREQ = 0  #: the request fed to the vehicle [m/s^2] (noise included)
+V_UCTRL = 1  #: the controller's output [m/s^2] (the trace's requested_accel)
+V_UPREV = 2  #: the law's last output, observed as O_U [m/s^2]
+V_THETA = 3  #: the trigger theta of eq. (3)
+V_XBRAKE = 4  #: position when informed [m]
+NVF = 5
+B_ENGAGED = 0  #: informed of the danger (acts on it)
+B_HELD = 1  #: stood still after being informed: holds its brakes from then on
+B_STANDING = 2  #: held and standing still now (the metrics' "stopped")
+NVB = 3
+
+
+@_inline
+def _events(i, j, k, t, b, cfg, st, timing, t_lead0_j, vf, vb, out):
+    """Vehicle ``i`` of lane ``j`` at controller step ``k`` (time ``t`` [s]): informed
+    (from its step ``timing[b, i, 0]`` on), holding its brakes (stood still after being
+    informed; the lead only after ``lead_hold_after_s``), standing (its last standstill's
+    time and distance, NaN while pushed on); returns whether it holds its brakes."""
+    inform_k = timing[b, i, 0]
+    if k >= inform_k and not vb[B_ENGAGED, i, j]:
+        vb[B_ENGAGED, i, j] = True
+        vf[V_XBRAKE, i, j] = st[i, vk.S_X * BS + j]
+        out[b, i, M_TBRAKE] = t
+    slow = st[i, vk.S_V * BS + j] < _STOP_SPEED
+    if vb[B_ENGAGED, i, j] and not vb[B_HELD, i, j] and slow:
+        if k > inform_k and (i > 0 or t - t_lead0_j >= cfg[C_LHOLD]):
+            vb[B_HELD, i, j] = True
+    if vb[B_HELD, i, j] and vb[B_STANDING, i, j] != slow:  # came to rest, or pushed
+        vb[B_STANDING, i, j] = slow
+        out[b, i, M_SDIST] = st[i, vk.S_X * BS + j] - vf[V_XBRAKE, i, j] if slow else np.nan
+        out[b, i, M_TSTOP] = t if slow else np.nan
+    return vb[B_HELD, i, j]
+
+
+@_inline
+def _request(i, j, k, t, cfg, st, obs_j, W, theta, law_row, law_addr, lead_t, lead_v,
+             t_lead0_j, engaged, danger_kb):  # fmt: skip
+    """(the request of vehicle ``i`` of lane ``j`` [m/s^2], whether it acts): the lead
+    its program once engaged (or from the start); a follower its law once informed (a
+    sensor-based law always; every law before the danger); else (0, False): it holds
+    its speed."""
+    if i == 0:
+        if engaged or (cfg[C_LSTART] != 0.0 and k < danger_kb):
+            u = lead_request(
+                int(cfg[C_LKIND]), lead_t, lead_v, cfg[C_LGAIN], t - t_lead0_j,
+                st[0, vk.S_V * BS + j],
+            )  # fmt: skip
+            return u, True
+        return 0.0, False  # cruising towards the danger
+    if engaged or cfg[C_ALWAYS] != 0.0 or k < danger_kb:
+        return _call_law(law_addr, i, obs_j, W, theta, law_row), True
+    return 0.0, False  # a follower not yet informed
+
+
+@njit(cache=True, nogil=True)
+def control_lane(j, k, t, b, cfg, st, obs_j, lengths, timing, danger_k, W, law_row,
+                 law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out):  # fmt: skip
+    """The controller of lane ``j`` at step ``k`` (time ``t`` [s], sampled every T_s,
+    eq. (4)): observations, then per vehicle its events, trigger (eq. (3)) and request,
+    the request's limits and the acceleration noise."""
+    n = st.shape[0]
+    _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], _row(pv, 0), _row(pv, 1),
+             _plane(vf, V_UPREV), t)  # fmt: skip
+    for i in range(n):
+        held = _events(i, j, k, t, b, cfg, st, timing, t_lead0[j], vf, vb, out)
+        vf[V_THETA, i, j] = trigger(k, timing[b, i, 1], held)  # eq. (3)
+        theta = vf[V_THETA, i, j]
+        if held:
+            vf[V_UCTRL, i, j] = vk.FULL_BRAKE_MPS2
+            vf[V_AREQ, i, j] = vk.FULL_BRAKE_MPS2
+            vf[V_UPREV, i, j] = 0.0
+            continue
+        engaged = vb[B_ENGAGED, i, j]
+        u, acts = _request(i, j, k, t, cfg, st, obs_j, W, theta, law_row, law_addr, lead_t,
+                           lead_v, t_lead0[j], engaged, danger_k[b])  # fmt: skip
+        if not acts:
+            vf[V_UCTRL, i, j] = 0.0
+            vf[V_AREQ, i, j] = 0.0
+            vf[V_UPREV, i, j] = 0.0
+            continue
+        u = limit_request(u, cfg[C_BONLY] != 0.0 and i > 0, engaged)
+        vf[V_UCTRL, i, j] = u
+        vf[V_UPREV, i, j] = u
+        if -u > out[b, i, M_REQ]:
+            out[b, i, M_REQ] = -u
+        vf[V_AREQ, i, j] = u
+        if cfg[C_NOISE] > 0.0:
+            vf[V_AREQ, i, j] += cfg[C_NOISE] * normal(keys[i, j], k)
+
+
+@njit(cache=True, nogil=True)
+def prepare_block(pl, ws, live, dt, nmax, flags):
+    """Each vehicle's work array ``ws[i]`` prepared for steps ``dt`` [s] of its live lanes
+    (the internal steps and the lags' shares, ``vehicle.block.prepare_lanes``: valid for
+    the whole run, lanes only leave ``live``), its largest number of internal steps into
+    ``nmax[i]`` and its feature flags (``block_flags``: bit 0 a load-dependent tyre,
+    bit 1 the Bosch cycle) into ``flags[i]``."""
+    for i in range(pl.shape[0]):
+        any_ld, any_bosch, any_exact = vk.block_flags(_row(pl, i), live, BS)
+        nmax[i] = vk.prepare_lanes(_row(pl, i), _row(ws, i), dt, live, BS, any_exact)
+        flags[i] = (1 if any_ld else 0) + (2 if any_bosch else 0)
+
+
+@njit(cache=True, nogil=True)
+def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mass, acc,
+            n_imp, dv_imp, trace, b0, nl, n_traced, traced, step_addr):  # fmt: skip
+    """The ``dt`` steps of one controller step from step ``step`` on: the vehicle step of
+    the whole block (every vehicle, its live lanes), the contacts, the per-step metrics
+    and the trace samples; returns the step count after them."""
+    n = st.shape[0]
+    dt = cfg[C_DT]
+    every = int(cfg[C_EVERY])
+    a_req = _plane(vf, V_AREQ)
+    for _s in range(int(cfg[C_SUB])):
+        for i in range(n):
+            _call_step(
+                step_addr, _row(st, i), _row(pl, i), vp, _row(krow, i), _row(a_req, i),
+                live, _row(ws, i), nmax[i], flags[i],
+            )  # fmt: skip
+        step += 1
+        tt = step * dt
+        if count_contacts(st, live, n, gap_len) > 0:
+            contacts(
+                st, live, n, gap_len, mass, cfg[C_CONTACT] != 0.0, cfg[C_REST], cfg[C_IMPV],
+                tt, acc, n_imp, dv_imp,
+            )  # fmt: skip
+        accumulate_metrics(st, live, n, gap_len, dt, tt, acc)
+        if n_traced > 0 and step % every == 0:
+            trace_sample(trace, b0, step // every, st, nl, n, _plane(vf, V_UCTRL),
+                         _plane(vf, V_THETA), live, traced)  # fmt: skip
+    return step
+
+
+@njit(cache=True, nogil=True)
+def _shared(vp, vrow, lengths):
+    """What the blocks share: each follower's bumper offset (CG to CG minus half of both
+    lengths) [m] and each vehicle's mass [kg]."""
+    n = vrow.shape[0]
+    gap_len = np.zeros(n)
+    mass = np.zeros(n)
+    for i in range(n):
+        if i > 0:
+            gap_len[i] = 0.5 * (lengths[i - 1] + lengths[i])
+        mass[i] = vp[vrow[i], vk.P_MASS]
+    return gap_len, mass
+
 
 @njit(cache=True, nogil=True)
 def kernel(
@@ -83,153 +247,58 @@ def kernel(
     """
     n = W.shape[0]
     nb = timing.shape[0]
-    dt = cfg[C_DT]
-    substeps = int(cfg[C_SUB])
-    n_ctrl = int(cfg[C_NCTRL])
-    noise_std = cfg[C_NOISE]
-    trace_every = int(cfg[C_EVERY])
-    brake_only = cfg[C_BONLY] != 0.0
-    always = cfg[C_ALWAYS] != 0.0
-    lead_kind = int(cfg[C_LKIND])
-    lead_start = cfg[C_LSTART] != 0.0
-    contact = cfg[C_CONTACT] != 0.0
-    ts = dt * substeps
-    # what the blocks share: bumper offsets (CG to CG minus half of both lengths)
-    gap_len = np.zeros(n)
-    mass = np.zeros(n)
-    for i in range(n):
-        if i > 0:
-            gap_len[i] = 0.5 * (lengths[i - 1] + lengths[i])
-        mass[i] = vp[vrow[i], vk.P_MASS]
-    ws = np.empty(vk.NW * BS)  # the vehicle step's work array, reused by every step
+    ts = cfg[C_DT] * int(cfg[C_SUB])
+    every = int(cfg[C_EVERY])
+    gap_len, mass = _shared(vp, vrow, lengths)
+    # each vehicle's work array of the vehicle step, prepared once per block
+    ws = np.empty((n, vk.NW * BS))
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
-        # --- the block: vehicle states (lanes innermost) and their parameters ---
+        # the block: vehicle states (lanes innermost) and their parameters
         st = np.zeros((n, vk.NS * BS))
         pl = np.zeros((n, NPL * BS))
         krow = np.empty((n, BS), dtype=np.int64)
         load_block(st, pl, krow, state, vp, vrow, b0, nl)
-        # --- per lane ---
+        # per lane; per vehicle and lane (planes V_*, B_*); the metrics' accumulators A_*
         live = np.zeros(BS, dtype=np.bool_)
         traced = np.zeros(BS, dtype=np.bool_)
         t_end = np.zeros(BS)  # end of the last controller step simulated [s]
         t_lead0 = np.zeros(BS)
         obs = np.zeros((BS, n, N_OBS))
-        p = np.zeros(n)
-        v = np.zeros(n)
+        pv = np.zeros((2, n))  # work rows of the observation: p^i, v^i (eq. (1))
         n_imp = np.zeros((BS, n))
         dv_imp = np.zeros((BS, n))
-        # --- per vehicle and lane (N, BS) ---
-        a_req = np.zeros((n, BS))
-        u_ctrl = np.zeros((n, BS))
-        u_prev = np.zeros((n, BS))
-        theta = np.zeros((n, BS))
-        x_brake = np.zeros((n, BS))
+        vf = np.zeros((NVF, n, BS))
+        vb = np.zeros((NVB, n, BS), dtype=np.bool_)
         keys = np.zeros((n, BS), dtype=np.uint64)
-        engaged = np.zeros((n, BS), dtype=np.bool_)
-        # held: stood still after being informed, holds its brakes from then on (also
-        # when pushed); standing: held and standing still now (the metrics' "stopped")
-        held = np.zeros((n, BS), dtype=np.bool_)
-        standing = np.zeros((n, BS), dtype=np.bool_)
-        # the per-step metrics' accumulators, planes A_* (lanes innermost)
         acc = np.empty((NACC, n, BS))
-        n_traced = start_lanes(
-            live, traced, t_lead0, keys, out, acc, b0, nl, n_trace, lead_start, danger_k, ts,
-            seed, scen_ids,
-        )  # fmt: skip
-        step = 0
+        n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
+                               cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
+        nmax = np.zeros(n)
+        flags = np.zeros(n, dtype=np.int64)
+        prepare_block(pl, ws, live, cfg[C_DT], nmax, flags)
+        u_ctrl, theta = _plane(vf, V_UCTRL), _plane(vf, V_THETA)
         if n_traced > 0:
             trace_sample(trace, b0, np.int64(0), st, nl, n, u_ctrl, theta, live, traced)
-        for k in range(n_ctrl):
-            t = k * ts
-            # --- controller, sampled every T_s (eq. (4)), lane by lane ---
+        step = np.int64(0)
+        for k in range(int(cfg[C_NCTRL])):
             for j in range(nl):
-                if not live[j]:
-                    continue
-                b = b0 + j
-                obs_j = _plane(obs, j)
-                law_row = _row(law_rows, b)
-                _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], p, v, u_prev, t)
-                for i in range(n):
-                    inform_k = timing[b, i, 0]
-                    if k >= inform_k and not engaged[i, j]:
-                        engaged[i, j] = True
-                        x_brake[i, j] = st[i, vk.S_X * BS + j]
-                        out[b, i, M_TBRAKE] = t
-                    slow = st[i, vk.S_V * BS + j] < _STOP_SPEED
-                    if engaged[i, j] and not held[i, j] and slow:
-                        if k > inform_k and (i > 0 or t - t_lead0[j] >= cfg[C_LHOLD]):
-                            held[i, j] = True
-                    if held[i, j] and standing[i, j] != slow:  # came to rest, or pushed
-                        standing[i, j] = slow
-                        out[b, i, M_SDIST] = (
-                            st[i, vk.S_X * BS + j] - x_brake[i, j] if slow else np.nan
-                        )
-                        out[b, i, M_TSTOP] = t if slow else np.nan
-                    theta[i, j] = trigger(k, timing[b, i, 1], held[i, j])  # eq. (3)
-                    if held[i, j]:
-                        u_ctrl[i, j] = vk.FULL_BRAKE_MPS2
-                        a_req[i, j] = vk.FULL_BRAKE_MPS2
-                        u_prev[i, j] = 0.0
-                        continue
-                    if i == 0:
-                        if engaged[0, j] or (lead_start and k < danger_k[b]):
-                            u = lead_request(
-                                lead_kind, lead_t, lead_v, cfg[C_LGAIN], t - t_lead0[j],
-                                st[0, vk.S_V * BS + j],
-                            )  # fmt: skip
-                        else:  # cruising towards the danger
-                            u_ctrl[0, j] = 0.0
-                            a_req[0, j] = 0.0
-                            u_prev[0, j] = 0.0
-                            continue
-                    elif engaged[i, j] or always or k < danger_k[b]:
-                        # informed (eq. (4)); a sensor-based law; or before the danger
-                        u = _call_law(law_addr, i, obs_j, W, theta[i, j], law_row)
-                    else:
-                        # a follower not yet informed: hold the speed
-                        u_ctrl[i, j] = 0.0
-                        a_req[i, j] = 0.0
-                        u_prev[i, j] = 0.0
-                        continue
-                    u = limit_request(u, brake_only and i > 0, engaged[i, j])
-                    u_ctrl[i, j] = u
-                    u_prev[i, j] = u
-                    if -u > out[b, i, M_REQ]:
-                        out[b, i, M_REQ] = -u
-                    a_req[i, j] = u
-                    if noise_std > 0.0:
-                        a_req[i, j] += noise_std * normal(keys[i, j], k)
-            # --- vehicle dynamics, every dt, the whole block at once ---
-            for _s in range(substeps):
-                for i in range(n):
-                    _call_step(
-                        step_addr, _row(st, i), _row(pl, i), vp, _row(krow, i),
-                        _row(a_req, i), dt, live, ws,
-                    )  # fmt: skip
-                step += 1
-                tt = step * dt
-                if count_contacts(st, live, n, gap_len) > 0:
-                    contacts(
-                        st, live, n, gap_len, mass, contact, cfg[C_REST], cfg[C_IMPV], tt,
-                        acc, n_imp, dv_imp,
-                    )  # fmt: skip
-                accumulate_metrics(st, live, n, gap_len, dt, tt, acc)
-                if n_traced > 0 and step % trace_every == 0:
-                    trace_sample(
-                        trace, b0, step // trace_every, st, nl, n, u_ctrl, theta, live,
-                        traced,
-                    )  # fmt: skip
+                if live[j]:
+                    control_lane(j, k, k * ts, b0 + j, cfg, st, _plane(obs, j), lengths,
+                                 timing, danger_k, W, _row(law_rows, b0 + j), law_addr,
+                                 lead_t, lead_v, t_lead0, keys, vf, vb, pv, out)  # fmt: skip
+            step = advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len,
+                           mass, acc, n_imp, dv_imp, trace, b0, nl, n_traced, traced,
+                           step_addr)  # fmt: skip
             # a lane in which nothing can move any more stops being live
             n_live = retire_lanes(
-                st, live, held, traced, t_end, (k + 1) * ts, contact, gap_len, trace, b0,
-                nl, step // trace_every + 1, u_ctrl, theta,
+                st, live, _plane(vb, B_HELD), traced, t_end, (k + 1) * ts,
+                cfg[C_CONTACT] != 0.0, gap_len, trace, b0, nl, step // every + 1, u_ctrl,
+                theta,
             )  # fmt: skip
             if n_live == 0:
                 break
-        # --- the final metrics of each run, and its final state ---
-        final_metrics(
-            out, state, st, b0, nl, gap_len, held, standing, x_brake, t_end, n_imp,
-            dv_imp, acc,
-        )  # fmt: skip
+        final_metrics(out, state, st, b0, nl, gap_len, _plane(vb, B_HELD),
+                      _plane(vb, B_STANDING), _plane(vf, V_XBRAKE), t_end, n_imp, dv_imp,
+                      acc)  # fmt: skip
