@@ -5,18 +5,21 @@ cut by what each part does:
 
 * :func:`kernel`: the batch's blocks in turn, each from its set-up to its final
   metrics, the time loop over controller steps (per batch and per run);
-* :func:`control_lane`: every ``T_s``, the controller of one lane's scenario: observe,
-  then per vehicle :func:`_events` (informed, holding, standing) and :func:`_request`
-  (the lead's program, the law, eq. (4), or nothing), and the request's limits (per
-  controller step);
+* :func:`control`: every ``T_s``, the controller of the block's live lanes: observe,
+  then per vehicle its events (informed, holding, standing), the trigger, the request
+  (the lead's program, the law, eq. (4), or nothing) and its limits (per controller
+  step);
 * :func:`advance`: the ``dt`` steps of a controller step: the vehicle step of the whole
   block through its C callback, the contact test, the per-step metrics and trace samples
   (per step).
 
-``control_lane`` and ``advance`` are compiled functions of their own, called once per
-lane and controller step and once per controller step (numba links a callee into its
-caller, so a nest of calls is optimised once per level: the nest stays flat);
-``_events`` and ``_request`` are inlined into ``control_lane`` at numba's IR level.  The
+``control`` and ``advance`` are compiled functions of their own, each called once per
+block and controller step.  Inside them the loops over lanes and vehicles are written
+out: a call with array arguments, inlined at numba's IR level or not, costs reference
+counts (atomic increments and decrements, several times a vehicle's controller work:
+per-vehicle helpers made the engine's own loops 4x slower, ``bench_engine_cpu.py
+--trivial-step``), and numba links a callee into its caller and optimises it there
+again, so the nest of calls stays flat.  The
 rare work (impacts, trace samples, the end of a lane's scenario, set-up and final
 metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 """
@@ -72,8 +75,6 @@ from v2xsafety.vehicle.kernels import BS, NPL
 
 __all__ = ["kernel"]
 
-_inline = njit(cache=True, nogil=True, inline="always")
-
 # the per-vehicle, per-lane quantities of a block: planes of vf[NVF, N, BS] (float) and
 # vb[NVB, N, BS] (bool), lanes innermost
 V_AREQ = 0  #: the request fed to the vehicle [m/s^2] (noise included)
@@ -88,82 +89,76 @@ B_STANDING = 2  #: held and standing still now (the metrics' "stopped")
 NVB = 3
 
 
-@_inline
-def _events(i, j, k, t, b, cfg, st, timing, t_lead0_j, vf, vb, out):
-    """Vehicle ``i`` of lane ``j`` at controller step ``k`` (time ``t`` [s]): informed
-    (from its step ``timing[b, i, 0]`` on), holding its brakes (stood still after being
-    informed; the lead only after ``lead_hold_after_s``), standing (its last standstill's
-    time and distance, NaN while pushed on); returns whether it holds its brakes."""
-    inform_k = timing[b, i, 0]
-    if k >= inform_k and not vb[B_ENGAGED, i, j]:
-        vb[B_ENGAGED, i, j] = True
-        vf[V_XBRAKE, i, j] = st[i, vk.S_X * BS + j]
-        out[b, i, M_TBRAKE] = t
-    slow = st[i, vk.S_V * BS + j] < _STOP_SPEED
-    if vb[B_ENGAGED, i, j] and not vb[B_HELD, i, j] and slow:
-        if k > inform_k and (i > 0 or t - t_lead0_j >= cfg[C_LHOLD]):
-            vb[B_HELD, i, j] = True
-    if vb[B_HELD, i, j] and vb[B_STANDING, i, j] != slow:  # came to rest, or pushed
-        vb[B_STANDING, i, j] = slow
-        out[b, i, M_SDIST] = st[i, vk.S_X * BS + j] - vf[V_XBRAKE, i, j] if slow else np.nan
-        out[b, i, M_TSTOP] = t if slow else np.nan
-    return vb[B_HELD, i, j]
-
-
-@_inline
-def _request(i, j, k, t, cfg, st, obs_j, W, theta, law_row, law_addr, lead_t, lead_v,
-             t_lead0_j, engaged, danger_kb):  # fmt: skip
-    """(the request of vehicle ``i`` of lane ``j`` [m/s^2], whether it acts): the lead
-    its program once engaged (or from the start); a follower its law once informed (a
-    sensor-based law always; every law before the danger); else (0, False): it holds
-    its speed."""
-    if i == 0:
-        if engaged or (cfg[C_LSTART] != 0.0 and k < danger_kb):
-            u = lead_request(
-                int(cfg[C_LKIND]), lead_t, lead_v, cfg[C_LGAIN], t - t_lead0_j,
-                st[0, vk.S_V * BS + j],
-            )  # fmt: skip
-            return u, True
-        return 0.0, False  # cruising towards the danger
-    if engaged or cfg[C_ALWAYS] != 0.0 or k < danger_kb:
-        return _call_law(law_addr, i, obs_j, W, theta, law_row), True
-    return 0.0, False  # a follower not yet informed
-
-
 @njit(cache=True, nogil=True)
-def control_lane(j, k, t, b, cfg, st, obs_j, lengths, timing, danger_k, W, law_row,
-                 law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out):  # fmt: skip
-    """The controller of lane ``j`` at step ``k`` (time ``t`` [s], sampled every T_s,
-    eq. (4)): observations, then per vehicle its events, trigger (eq. (3)) and request,
-    the request's limits and the acceleration noise."""
+def control(k, t, b0, nl, live, cfg, st, obs, lengths, timing, danger_k, W, law_rows,
+            law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out):  # fmt: skip
+    """The controller at step ``k`` (time ``t`` [s], every T_s, eq. (4)) of every live lane
+    of the block (runs ``b0 ..``), lane by lane: observe; per vehicle its events
+    (informed from its step ``timing[b, i, 0]``, holding its brakes once it stood still
+    informed, standing), the trigger (eq. (3)), then the request: full braking while it
+    holds; the lead's program once engaged (or from the start); a follower's law once
+    informed (a sensor-based law always, every law before the danger); else 0 (it holds
+    its speed); the request's limits and the acceleration noise.
+
+    One call per block and controller step, the loops written out: a call with array
+    arguments, inlined or not, costs reference counts (atomic, several times the work of a
+    vehicle here), so there is none per lane or vehicle."""
     n = st.shape[0]
-    _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], _row(pv, 0), _row(pv, 1),
-             _plane(vf, V_UPREV), t)  # fmt: skip
-    for i in range(n):
-        held = _events(i, j, k, t, b, cfg, st, timing, t_lead0[j], vf, vb, out)
-        vf[V_THETA, i, j] = trigger(k, timing[b, i, 1], held)  # eq. (3)
-        theta = vf[V_THETA, i, j]
-        if held:
-            vf[V_UCTRL, i, j] = vk.FULL_BRAKE_MPS2
-            vf[V_AREQ, i, j] = vk.FULL_BRAKE_MPS2
-            vf[V_UPREV, i, j] = 0.0
+    for j in range(nl):
+        if not live[j]:
             continue
-        engaged = vb[B_ENGAGED, i, j]
-        u, acts = _request(i, j, k, t, cfg, st, obs_j, W, theta, law_row, law_addr, lead_t,
-                           lead_v, t_lead0[j], engaged, danger_k[b])  # fmt: skip
-        if not acts:
-            vf[V_UCTRL, i, j] = 0.0
-            vf[V_AREQ, i, j] = 0.0
-            vf[V_UPREV, i, j] = 0.0
-            continue
-        u = limit_request(u, cfg[C_BONLY] != 0.0 and i > 0, engaged)
-        vf[V_UCTRL, i, j] = u
-        vf[V_UPREV, i, j] = u
-        if -u > out[b, i, M_REQ]:
-            out[b, i, M_REQ] = -u
-        vf[V_AREQ, i, j] = u
-        if cfg[C_NOISE] > 0.0:
-            vf[V_AREQ, i, j] += cfg[C_NOISE] * normal(keys[i, j], k)
+        b = b0 + j
+        obs_j = _plane(obs, j)
+        law_row = _row(law_rows, b)
+        _observe(obs_j, st, j, n, lengths, cfg[C_D], cfg[C_H], _row(pv, 0), _row(pv, 1),
+                 _plane(vf, V_UPREV), t)  # fmt: skip
+        for i in range(n):
+            inform_k = timing[b, i, 0]
+            if k >= inform_k and not vb[B_ENGAGED, i, j]:
+                vb[B_ENGAGED, i, j] = True
+                vf[V_XBRAKE, i, j] = st[i, vk.S_X * BS + j]
+                out[b, i, M_TBRAKE] = t
+            engaged = vb[B_ENGAGED, i, j]
+            slow = st[i, vk.S_V * BS + j] < _STOP_SPEED
+            if engaged and not vb[B_HELD, i, j] and slow:
+                if k > inform_k and (i > 0 or t - t_lead0[j] >= cfg[C_LHOLD]):
+                    vb[B_HELD, i, j] = True
+            held = vb[B_HELD, i, j]
+            if held and vb[B_STANDING, i, j] != slow:  # came to rest, or pushed
+                vb[B_STANDING, i, j] = slow
+                out[b, i, M_SDIST] = st[i, vk.S_X * BS + j] - vf[V_XBRAKE, i, j] if slow else np.nan
+                out[b, i, M_TSTOP] = t if slow else np.nan
+            vf[V_THETA, i, j] = trigger(k, timing[b, i, 1], held)  # eq. (3)
+            if held:
+                vf[V_UCTRL, i, j] = vk.FULL_BRAKE_MPS2
+                vf[V_AREQ, i, j] = vk.FULL_BRAKE_MPS2
+                vf[V_UPREV, i, j] = 0.0
+                continue
+            if i == 0:
+                if engaged or (cfg[C_LSTART] != 0.0 and k < danger_k[b]):
+                    u = lead_request(int(cfg[C_LKIND]), lead_t, lead_v, cfg[C_LGAIN],
+                                     t - t_lead0[j], st[0, vk.S_V * BS + j])  # fmt: skip
+                else:  # cruising towards the danger: hold the speed
+                    vf[V_UCTRL, i, j] = 0.0
+                    vf[V_AREQ, i, j] = 0.0
+                    vf[V_UPREV, i, j] = 0.0
+                    continue
+            elif engaged or cfg[C_ALWAYS] != 0.0 or k < danger_k[b]:
+                # informed (eq. (4)); a sensor-based law; or before the danger
+                u = _call_law(law_addr, i, obs_j, W, vf[V_THETA, i, j], law_row)
+            else:  # a follower not yet informed: hold the speed
+                vf[V_UCTRL, i, j] = 0.0
+                vf[V_AREQ, i, j] = 0.0
+                vf[V_UPREV, i, j] = 0.0
+                continue
+            u = limit_request(u, cfg[C_BONLY] != 0.0 and i > 0, engaged)
+            vf[V_UCTRL, i, j] = u
+            vf[V_UPREV, i, j] = u
+            if -u > out[b, i, M_REQ]:
+                out[b, i, M_REQ] = -u
+            vf[V_AREQ, i, j] = u
+            if cfg[C_NOISE] > 0.0:
+                vf[V_AREQ, i, j] += cfg[C_NOISE] * normal(keys[i, j], k)
 
 
 @njit(cache=True, nogil=True)
@@ -283,11 +278,8 @@ def kernel(
             trace_sample(trace, b0, np.int64(0), st, nl, n, u_ctrl, theta, live, traced)
         step = np.int64(0)
         for k in range(int(cfg[C_NCTRL])):
-            for j in range(nl):
-                if live[j]:
-                    control_lane(j, k, k * ts, b0 + j, cfg, st, _plane(obs, j), lengths,
-                                 timing, danger_k, W, _row(law_rows, b0 + j), law_addr,
-                                 lead_t, lead_v, t_lead0, keys, vf, vb, pv, out)  # fmt: skip
+            control(k, k * ts, b0, nl, live, cfg, st, obs, lengths, timing, danger_k, W,
+                    law_rows, law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out)  # fmt: skip
             step = advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len,
                            mass, acc, n_imp, dv_imp, trace, b0, nl, n_traced, traced,
                            step_addr)  # fmt: skip
