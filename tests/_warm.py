@@ -4,7 +4,8 @@ On an empty numba cache every pytest-xdist worker compiles the kernels it meets 
 two workers compile the same platoon engine and braking kernels side by side.  With
 ``-n 2`` or more, ``tests/conftest.py`` runs this module first, as two processes at once,
 one per group below (they compile disjoint kernels, so they never write the same cache
-entry); the workers then load every kernel from the cache.  The groups go through the
+entry, but for the vehicle step's C callback if the engine group reaches it first); the
+workers then load every kernel from the cache.  The groups go through the
 same public functions the tests call, so they compile the same specialisations.  It
 changes no test and no result: with a warm cache it costs the two processes' start-up
 (about 3 s); ``V2X_TEST_WARM=0`` skips it.
@@ -26,15 +27,33 @@ GROUPS = ("engine", "vehicle")
 
 
 def _engine() -> None:
-    """The platoon engine (one kernel, the vehicle step and every built-in law as C
-    callbacks), a traced run, contacts, and every delivery model's draw."""
+    """The platoon engine (one kernel, every built-in law as a C callback), a traced run,
+    and every delivery model's draw; the vehicle step last.
+
+    The vehicle's block step is one compilation shared with the brake drivers (the
+    ``vehicle`` group compiles it): the engine's runs here step an idle stand-in (an
+    uncached C callback of the same signature: the vehicles stand still), so the two
+    groups stay disjoint, and the one real run at the end loads the step from the cache
+    (or compiles it, if the other group has not yet)."""
+    from numba import njit
+
     from v2xsafety.experiments import simulate_platoon
+    from v2xsafety.experiments.engine import callback
     from v2xsafety.experiments.paper import case_scenario
 
-    for law in ("consensus", "acc", "cacc", "aeb"):
-        sc = case_scenario("case2", [f"controller.law={law}"])
-        for scheme in ("NC", "V2I", "SV2I"):
-            simulate_platoon(sc, scheme=scheme, n_runs=2, n_trace=1, warn=False)
+    @njit
+    def idle(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
+        return None
+
+    callback._step_c_cache[:] = [callback.block_step_cfunc(idle, cache=False)]
+    try:
+        for law in ("consensus", "acc", "cacc", "aeb"):
+            sc = case_scenario("case2", [f"controller.law={law}"])
+            for scheme in ("NC", "V2I", "SV2I"):
+                simulate_platoon(sc, scheme=scheme, n_runs=2, n_trace=1, warn=False)
+    finally:
+        callback._step_c_cache.clear()
+    simulate_platoon(case_scenario("case2", []), scheme="NC", n_runs=2, n_trace=1, warn=False)
 
 
 def _vehicle() -> None:

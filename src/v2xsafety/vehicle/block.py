@@ -959,5 +959,5 @@ def step_block_ws(st, pl, vp, krow, a_req, dt, live, ws):
 
     The same lanes, bit for bit, as :func:`step_block`, which is this with a fresh
     ``np.empty(NW * BS)``."""
-    any_ld, any_bosch, any_exact = block_flags(pl, live, BS)
-    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, BS, any_ld, any_bosch, any_exact)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, np.int64(BS))  # int64: as every caller
+    step_lanes(st, pl, vp, krow, a_req, dt, live, ws, np.int64(BS), any_ld, any_bosch, any_exact)

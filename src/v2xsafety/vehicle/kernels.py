@@ -243,25 +243,29 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
 
     Notes
     -----
-    One lane of a block step (:func:`step_block_ws`): the row is copied into every lane
-    of a block (lane 0 live, the others its never-live copies), stepped, and lane 0
-    copied back (a block's buffers per call: meant for tests and single vehicles;
-    batches step blocks).  It calls the very compiled step the engine and the tests'
-    ``step_block`` call (the same argument types, one compilation).  When ``dt`` exceeds
+    One lane of a block step (:func:`step_lanes` on lane 0): the row is copied into lane
+    0 of a block, stepped, and copied back (a block's buffers per call: meant for tests
+    and single vehicles; batches step blocks).  It calls the very compiled step the engine,
+    the brake drivers and the tests' ``step_block`` call (the same argument types, one
+    compilation).  When ``dt`` exceeds
     the internal step ``h_max = vp[k, P_H_MAX]`` the step is made of
     ``n = ceil(dt / h_max)`` equal internal steps (1.11b).
     """
     st = np.empty(NS * BS)
     pl = np.empty(NPL * BS)
-    krow = np.full(BS, k, np.int64)
-    ab = np.full(BS, a_req)
+    krow = np.empty(BS, np.int64)
+    ab = np.empty(BS)
     live = np.zeros(BS, np.bool_)
-    live[0] = True
     for c in range(NS):
-        st[c * BS : (c + 1) * BS] = state[i, c]
+        st[c * BS] = state[i, c]
     for c in range(NPL):
-        pl[c * BS : (c + 1) * BS] = vp[k, param_column(c)]
-    step_block_ws(st, pl, vp, krow, ab, dt, live, np.empty(NW * BS))
+        pl[c * BS] = vp[k, param_column(c)]
+    krow[0] = k
+    ab[0] = a_req
+    live[0] = True
+    nl = np.int64(1)  # lane 0 alone (a run-time int64: the type every caller passes)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, nl)
+    step_lanes(st, pl, vp, krow, ab, dt, live, np.empty(NW * BS), nl, any_ld, any_bosch, any_exact)
     for c in range(NS):
         state[i, c] = st[c * BS]
 
@@ -273,10 +277,10 @@ def vehicle_step(state, i, a_req, vp, dt):
 
 
 # ------------------------------------------------------------------- the batch drivers
-# One straight-line stop per lane of a block.  The block step is called on all BS lanes
-# (padding lanes: copies of the block's last stop, never live), with the literal BS as
-# the lane count, as the engine and step_block call it: one compilation of the block
-# step serves them all (a run-time lane count would be a second specialisation).
+# One straight-line stop per lane of a block.  The block step is called on the block's
+# lanes holding a stop, their number a run-time int64, as the engine, step_block and the
+# row API pass theirs: one compilation of the block step serves them all (a literal lane
+# count, such as the global BS, would be a type of its own: a second specialisation).
 
 
 @_jit
@@ -434,16 +438,16 @@ def _run_block(vp, stride, i0, v0, a_req, dt, max_steps, out, trace, every):
     fm = np.empty((_NFM, BS))
     im = np.empty((_NIM, BS), np.int64)
     nlive = _start_stops(st, nl, max_steps, fm, im, live, stopped)
-    any_ld, any_bosch, any_exact = block_flags(pl, live, BS)
+    any_ld, any_bosch, any_exact = block_flags(pl, live, nl)
     n_tr = 0
     n_keep = trace.shape[0] if nl == 1 else 0
     if n_keep > 0:
         _trace_row(trace, 0, 0.0, st)
         n_tr = 1
     # the internal steps of dt, once per run (the lanes only leave ``live``)
-    nmax = prepare_lanes(pl, ws, dt, live, BS, any_exact)
+    nmax = prepare_lanes(pl, ws, dt, live, nl, any_exact)
     while nlive > 0:
-        step_prepared(st, pl, vp, krow, ab, live, ws, BS, nmax, any_ld, any_bosch)
+        step_prepared(st, pl, vp, krow, ab, live, ws, nl, nmax, any_ld, any_bosch)
         nlive = _stop_step(st, nl, max_steps, fm, im, live, stopped)
         steps = im[_I_STEPS, 0]
         if n_tr < n_keep and (steps % every == 0 or stopped[0]):

@@ -70,8 +70,9 @@ def _plane(a, i):
 # step_prepared: the engine prepares each vehicle's work array once per block (the
 # internal steps of dt and the lags' shares, vehicle.block.prepare_lanes) and passes the
 # block's feature flags, bit 0 a load-dependent tyre, bit 1 the Bosch cycle
-# (vehicle.block.block_flags); the lane count is the literal BS, as the brake drivers and
-# step_block pass it, so one compilation of the step serves all of them.
+# (vehicle.block.block_flags); the lane count is BS as a run-time int64 (a literal would
+# be a type of its own), as the brake drivers, step_block and the row API pass theirs, so
+# one compilation of the step serves all of them.
 _STEP_C_SIG = types.void(
     types.voidptr, types.voidptr, types.voidptr, types.intp, types.intp, types.voidptr,
     types.voidptr, types.voidptr, types.voidptr, types.float64, types.intp,
@@ -83,7 +84,7 @@ def _step_c(st, pl, vp, n_vp, n_cols, krow, a_req, live, ws, nmax, flags):
     step(carray(st, (NSL,), float64), carray(pl, (NPLL,), float64),
          carray(vp, (n_vp, n_cols), float64), carray(krow, (BS,), int64),
          carray(a_req, (BS,), float64), carray(live, (BS,), bool_),
-         carray(ws, (NWL,), float64), BS, nmax, (flags & 1) != 0, (flags & 2) != 0)
+         carray(ws, (NWL,), float64), int64(BS), nmax, (flags & 1) != 0, (flags & 2) != 0)
 """
 
 
@@ -92,7 +93,7 @@ def block_step_cfunc(step, cache=True):
     ``(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)``, ``ws`` the
     work array ``prepare_lanes`` filled, NW * BS floats) as a C callback
     ``(st*, pl*, vp*, n_vp, n_cols, krow*, a_req*, live*, ws*, nmax, flags)`` for the
-    engine (``nl`` is BS; ``flags`` bit 0 is ``any_ld``, bit 1 ``any_bosch``).
+    engine (``nl`` is BS, an int64; ``flags`` bit 0 is ``any_ld``, bit 1 ``any_bosch``).
 
     The callback is compiled as if it were written in ``step``'s own source file, so
     numba keys its cache entry on that file (a change of the vehicle kernel recompiles

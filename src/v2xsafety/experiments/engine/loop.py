@@ -168,9 +168,10 @@ def prepare_block(pl, ws, live, dt, nmax, flags):
     the whole run, lanes only leave ``live``), its largest number of internal steps into
     ``nmax[i]`` and its feature flags (``block_flags``: bit 0 a load-dependent tyre,
     bit 1 the Bosch cycle) into ``flags[i]``."""
+    nl = np.int64(BS)  # a run-time lane count, as every caller of the block step passes
     for i in range(pl.shape[0]):
-        any_ld, any_bosch, any_exact = vk.block_flags(_row(pl, i), live, BS)
-        nmax[i] = vk.prepare_lanes(_row(pl, i), _row(ws, i), dt, live, BS, any_exact)
+        any_ld, any_bosch, any_exact = vk.block_flags(_row(pl, i), live, nl)
+        nmax[i] = vk.prepare_lanes(_row(pl, i), _row(ws, i), dt, live, nl, any_exact)
         flags[i] = (1 if any_ld else 0) + (2 if any_bosch else 0)
 
 
