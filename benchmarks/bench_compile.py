@@ -26,7 +26,8 @@ Names: ``import``, ``kernel:brake_batch``, ``kernel:platoon``, ``brake``,
 ``run:consensus``, ``run:acc``, ``run:cacc``, ``run:aeb``, ``run:plugin``,
 ``reproduce``, ``run:plugin-on-cache`` (the plugin law on a cache that already holds the
 package's kernels: what a user's law adds), ``run:all-laws`` (the four built-in laws in
-one process) (``--only run`` selects every name that starts with ``run``).
+one process), ``brake-after-run`` (the brake command on the cache ``run:consensus``
+left: what it adds) (``--only run`` selects every name that starts with ``run``).
 The whole set takes about 9 minutes of CPU on main at 30e71ea (each cold compile 20-80
 CPU-s, run twice): select a subset on a busy machine.
 """
@@ -113,8 +114,12 @@ MEASUREMENTS["run:all-laws"] = (
     "    sc = case_scenario('case2', [f'controller.law={law}'])\n"
     "    simulate_platoon(sc, scheme='SV2I', n_runs=2, n_trace=0, warn=False)\n",
 )
+# the brake command on a cache that already holds run:consensus's kernels: the vehicle's
+# block step is one compilation for the engine and the brake drivers, so what is left is
+# the drivers themselves (tests/test_compile_once.py)
+MEASUREMENTS["brake-after-run"] = MEASUREMENTS["brake"]
 #: measurement -> the one run first on the same cache (not counted)
-PREPARE = {"run:plugin-on-cache": "run:consensus"}
+PREPARE = {"run:plugin-on-cache": "run:consensus", "brake-after-run": "run:consensus"}
 
 # Run in the child: a listener on numba's compile events, then the measurement, then the
 # record of the events as JSON on the file named by argv[1].
