@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.kernels import BS, NPL, NW, step_prepared
+from v2xsafety.vehicle.kernels import BS, NPL, NW, step_engine
 
 __all__ = ["block_step_cfunc", "law_cfunc"]
 
@@ -143,12 +143,15 @@ def _call_step(typingctx, addr, st, pl, vp, krow, a_req, live, ws, nmax, flags):
 
 
 _step_c_cache: list = []
+# The package's step is kernels.step_engine, a plain kernel around step_prepared: a cfunc
+# calling step_prepared itself compiled the step's chain 1.5-2x slower (bench_compile.py:
+# run:all-laws 38 against 26 CPU-s, run:consensus 27 against 24).
 
 
 def _step_address() -> int:
     """Address of the package's block step as a C callback (compiled or loaded once)."""
     if not _step_c_cache:
-        _step_c_cache.append(block_step_cfunc(step_prepared))
+        _step_c_cache.append(block_step_cfunc(step_engine))
     return _step_c_cache[0].address
 
 
