@@ -42,6 +42,7 @@ def _trivial_engine():
     from numba import njit
 
     from v2xsafety.control.laws._dispatch import law_of_rows
+    from v2xsafety.control.laws.base import N_MEM
     from v2xsafety.experiments import engine
     from v2xsafety.experiments import platoon as platoon_mod
     from v2xsafety.vehicle import kernels as vk
@@ -67,7 +68,7 @@ def _trivial_engine():
     steps = [0]
 
     def run_kernel(state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t,
-                   lead_v, seed, scen_ids, n_trace, law_kernel=None):  # fmt: skip
+                   lead_v, seed, scen_ids, n_trace, law_kernel=None, memory=None):  # fmt: skip
         out = np.zeros((timing.shape[0], timing.shape[1], engine.NM))
         trace = np.full((1, timing.shape[1], 1, engine.NCH), np.nan)
         f64 = [
@@ -76,7 +77,9 @@ def _trivial_engine():
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
         W = np.ascontiguousarray(W, np.float64)
         args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
-                np.uint64(seed), i64[3], trace, 0, out, np.int64(step_c.address),
+                np.uint64(seed), i64[3], trace, 0, out,
+                np.zeros((0, timing.shape[1], N_MEM)) if memory is None else memory,
+                np.int64(step_c.address),
                 np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))))  # fmt: skip
         engine._run_blocks(engine.kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)

@@ -56,4 +56,7 @@ def test_the_block_step_chain_has_one_signature_for_every_caller():
     simulate_platoon(sc, scheme="SV2I", n_runs=2, n_trace=1, warn=False)  # the engine
     for disp in CHAIN:
         sigs = _cached_signatures(disp)
-        assert len(sigs) == 1, (disp.py_func.__name__, sigs)
+        # a driver inlined at numba's IR level (inline="always": step_prepared,
+        # prepare_lanes) is copied into its callers and has no compiled entry of its own
+        inlined = disp.targetoptions.get("inline") == "always"
+        assert len(sigs) == 1 or (inlined and not sigs), (disp.py_func.__name__, sigs)

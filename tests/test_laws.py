@@ -473,6 +473,32 @@ def test_aeb_publishes_its_events_by_name():
     assert out[1] == pytest.approx(0.05 + 1.2)
 
 
+def test_a_run_records_the_laws_published_events():
+    """Issue 22, item 3: a law's events are named outputs of every run
+    (``PlatoonResult.events``), recorded by the engine from the memory each run ended
+    with.  Checked against the trace: the aeb follower's "brake" event is the first
+    controller step whose requested acceleration is negative (the trace's sample at t
+    holds the request of the step at t - T_s), its FCW comes no later;
+    the lead (not driven by the law) has none; the times do not depend on the batch (a
+    run alone equals the same run in a batch crossing a block boundary); a law that
+    publishes no events has none."""
+    sc = case_scenario("case2", ["controller.law=aeb", "sim.trace_every=10"])
+    res = simulate_platoon(sc, scheme="NC", n_runs=1, n_trace=1, warn=False)
+    assert set(res.events) == {"fcw", "brake"}
+    assert all(v.shape == (1, 2) for v in res.events.values())
+    assert np.isnan(res.events["fcw"][0, 0]) and np.isnan(res.events["brake"][0, 0])
+    req = res.vehicle_trace(1)["requested_accel_mps2"]
+    first = res.time_s[np.nonzero(req < 0.0)[0][0]]
+    ts = sc.controller.sample_time_s
+    assert res.events["brake"][0, 1] == pytest.approx(first - ts, abs=1e-9)
+    assert res.events["fcw"][0, 1] <= res.events["brake"][0, 1]
+    batch = simulate_platoon(sc, scheme="SV2I", n_runs=35, n_trace=0, warn=False)
+    alone = simulate_platoon(sc, scheme="SV2I", n_runs=1, first_run=34, n_trace=0, warn=False)
+    for name in ("fcw", "brake"):
+        np.testing.assert_array_equal(batch.events[name][34], alone.events[name][0])
+    assert simulate_platoon(case_scenario("case2", []), n_runs=1, warn=False).events == {}
+
+
 def test_nothing_outside_the_aeb_module_reads_its_memory_layout():
     from pathlib import Path
 

@@ -22,7 +22,7 @@ from v2xsafety.comm.models import DeliveryModel
 from v2xsafety.constants import KPH
 from v2xsafety.control.consensus import adjacency, require_stable
 from v2xsafety.control.laws import get_law
-from v2xsafety.control.laws.base import ControlLaw
+from v2xsafety.control.laws.base import N_MEM, N_OBS, O_MEM, ControlLaw
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.engine import (
     C_ALWAYS,
@@ -267,7 +267,7 @@ def simulate_platoon(
     delivery, lam, n_q = warning_delivery(sc, run_ids, n - 1, model)
     steps = event_steps(t_danger, delivery, sc.controller.sample_time_s)
     n_trace = int(min(max(n_trace, 0), n_runs))
-    metrics, trace = _run_engine(sc, law, law_batch, W, steps, run_ids, n_trace)
+    metrics, trace, events = _run_engine(sc, law, law_batch, W, steps, run_ids, n_trace)
     if warn:
         _moving_warning(metrics["stopped"], sc.sim.horizon_s)
     _add_derived_metrics(sc, metrics, steps.has_danger, delivery)
@@ -286,6 +286,7 @@ def simulate_platoon(
         },
         model_name=model.name if private else None,
         law_name=law.name if private_law else None,
+        events=events,
     )
 
 
@@ -406,9 +407,11 @@ def _run_engine(
     steps: EventSteps,
     run_ids: np.ndarray,
     n_trace: int,
-) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Build the arrays, run the kernel; the per-vehicle metrics by name and the traces."""
+) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray]]:
+    """Build the arrays, run the kernel; the per-vehicle metrics by name, the traces and
+    the law's published events by name (:func:`_law_events`)."""
     state, vp, vrow = _initial_state(sc, run_ids.shape[0])
+    memory = np.zeros((run_ids.shape[0], sc.platoon.n_vehicles, N_MEM)) if law.events else None
     lead = lead_program(sc)
     metrics_arr, trace = run_kernel(
         state,
@@ -426,8 +429,28 @@ def _run_engine(
         run_ids,
         n_trace,
         law_kernel=None if law.builtin_code >= 0 else law.kernel,
+        memory=memory,
     )
-    return {m: metrics_arr[:, :, c] for c, m in enumerate(KERNEL_METRICS)}, trace
+    metrics = {m: metrics_arr[:, :, c] for c, m in enumerate(KERNEL_METRICS)}
+    return metrics, trace, _law_events(law, memory)
+
+
+def _law_events(law: ControlLaw, memory: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The law's published events of each run and vehicle, by name: ``event_times`` read
+    from the law's memory cells each run ended with (``memory`` (B, N, N_MEM)), never
+    from the cells' layout; (B, N) times [s], NaN where an event did not happen."""
+    if memory is None:
+        return {}
+    nb, n = memory.shape[0], memory.shape[1]
+    times = np.full((len(law.events), nb, n), np.nan)
+    obs = np.zeros((n, N_OBS))
+    ev = np.empty(len(law.events))
+    for b in range(nb):
+        obs[:, O_MEM:] = memory[b]
+        for i in range(n):
+            law.event_times(obs, i, ev)
+            times[:, b, i] = ev
+    return {name: times[k] for k, name in enumerate(law.events)}
 
 
 def _add_derived_metrics(

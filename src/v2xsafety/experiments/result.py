@@ -42,6 +42,10 @@ class PlatoonResult:
         Sample times of the traces [s].
     traces : ndarray, shape (n_trace, N, S, len(TRACE_CHANNELS))
         Traces of the first ``n_trace`` runs.
+    events : dict of str -> ndarray, shape (B, N)
+        The events the control law publishes (``ControlLaw.events``, e.g. aeb's
+        ``"fcw"`` and ``"brake"``): per run and vehicle the time of the first one [s],
+        NaN when it did not happen; empty for a law that publishes none.
     """
 
     scenario: Scenario
@@ -57,6 +61,8 @@ class PlatoonResult:
     #: :func:`simulate_platoon` as an object); ``scenario.controller.law`` names it too,
     #: and the scenario holds it in ``handed_in``
     law_name: str | None = None
+    #: the law's published events by name, (B, N) times [s] (NaN: none); see above
+    events: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def scheme(self) -> str:

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from v2xsafety.control.laws._dispatch import law_of_rows
+from v2xsafety.control.laws.base import N_MEM
 from v2xsafety.experiments.engine.callback import _law_address, _step_address
 from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
 from v2xsafety.experiments.engine.loop import kernel
@@ -64,6 +65,7 @@ def run_kernel(
     scen_ids: np.ndarray,
     n_trace: int,
     law_kernel=None,
+    memory: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run the batched platoon kernel (arrays in, arrays out); see :func:`simulate_platoon`.
 
@@ -102,6 +104,9 @@ def run_kernel(
         called through its C callback (:func:`.callback.law_cfunc`: cached for the
         built-in laws, compiled once per process for a user's law), by the one cached
         :func:`.loop.kernel`.
+    memory : ndarray (B, N, N_MEM), optional
+        Filled with each run's law memory cells at its end (``obs[i, O_MEM:]``), from
+        which the law's published events are read; None keeps none.
 
     Returns
     -------
@@ -132,6 +137,7 @@ def run_kernel(
         trace,
         int(n_trace),
         out,
+        np.zeros((0, n, N_MEM)) if memory is None else memory,
         np.int64(_step_address()),
         np.int64(_law_address(law)),
     )

@@ -22,7 +22,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from v2xsafety.control.laws.base import O_A, O_GAP, O_LEN, O_P, O_T, O_U, O_V, O_VE, O_X
+from v2xsafety.control.laws.base import (
+    O_A,
+    O_GAP,
+    O_LEN,
+    O_MEM,
+    O_P,
+    O_T,
+    O_U,
+    O_V,
+    O_VE,
+    O_X,
+)
 from v2xsafety.control.spacing import spacing_errors
 from v2xsafety.experiments.engine.layout import (
     _PENDING_OVERLAP_M,
@@ -294,6 +305,17 @@ def retire_lanes(st, live, held, traced, t_end, t_now, contact, gap_len, trace, 
         else:
             n_live += 1
     return n_live
+
+
+@njit(cache=True)
+def keep_memory(memory, obs, b0, nl):
+    """Each run's law memory at its end, ``obs[j, i, O_MEM:]``, into ``memory[b0 + j, i]``
+    (a lane's observation is left as it was when the lane stopped being live): the law's
+    published events are read from it afterwards (``ControlLaw.event_times``)."""
+    for j in range(nl):
+        for i in range(obs.shape[1]):
+            for c in range(memory.shape[2]):
+                memory[b0 + j, i, c] = obs[j, i, O_MEM + c]
 
 
 @njit(cache=True)

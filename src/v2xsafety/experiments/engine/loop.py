@@ -38,6 +38,7 @@ from v2xsafety.experiments.engine.lanes import (
     contacts,
     count_contacts,
     final_metrics,
+    keep_memory,
     limit_request,
     load_block,
     retire_lanes,
@@ -222,7 +223,7 @@ def _shared(vp, vrow, lengths):
 @njit(cache=True, nogil=True)
 def kernel(
     lo, hi, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
-    seed, scen_ids, trace, n_trace, out, step_addr, law_addr,
+    seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr,
 ):  # fmt: skip
     """The engine's batch kernel: blocks ``lo .. hi - 1`` of BS scenarios in turn, without
     the GIL (:func:`.batch.run_kernel` runs one call per thread on contiguous ranges of
@@ -295,3 +296,5 @@ def kernel(
         final_metrics(out, state, st, b0, nl, gap_len, _plane(vb, B_HELD),
                       _plane(vb, B_STANDING), _plane(vf, V_XBRAKE), t_end, n_imp, dv_imp,
                       acc)  # fmt: skip
+        if memory.shape[0] > 0:  # the law publishes events: keep its memory cells
+            keep_memory(memory, obs, b0, nl)
