@@ -1,27 +1,14 @@
 """The protocols' scoring: moved to :mod:`v2xsafety.experiments.ncap.scoring`.
 
 This module keeps the former import path working; new code imports from
-``v2xsafety.experiments.ncap.scoring``.
+``v2xsafety.experiments.ncap.scoring``.  Its public names are that module's ``__all__``
+(so the two cannot drift apart), plus the private helpers the former module had.
 """
 
+from v2xsafety.experiments.ncap.scoring import *  # noqa: F403
 from v2xsafety.experiments.ncap.scoring import (  # noqa: F401
     _BANDS,
-    BANDS_2023,
-    COLOURS,
-    GENERAL_REQUIREMENT_KPH_2026,
-    POINTS_2023,
-    SCENARIO_POINTS_2023,
-    TOTALS_2026,
-    WEIGHTS,
     __all__,
     _colour_package,
     _group_score_package,
-    colour_2023,
-    colour_2026,
-    extended_band,
-    general_requirement_2026,
-    group_score_2023,
-    group_score_2026,
-    rating_package,
-    score_rows,
 )
