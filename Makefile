@@ -7,18 +7,24 @@ BASE   := $(VENV)/.installed-base
 
 .PHONY: demo test test-all lint clean clean-cache
 
+# The package's bytecode, written once before the tests: the tests start a few hundred
+# `v2xsafety` processes, and with PYTHONDONTWRITEBYTECODE set each would compile the
+# package's sources again (about 0.15 CPU-s each); compileall only redoes changed files.
+BYTECODE = $(BIN)/python -m compileall -q -j 0 src >/dev/null
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# the package alone (what the demo needs), then the test extras on top
+# the package alone (what the demo needs); the tests install it with their extras in one
+# pass (one build of the package, one resolve: about 5 s less than two passes)
 $(BASE): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .
 	touch $(BASE)
 
-$(STAMP): $(BASE)
+$(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	touch $(BASE) $(STAMP)
 
 ## make demo: install into .venv and reproduce the paper's two cases into results/paper
 demo: $(BASE)
@@ -32,11 +38,13 @@ lint: $(STAMP)
 ## findings and the bit-identity promises; tests/conftest.py names what is left out), on
 ## one pytest-xdist worker per core
 test: lint
+	$(BYTECODE)
 	$(BIN)/python -m pytest -q -m "not slow" -n auto
 
 ## make test-all: lint, then every test, the slow tier (kills, Dask, pseudo-terminals,
 ## subprocess compiles, long property tests) included; this is what CI runs
 test-all: lint
+	$(BYTECODE)
 	$(BIN)/python -m pytest -q
 
 clean:

@@ -118,8 +118,9 @@ def pytest_configure(config: pytest.Config) -> None:
     once per worker (``V2X_TEST_WARM=0`` skips it)."""
     import os
 
-    from tests import _compile_log
+    from tests import _compile_log, helpers
 
+    helpers.DEFAULT_TIER = config.getoption("markexpr").split() == ["not", "slow"]
     _compile_log.register(config)
     workers = len(getattr(config.option, "tx", None) or [])
     is_worker = hasattr(config, "workerinput")
@@ -131,9 +132,9 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark the tests of :data:`SLOW` as ``slow`` (see the module docstring)."""
+    """Mark the tests of :data:`SLOW` as ``slow`` (see the module docstring): a name
+    without parameters takes every parametrisation, ``name[id]`` that one only."""
     slow = pytest.mark.slow
     for item in items:
-        name = item.nodeid.split("[", 1)[0]
-        if name in SLOW:
+        if item.nodeid in SLOW or item.nodeid.split("[", 1)[0] in SLOW:
             item.add_marker(slow)

@@ -72,3 +72,18 @@ def kill_when(
             proc.wait()
         proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
+
+
+#: True when the run leaves the slow tier out (``pytest -m "not slow"``, ``make test``);
+#: set by tests/conftest.py before any test module is imported.
+DEFAULT_TIER = False
+
+
+def examples(every_tier: int, default_tier: int) -> int:
+    """A Hypothesis ``max_examples`` by tier: ``default_tier`` examples in ``make test``
+    (``-m "not slow"``), ``every_tier`` in ``make test-all``, CI and any other run.
+
+    For the long property tests whose every example is the same check on a new draw
+    (test_fuzz.py's per-field suites): the default tier still runs each of them, each
+    parametrisation (every field, every option) included, on fewer draws."""
+    return default_tier if DEFAULT_TIER else every_tier

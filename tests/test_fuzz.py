@@ -34,6 +34,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.helpers import examples
 from v2xsafety.cli import build_parser, main
 from v2xsafety.params import choices_of
 from v2xsafety.scenario import section_types
@@ -247,7 +248,7 @@ def test_every_described_field_has_a_generator():
 
 
 @pytest.mark.parametrize("key", sorted(FIELDS))
-@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(12, 4), deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_bad_scenario_value_is_one_line_naming_the_field(key, data):
     value = data.draw(bad_values(*FIELDS[key]), label=key)
@@ -393,7 +394,7 @@ def test_every_command_has_numeric_options_listed():
 
 @pytest.mark.parametrize(("command", "option", "tp", "positional"), OPTIONS,
                          ids=[f"{c}{o}" for c, o, *_ in OPTIONS])  # fmt: skip
-@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(15, 5), deadline=None, suppress_health_check=list(HealthCheck))
 @given(text=BAD_NUMBER_TEXT)
 def test_bad_numeric_option_is_one_line(command, option, tp, positional, text):
     from hypothesis import assume
@@ -536,7 +537,7 @@ def physical_overrides(draw) -> list[str]:
     return [*out, "sim.horizon_s=6"]
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(40, 12), deadline=None, suppress_health_check=list(HealthCheck))
 @given(sets=physical_overrides())
 def test_any_valid_vehicle_simulates_to_finite_results(sets):
     """Vehicle parameters anywhere in their ranges (a 0.1 m wheel, a 5 kg body): refused in
@@ -612,7 +613,7 @@ def _ok_or_one_line(rc: int, err: str) -> None:
 
 
 @pytest.mark.parametrize("key", sorted(FIELDS))
-@settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(6, 2), deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_in_range_value_is_taken_or_refused_in_one_line(key, data):
     """A value within the field's own range may still break a rule across fields (then one
