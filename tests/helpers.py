@@ -1,12 +1,16 @@
-"""Shared test helpers: run the CLI as a new user would, in a subprocess."""
+"""Shared test helpers: run the CLI as a new user would, in a subprocess (or, for the
+many input-error checks of one command, in this process: :func:`run_main`)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import signal
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable
 
 import pytest
@@ -25,6 +29,46 @@ def run_cli(*args: str, cwd=None, timeout: float = 1200.0) -> subprocess.Complet
     return subprocess.run(
         [*CLI, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env
     )
+
+
+def run_main(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    """``v2xsafety ARGS`` in this process, through :func:`v2xsafety.cli.main`: what
+    :func:`run_cli` returns (exit status, stdout, stderr), without a new interpreter.
+
+    For the parametrised input-error checks (exit status 2, one ``error:`` line): a new
+    interpreter costs about 1 CPU-s each (importing numba and the package, loading the
+    kernels), the check itself milliseconds.  An exception that escapes ``main`` (which
+    a process would print as a traceback) fails the test here.  Warnings are shown as the
+    command shows them, and the warn-once-per-process registry of the platoon runs is
+    restored afterwards, so no other test's warning is silenced.  The checks that need a
+    real process (signals, pipes, plugins loaded by ``--plugin``, kills) keep
+    :func:`run_cli`."""
+    from v2xsafety.cli import main
+    from v2xsafety.experiments import platoon
+
+    out, err = io.StringIO(), io.StringIO()
+    warned = set(platoon._WARNED)
+    columns = os.environ.pop("COLUMNS", None)
+    try:
+        with contextlib.ExitStack() as stack:
+            if cwd is not None:
+                stack.enter_context(contextlib.chdir(cwd))
+            stack.enter_context(contextlib.redirect_stdout(out))
+            stack.enter_context(contextlib.redirect_stderr(err))
+            stack.enter_context(warnings.catch_warnings())
+            warnings.simplefilter("default")
+            try:
+                rc = main(list(args))
+            except SystemExit as exc:  # argparse's --help/--version and usage errors
+                if isinstance(exc.code, str):
+                    print(exc.code, file=err)
+                rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        platoon._WARNED.clear()
+        platoon._WARNED.update(warned)
+        if columns is not None:
+            os.environ["COLUMNS"] = columns
+    return subprocess.CompletedProcess([*CLI, *args], rc, out.getvalue(), err.getvalue())
 
 
 def assert_input_error(proc: subprocess.CompletedProcess, *needles: str) -> None:

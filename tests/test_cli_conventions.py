@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import CLI, assert_input_error, run_cli
+from tests.helpers import CLI, assert_input_error, run_cli, run_main
 from v2xsafety.scenario import Scenario, load_scenario
 
 
@@ -51,17 +51,17 @@ def test_scenario_out_round_trips(tmp_path):
     ],
 )
 def test_bad_input_exits_2_with_one_line(args, needles):
-    assert_input_error(run_cli(*args), *needles)
+    assert_input_error(run_main(*args), *needles)
 
 
 def test_malformed_and_unreadable_files(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[vehicle]\nmass_kg = = 3\n")
-    assert_input_error(run_cli("scenario", str(bad)), "not valid TOML")
+    assert_input_error(run_main("scenario", str(bad)), "not valid TOML")
     unknown = tmp_path / "unknown.toml"
     unknown.write_text("[tyre]\nsurfce = 'wet'\n")
-    assert_input_error(run_cli("scenario", str(unknown)), "tyre.surfce", "did you mean 'surface'")
-    assert_input_error(run_cli("scenario", str(tmp_path)), "is a directory")
+    assert_input_error(run_main("scenario", str(unknown)), "tyre.surfce", "did you mean 'surface'")
+    assert_input_error(run_main("scenario", str(tmp_path)), "is a directory")
 
 
 def _strict_json(text: str):
@@ -94,7 +94,7 @@ UNWRITABLE = "/proc/v2xsafety-no/such"
     ],  # fmt: skip
 )
 def test_unwritable_outputs_fail_fast_with_one_line(args):
-    assert_input_error(run_cli(*args), "cannot be written")
+    assert_input_error(run_main(*args), "cannot be written")
 
 
 @pytest.mark.parametrize(
@@ -111,7 +111,7 @@ def test_unwritable_outputs_fail_fast_with_one_line(args):
     ],
 )
 def test_huge_or_degenerate_requests_are_rejected(args, needle):
-    assert_input_error(run_cli(*args), needle)
+    assert_input_error(run_main(*args), needle)
 
 
 def test_json_is_strict_even_with_missing_values(tmp_path):

@@ -11,6 +11,7 @@ import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 import pytest
 
+from tests.helpers import run_main
 from v2xsafety.cli import main
 from v2xsafety.comm import CommParams, sample_first_delays
 from v2xsafety.scenario import load_scenario
@@ -97,10 +98,7 @@ def test_out_writes_samples_and_resolved_scenario(tmp_path, capsys, ext):
     ],
 )
 def test_bad_input_exits_2_with_one_line(tmp_path, argv, needle):
-    p = subprocess.run(
-        [sys.executable, "-m", "v2xsafety.cli", "latency", *argv],
-        capture_output=True, text=True, timeout=HANG_GUARD_S, cwd=tmp_path,
-    )  # fmt: skip
+    p = run_main("latency", *argv, cwd=tmp_path)
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.constants import KPH
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.ncap import (
@@ -229,7 +229,7 @@ def test_results_reproducible_by_seed():
     ],
 )
 def test_cli_input_errors(args, needles):
-    assert_input_error(run_cli("ncap", *args), *needles)
+    assert_input_error(run_main("ncap", *args), *needles)
 
 
 _CATALOGUE_2023 = Path(__file__).resolve().parents[1] / (
@@ -266,7 +266,7 @@ def test_cli_catalogue_scalar_errors(tmp_path: Path, old, new, needles):
     assert text.count(old) >= 1, old
     f = tmp_path / "edited.toml"
     f.write_text(text.replace(old, new, 1), encoding="utf-8")
-    proc = run_cli("ncap", "--catalogue", str(f), "--systems", "NC", "--phases", "1")
+    proc = run_main("ncap", "--catalogue", str(f), "--systems", "NC", "--phases", "1")
     assert_input_error(proc, *needles)
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 

@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 from scipy import stats
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.cli import main
 from v2xsafety.comm import CommParams, sample_delivery, sample_first_delays
 from v2xsafety.comm.loss import simulate_losses
@@ -365,7 +365,7 @@ def test_bad_trace_files_raise_input_errors_naming_the_field(tmp_path):
                                   "too large"])  # fmt: skip
 def test_bad_trace_file_exits_2_with_one_line(tmp_path, what):
     _, path, needles = next(c for c in _bad_files(tmp_path) if c[0] == what)
-    p = run_cli("latency", "--scheme", "TRACE", "--set", f"comm.trace_file={path}", cwd=ROOT)
+    p = run_main("latency", "--scheme", "TRACE", "--set", f"comm.trace_file={path}", cwd=ROOT)
     assert_input_error(p, "comm.trace_file", str(path), *needles)
 
 
