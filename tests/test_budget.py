@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.analysis.budget import (
     BUDGET_SCHEME,
     _follower_budget,
@@ -379,12 +379,12 @@ def test_library_rejects_bad_arguments(case2, kwargs, needle):
     ],
 )
 def test_bad_input_exits_2_with_one_line(args, needles):
-    assert_input_error(run_cli("budget", CASE2, *args), *needles)
+    assert_input_error(run_main("budget", CASE2, *args), *needles)
 
 
 def test_unwritable_figure_fails_fast():
     assert_input_error(
-        run_cli("budget", CASE2, "--figure", "/proc/v2xsafety-no/such"), "cannot be written"
+        run_main("budget", CASE2, "--figure", "/proc/v2xsafety-no/such"), "cannot be written"
     )
 
 
@@ -440,5 +440,5 @@ def test_cause_runs_that_do_not_fit_are_refused(monkeypatch):
     from v2xsafety import cost
 
     monkeypatch.setenv(cost.MEMORY_ENV, str(10**6))
-    assert_input_error(run_cli("budget", CASE2, "--runs", "100000"), "--runs 100000",
+    assert_input_error(run_main("budget", CASE2, "--runs", "100000"), "--runs 100000",
                        "lower --runs")  # fmt: skip

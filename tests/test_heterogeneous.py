@@ -8,7 +8,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.scenario import Scenario, dump_scenario, load_scenario, scenario_from_dict
 from v2xsafety.vehicle import kernels as k
@@ -295,7 +295,7 @@ def test_brake_cli_vehicle_option():
     van = run_cli(*args, "--vehicle", "1")
     assert van.returncode == 0, van.stderr
     assert json.loads(van.stdout)["stopping_distance_m"] > lead["stopping_distance_m"] + 5.0
-    assert_input_error(run_cli(*args, "--vehicle", "2"), "vehicle 2 is out of range", "platoon.")
+    assert_input_error(run_main(*args, "--vehicle", "2"), "vehicle 2 is out of range", "platoon.")
 
 
 def test_bounds_use_the_first_follower():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario
 from v2xsafety.experiments.platoon import _vehicle_rows
@@ -70,9 +70,9 @@ def test_still_moving_vehicles_are_flagged_and_named():
 
 
 def test_danger_after_horizon_and_overlap_at_start_are_input_errors():
-    assert_input_error(run_cli("run", "scenarios/case2.toml", "--set", "danger.time_s=20"),
+    assert_input_error(run_main("run", "scenarios/case2.toml", "--set", "danger.time_s=20"),
                        "danger.time_s = 20.0", "sim.horizon_s")  # fmt: skip
-    assert_input_error(run_cli("run", "scenarios/case2.toml", "--set", "danger.time_s=1e17"),
+    assert_input_error(run_main("run", "scenarios/case2.toml", "--set", "danger.time_s=1e17"),
                        "danger.time_s")  # fmt: skip
     proc = run_cli("run", "scenarios/case2.toml", "--set", "platoon.initial_gaps_m=[5.0]",
                    "--set", "vehicle.length_m=10")  # fmt: skip

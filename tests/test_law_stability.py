@@ -22,7 +22,7 @@ import pytest
 import scipy.signal
 from numba import njit
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.control import linear as L
 from v2xsafety.control.consensus import Gains, adjacency
 from v2xsafety.control.laws import get_law, register_law, unregister_law
@@ -371,7 +371,7 @@ def test_stability_follows_the_law_and_refuses_aeb():
     assert "time gap 0.7 s" in run_cli("stability", "scenarios/case2.toml", "--set",
                                        "controller.law=cacc").stdout  # fmt: skip
     assert_input_error(
-        run_cli("stability", "scenarios/case2.toml", "--set", "controller.law=aeb"),
+        run_main("stability", "scenarios/case2.toml", "--set", "controller.law=aeb"),
         "stability: control law 'aeb' has no linearisation",
     )
 
@@ -379,11 +379,11 @@ def test_stability_follows_the_law_and_refuses_aeb():
 def test_bounds_and_tune_refuse_parts_sec4_does_not_describe():
     for cmd in (["bounds"], ["tune", "--max-slip", "0.1"]):
         assert_input_error(
-            run_cli(cmd[0], "scenarios/case2.toml", *cmd[1:], "--set", "controller.law=acc"),
+            run_main(cmd[0], "scenarios/case2.toml", *cmd[1:], "--set", "controller.law=acc"),
             f"{cmd[0]}: controller.law = 'acc' is not allowed",
         )
     assert_input_error(
-        run_cli("bounds", "scenarios/case2.toml", "--set", "lead.behaviour=phases", "--set",
+        run_main("bounds", "scenarios/case2.toml", "--set", "lead.behaviour=phases", "--set",
                 "lead.phase_durations_s=[2]", "--set", "lead.phase_accels_mps2=[-4]"),
         "bounds: lead.behaviour = 'phases' is not allowed",
     )  # fmt: skip

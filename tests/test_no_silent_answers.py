@@ -3,7 +3,7 @@ issue): flags do not hide --set values, files are read with a bound, deep TOML i
 
 from __future__ import annotations
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 
 
 def test_a_flag_does_not_hide_an_invalid_set_value():
@@ -12,20 +12,20 @@ def test_a_flag_does_not_hide_an_invalid_set_value():
 
 
 def test_describe_of_a_missing_file_is_an_error():
-    assert_input_error(run_cli("scenario", "--describe", "missing.toml"), "missing.toml")
+    assert_input_error(run_main("scenario", "--describe", "missing.toml"), "missing.toml")
 
 
 def test_device_and_huge_files_are_refused_before_reading(tmp_path):
-    assert_input_error(run_cli("run", "/dev/zero"), "/dev/zero", "larger than")
+    assert_input_error(run_main("run", "/dev/zero"), "/dev/zero", "larger than")
     big = tmp_path / "big.toml"
     big.write_bytes(b"#" * (10 * 2**20 + 10))
-    assert_input_error(run_cli("run", str(big)), "big.toml", "larger than")
+    assert_input_error(run_main("run", str(big)), "big.toml", "larger than")
 
 
 def test_deeply_nested_toml_is_an_input_error(tmp_path):
     deep = tmp_path / "deep.toml"
     deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
-    assert_input_error(run_cli("run", str(deep)), "deep.toml", "nested too deeply")
+    assert_input_error(run_main("run", str(deep)), "deep.toml", "nested too deeply")
 
 
 UNSTABLE = ("--set", "consensus.cp=100", "--set", "consensus.cp0=100", "--set",

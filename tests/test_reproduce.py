@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.experiments.paper import reproduce
 from v2xsafety.experiments.platoon import simulate_platoon
 from v2xsafety.plots.figures import paper_figures
@@ -223,11 +223,11 @@ def test_reproduce_cli_json_and_errors(tmp_path):
     assert proc.returncode == 0, proc.stderr
     obj = json.loads(proc.stdout)
     assert len(obj["metrics"]) == 6 and obj["runs"] == 3
-    assert_input_error(run_cli("reproduce", "--runs", "0"), "--runs", "[1, 1000000]")
-    assert_input_error(run_cli("reproduce", "--seed", "-1"), "--seed")
-    assert_input_error(run_cli("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
-    assert_input_error(run_cli("run", "nope.toml"), "does not exist")
-    assert_input_error(run_cli("run", "scenarios/case1.toml", "--scheme", "4G"), "--scheme")
+    assert_input_error(run_main("reproduce", "--runs", "0"), "--runs", "[1, 1000000]")
+    assert_input_error(run_main("reproduce", "--seed", "-1"), "--seed")
+    assert_input_error(run_main("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
+    assert_input_error(run_main("run", "nope.toml"), "does not exist")
+    assert_input_error(run_main("run", "scenarios/case1.toml", "--scheme", "4G"), "--scheme")
 
 
 def test_traces_read_as_one_dataset(repro):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 
 P5 = "scenarios/platoon5.toml"
 
@@ -27,7 +27,7 @@ def test_run_figure_writes_png_and_pdf_through_the_output_transaction(tmp_path):
 
 
 def test_an_unwritable_figure_directory_fails_before_the_work():
-    assert_input_error(run_cli("run", P5, "--figure", "/proc/v2xsafety-no/such"),
+    assert_input_error(run_main("run", P5, "--figure", "/proc/v2xsafety-no/such"),
                        "--figure", "cannot be written")  # fmt: skip
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.paper import case_scenario
 from v2xsafety.experiments.platoon import simulate_platoon
@@ -63,12 +63,12 @@ def test_sweep_cli_outputs(tmp_path):
     assert (tmp_path / "figures" / "sweep_lateral_reserve_mean.png").exists()
     # a harder lead brake never leaves the SV2I follower more lateral grip
     assert 0.0 < df["lateral_reserve_mean"].iloc[1] <= df["lateral_reserve_mean"].iloc[0] <= 1.0
-    assert_input_error(run_cli("sweep", "scenarios/case1.toml"), "--param")
+    assert_input_error(run_main("sweep", "scenarios/case1.toml"), "--param")
     assert_input_error(
-        run_cli("sweep", "scenarios/case1.toml", "--param", "tyre.surfac=1,2"), "tyre.surfac"
+        run_main("sweep", "scenarios/case1.toml", "--param", "tyre.surfac=1,2"), "tyre.surfac"
     )
     assert_input_error(
-        run_cli("sweep", "scenarios/case1.toml", "--param", "danger.lead_decel_mps2=0,3"),
+        run_main("sweep", "scenarios/case1.toml", "--param", "danger.lead_decel_mps2=0,3"),
         "danger.lead_decel_mps2",
     )
 
