@@ -347,7 +347,7 @@ def test_a_law_without_a_warning_response_is_refused():
         check_budget_parts(sc.replace(controller=sc.controller.replace(law=name)))
     assert get_law("acc").acts_before_informed  # sensor-based: runs before it is informed
     # with its response switched off the warning changes nothing: no budget to find
-    proc = run_cli("budget", CASE2, "--set", "controller.law=acc",
+    proc = run_main("budget", CASE2, "--set", "controller.law=acc",
                    "--set", "acc.warning_response=none")  # fmt: skip
     assert_input_error(proc, "controller.law", "acc", "budget")
 

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from tests.helpers import assert_input_error, run_cli, run_main
+from tests.helpers import assert_input_error, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.metrics import follower_metrics
 from v2xsafety.vehicle import TyreParams
@@ -124,7 +124,7 @@ def test_trace_metric_is_the_least_reserve_over_the_stop():
 
 
 def test_bad_coefficient_is_a_clear_error():
-    p = run_cli("run", "scenarios/case1.toml", "--set", "tyre.r_ey1=2")
+    p = run_main("run", "scenarios/case1.toml", "--set", "tyre.r_ey1=2")
     assert_input_error(p, "r_ey1", "1")
     # each in range, together a zero-slip weighting G_0 <= 0 (the reserve would flip)
     bad = ["--set", "tyre.r_by1=100", "--set", "tyre.r_hy1=0.1", "--set", "tyre.r_cy1=2"]

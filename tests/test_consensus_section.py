@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.context import EngineContext
 from v2xsafety.control.laws import get_law, register_law, unregister_law
 from v2xsafety.control.laws.base import N_OBS, O_GAP, O_U, O_V
@@ -107,10 +107,10 @@ def test_old_and_new_key_disagreeing_is_an_error(tmp_path):
         .cp
         == 0.4
     )
-    r = run_cli("scenario", "scenarios/case1.toml", "--set", "controller.cp=0.3", "--set",
+    r = run_main("scenario", "scenarios/case1.toml", "--set", "controller.cp=0.3", "--set",
                 "consensus.cp=0.2")  # fmt: skip
     assert_input_error(r, "controller.cp=0.3", "consensus.cp=0.2", "disagree")
-    r = run_cli("scenario", str(both))
+    r = run_main("scenario", str(both))
     assert_input_error(r, "controller.cp = 0.3", "consensus.cp = 0.2", "deprecated alias")
 
 

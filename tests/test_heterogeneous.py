@@ -73,7 +73,7 @@ def test_wrong_length_is_input_error_from_python():
 
 
 def test_wrong_length_is_exit_2_on_the_cli():
-    proc = run_cli("scenario", "--set", "vehicle.mass_kg=[1580, 2500, 1800]")
+    proc = run_main("scenario", "--set", "vehicle.mass_kg=[1580, 2500, 1800]")
     assert_input_error(proc, "vehicle.mass_kg has 3 values", "2 (one per vehicle")
 
 
@@ -90,7 +90,7 @@ def test_element_range_error_names_field_index():
 
 
 def test_element_range_error_on_the_cli():
-    proc = run_cli("scenario", "--set", "vehicle.mass_kg=[1580, -3.0]")
+    proc = run_main("scenario", "--set", "vehicle.mass_kg=[1580, -3.0]")
     assert_input_error(proc, "vehicle.mass_kg[1] = -3.0 is out of range")
 
 
@@ -224,7 +224,7 @@ def test_unknown_preset_is_input_error():
         load_scenario(None, ['vehicle.preset="truck"'])
     with pytest.raises(InputError, match=r"^vehicle\.preset\[1\] = 'bus' is not allowed"):
         load_scenario(None, ['vehicle.preset=["car", "bus"]'])
-    proc = run_cli("scenario", "--set", 'vehicle.preset=["car", "van", "van"]')
+    proc = run_main("scenario", "--set", 'vehicle.preset=["car", "van", "van"]')
     assert_input_error(proc, "vehicle.preset has 3 values")
 
 

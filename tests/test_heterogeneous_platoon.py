@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.helpers import assert_input_error, run_cli, run_main
+from tests.helpers import assert_input_error, run_main
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario
 from v2xsafety.experiments.platoon import _vehicle_rows
@@ -48,7 +48,7 @@ def test_identical_vehicles_share_one_row():
 
 
 def test_wrong_list_length_is_an_input_error():
-    proc = run_cli("run", "scenarios/case2.toml", "--set", "vehicle.mass_kg=[1580,2500,3000]")
+    proc = run_main("run", "scenarios/case2.toml", "--set", "vehicle.mass_kg=[1580,2500,3000]")
     assert_input_error(proc, "vehicle.mass_kg has 3 values", "2")
 
 
@@ -74,6 +74,6 @@ def test_danger_after_horizon_and_overlap_at_start_are_input_errors():
                        "danger.time_s = 20.0", "sim.horizon_s")  # fmt: skip
     assert_input_error(run_main("run", "scenarios/case2.toml", "--set", "danger.time_s=1e17"),
                        "danger.time_s")  # fmt: skip
-    proc = run_cli("run", "scenarios/case2.toml", "--set", "platoon.initial_gaps_m=[5.0]",
+    proc = run_main("run", "scenarios/case2.toml", "--set", "platoon.initial_gaps_m=[5.0]",
                    "--set", "vehicle.length_m=10")  # fmt: skip
     assert_input_error(proc, "platoon.initial_gaps_m[0] = 5.0", "overlap")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.experiments import simulate_platoon
 from v2xsafety.experiments.paper import case_scenario
@@ -96,7 +96,7 @@ def test_accel_table_and_bad_tables(tmp_path):
     assert res.metrics["stop_time_s"][0, 0] > 0
     bad_col = tmp_path / "b.csv"
     bad_col.write_text("t,accel_mps2\n0,0\n")
-    proc = run_cli("run", "scenarios/case2.toml", "--set", "lead.behaviour=accel_table",
+    proc = run_main("run", "scenarios/case2.toml", "--set", "lead.behaviour=accel_table",
                    "--set", f"lead.table_file={bad_col}")  # fmt: skip
     assert_input_error(proc, "lead.table_file", "no column 'time_s'")
     nonmono = tmp_path / "c.csv"
@@ -104,10 +104,10 @@ def test_accel_table_and_bad_tables(tmp_path):
     with pytest.raises(InputError, match="increase strictly"):
         simulate_platoon(case_scenario("case2", ["lead.behaviour=accel_table",
                                                  f"lead.table_file={nonmono}"]))  # fmt: skip
-    proc = run_cli("run", "scenarios/case2.toml", "--set", "lead.behaviour=accel_table",
+    proc = run_main("run", "scenarios/case2.toml", "--set", "lead.behaviour=accel_table",
                    "--set", f"lead.table_file={tmp_path / 'missing.csv'}")  # fmt: skip
     assert_input_error(proc, "lead.table_file", "does not exist")
-    proc = run_cli("run", "scenarios/case2.toml", "--set", "lead.behaviour=phases",
+    proc = run_main("run", "scenarios/case2.toml", "--set", "lead.behaviour=phases",
                    "--set", "lead.phase_durations_s=[1, 2]", "--set",
                    "lead.phase_accels_mps2=[-3]")  # fmt: skip
     assert_input_error(proc, "lead.phase_accels_mps2", "exactly 2")

@@ -370,5 +370,5 @@ def test_bad_trace_file_exits_2_with_one_line(tmp_path, what):
 
 
 def test_trace_scheme_without_a_file_is_an_error_naming_the_field():
-    p = run_cli("run", str(PLATOON5), "--scheme", "TRACE", cwd=ROOT)
+    p = run_main("run", str(PLATOON5), "--scheme", "TRACE", cwd=ROOT)
     assert_input_error(p, "comm.trace_file is empty", "comm.scheme = 'TRACE'")

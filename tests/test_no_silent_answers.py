@@ -7,7 +7,7 @@ from tests.helpers import assert_input_error, run_cli, run_main
 
 
 def test_a_flag_does_not_hide_an_invalid_set_value():
-    proc = run_cli("latency", "--scheme", "V2I", "--set", "comm.scheme=1")
+    proc = run_main("latency", "--scheme", "V2I", "--set", "comm.scheme=1")
     assert_input_error(proc, "comm.scheme = 1", "wrong type")
 
 
@@ -37,7 +37,7 @@ def test_unstable_gains_are_refused_unless_allowed():
     run, bounds, tune and sweep refuse it naming the gain fields; --allow-unstable runs."""
     for cmd in (("run",), ("bounds",), ("tune", "--max-slip", "0.1"),
                 ("sweep", "--param", "danger.lead_decel_mps2=3,5", "--runs", "1")):  # fmt: skip
-        proc = run_cli(cmd[0], "scenarios/case2.toml", *cmd[1:], *UNSTABLE)
+        proc = run_main(cmd[0], "scenarios/case2.toml", *cmd[1:], *UNSTABLE)
         assert_input_error(proc, "consensus.cp", "unstable closed loop",
                            "controller.allow_unstable")  # fmt: skip
     ok = run_cli("run", "scenarios/case2.toml", *UNSTABLE, "--allow-unstable")

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.comm.models import scheme_names
 from v2xsafety.comm.models.given import given_delivery
 from v2xsafety.errors import InputError
@@ -210,7 +210,7 @@ def test_run_importance_cli():
     lo, hi = v["p_collision_ci95"]
     assert 0 <= lo < v["p_collision"] < hi < 1e-4  # rare: far below what 200 runs resolve
     assert all("weight" in r for r in out["followers"])
-    bad = run_cli("run", "scenarios/case2.toml", "--scheme", "SV2I", "--runs", "20",
+    bad = run_main("run", "scenarios/case2.toml", "--scheme", "SV2I", "--runs", "20",
                   "--estimator", "importance")  # fmt: skip
     assert_input_error(bad, "comm.scheme", "importance")
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.paper import case_scenario
 from v2xsafety.experiments.platoon import simulate_platoon
@@ -135,9 +135,9 @@ def test_sweep_cli_ties_warns_once_and_writes_the_follower_table(tmp_path):
     out = json.loads(js.stdout)
     assert out["warnings"] == [] and len(out["followers"]) == 2
     assert "warning:" not in js.stderr
-    early = run_cli("sweep", "scenarios/case2.toml", "--tie", "comm.reaction_time_s=1,2")
+    early = run_main("sweep", "scenarios/case2.toml", "--tie", "comm.reaction_time_s=1,2")
     assert_input_error(early, "--tie", "before any --param")
-    bad = run_cli("sweep", "scenarios/case2.toml", "--param", "platoon.gap_factor=1,2")
+    bad = run_main("sweep", "scenarios/case2.toml", "--param", "platoon.gap_factor=1,2")
     assert_input_error(bad, "platoon.gap_factor", "start")
 
 

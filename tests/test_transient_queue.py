@@ -22,7 +22,7 @@ import pytest
 from numba import njit
 from scipy import stats
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.comm import CommParams, sample_delivery
 from v2xsafety.comm.queueing import SENDER
 from v2xsafety.errors import InputError
@@ -202,7 +202,7 @@ def test_overloaded_cell_quasi_static_refuses_transient_runs():
     assert cli.returncode == 0, cli.stderr
     d = json.loads(cli.stdout)
     assert d["p99_s"] > 1.0  # the warning itself, not the brake-light reaction, is reported
-    refused = run_cli("latency", "--scheme", "V2I", "--samples", "20", *sets[:-2])
+    refused = run_main("latency", "--scheme", "V2I", "--samples", "20", *sets[:-2])
     assert_input_error(refused, "queue_dynamics = transient")
 
 

@@ -29,6 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
+from tests.helpers import run_main
 from v2xsafety.scenario import Scenario, load_scenario
 from v2xsafety.vehicle import (
     MAGIC_FORMULA,
@@ -499,7 +500,7 @@ def test_cli_brake_trace_and_resolved_scenario(tmp_path):
     ],
 )
 def test_cli_brake_bad_input(args, needles):
-    proc = run_cli("brake", *args)
+    proc = run_main("brake", *args)  # in process (tests/helpers.py): the checks need no new one
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")

@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.control.laws import get_law
 from v2xsafety.control.laws.base import N_OBS, O_T, O_U
 from v2xsafety.control.laws.cacc import R_DELAY, R_LINK, R_LOSS, R_PERIOD, R_RUN, v2v_received
@@ -182,5 +182,5 @@ def test_a_lost_link_is_a_cacc_without_feed_forward():
 def test_link_validation_is_one_line():
     with pytest.raises(InputError, match=r"cacc\.v2v_delay_s = 0\.2 is out of range"):
         load_scenario(None, ["cacc.v2v_delay_s=0.2", "cacc.v2v_period_s=0.1"])
-    bad = run_cli("run", "scenarios/case2.toml", "--set", "cacc.v2v_link=radio")
+    bad = run_main("run", "scenarios/case2.toml", "--set", "cacc.v2v_link=radio")
     assert_input_error(bad, "cacc.v2v_link", "radio", "ideal", "periodic")
