@@ -264,12 +264,13 @@ def test_traces_read_as_one_dataset_in_polars_and_duckdb(repro):
     assert rows == [(n, 2, 3)]
 
 
-def test_figures_are_byte_identical_across_runs(tmp_path):
-    """No timestamps in PNG or PDF: the same study writes the same files."""
-    a, b = tmp_path / "a", tmp_path / "b"
-    reproduce(a, seed=0, n_mc=5, figures=paper_figures)
-    time.sleep(1.1)  # a creation date, if any were written, would differ now
-    reproduce(b, seed=0, n_mc=5, figures=paper_figures)
+def test_figures_are_byte_identical_across_runs(repro, tmp_path):
+    """No timestamps in PNG or PDF: the same study writes the same files (the module's
+    study is the first run, this test's the second)."""
+    a, b = repro[1], tmp_path / "b"
+    written = max(p.stat().st_mtime for p in (a / "figures").iterdir())
+    time.sleep(max(0.0, 1.1 - (time.time() - written)))  # a creation date would differ now
+    reproduce(b, seed=0, n_mc=100, figures=paper_figures)
     figs = sorted(p.relative_to(a) for p in (a / "figures").iterdir())
     assert {p.suffix for p in figs} == {".png", ".pdf"} and len(figs) >= 16
     assert "case2_gap.png" in {p.name for p in figs}
