@@ -5,12 +5,25 @@ built-in law and delivery model, the paper's findings and the bit-identity promi
 ``make test-all`` (and CI, ``.ci/run``) runs everything, the slow tier included.
 
 A test is in the slow tier when it is marked ``@pytest.mark.slow`` in its file, or when
-its name (without parameters) is listed in :data:`SLOW` below.  The list keeps the tier
+its name (without parameters: every parametrisation; with ``[id]``: that one) is listed in
+:data:`SLOW` below.  The list keeps the tier
 in one place: the tests named here were measured (``pytest --durations=0`` on the 2-core
 machine) to cost tens of CPU-seconds each, mostly for a numba compile of their own
 (a kernel specialisation or a subprocess that compiles a user law), for killed and
 resumed processes, Dask clusters or pseudo-terminals, while a faster test guards the
 same command or promise in the default tier (named beside each entry).
+
+Two more means keep the default tier short without leaving a check out of it:
+
+* The long per-field property suites of test_fuzz.py (every scenario field, every numeric
+  option, random vehicles) take their ``max_examples`` from :func:`tests.helpers.examples`:
+  fewer draws when the run is ``-m "not slow"`` (:data:`tests.helpers.DEFAULT_TIER`, set
+  here), the full number in ``make test-all`` and in any other run.  Every
+  parametrisation still runs in the default tier.
+* The input-error checks (exit status 2, one ``error:`` line) run the CLI in the test's
+  process (:func:`tests.helpers.run_main`), not in a new interpreter each (about 1 CPU-s
+  of imports and kernel loading per call); every command's success path still runs in a
+  subprocess, as a user runs it.
 
 The Hypothesis profile loaded here has no deadline and no ``too_slow`` health check, so
 no property test depends on how busy the machine is.
