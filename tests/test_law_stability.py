@@ -368,7 +368,7 @@ def test_stability_follows_the_law_and_refuses_aeb():
     assert d["law"] == "cacc" and d["time_gap_s"] == 0.7
     assert d["base"]["string_continuous"]["max_accel_ratio"] == pytest.approx(1.0, abs=1e-5)
     assert "sampled_spectral_radius" not in d["base"]  # the consensus-only check
-    assert "time gap 0.7 s" in run_cli("stability", "scenarios/case2.toml", "--set",
+    assert "time gap 0.7 s" in run_main("stability", "scenarios/case2.toml", "--set",
                                        "controller.law=cacc").stdout  # fmt: skip
     assert_input_error(
         run_main("stability", "scenarios/case2.toml", "--set", "controller.law=aeb"),

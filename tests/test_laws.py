@@ -16,7 +16,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.context import EngineContext
 from v2xsafety.control.laws import (
     get_law,
@@ -228,7 +228,7 @@ def test_user_law_through_the_cli_with_plugin(tmp_path):
 def test_builtin_laws_through_run_sweep_reproduce(law, tmp_path):
     run = run_cli("run", "scenarios/case2.toml", "--set", f"controller.law={law}", "--json")
     assert run.returncode == 0, run.stderr
-    sw = run_cli("sweep", "scenarios/case2.toml", "--set", f"controller.law={law}",
+    sw = run_main("sweep", "scenarios/case2.toml", "--set", f"controller.law={law}",
                  "--param", f"{law}.time_gap_s=0.8,1.6", "--scheme", "NC", "--runs", "2",
                  "--json")  # fmt: skip
     assert sw.returncode == 0, sw.stderr

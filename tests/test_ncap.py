@@ -308,7 +308,7 @@ def test_cli_takes_the_scenario_positionally(tmp_path: Path):
     common = ("--protocol", "r152", "--test", "CCRs", "--systems", "AEB", "--phases", "1",
               "--json")  # fmt: skip
     a = run_cli("ncap", str(f), *common)
-    b = run_cli("ncap", "--scenario", str(f), *common)
+    b = run_main("ncap", "--scenario", str(f), *common)
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     ra, rb = json.loads(a.stdout)["rows"], json.loads(b.stdout)["rows"]
     assert ra == rb

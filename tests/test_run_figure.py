@@ -19,7 +19,7 @@ def test_run_figure_writes_png_and_pdf_through_the_output_transaction(tmp_path):
         assert (d / name).stat().st_size > 10_000
     assert (d / "manifest.json").exists() and not list(tmp_path.glob(".*"))
     first = (d / "run.png").read_bytes()
-    js = run_cli("run", P5, "--scheme", "V2I", "--runs", "3", "--json", "--figure", str(d))
+    js = run_main("run", P5, "--scheme", "V2I", "--runs", "3", "--json", "--figure", str(d))
     assert js.returncode == 0, js.stderr
     out = json.loads(js.stdout)
     assert out["figure"] == [str(d / "run.png"), str(d / "run.pdf")]

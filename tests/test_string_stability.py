@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from tests.helpers import run_cli
+from tests.helpers import run_cli, run_main
 from v2xsafety.control.consensus import (
     Gains,
     StabilityWarning,
@@ -251,8 +251,8 @@ def test_stability_cli(tmp_path):
         assert (tmp_path / f"string_stability.{ext}").stat().st_size > 1000
     for ext in ("png", "pdf"):
         assert (tmp_path / f"string_stability_continuous.{ext}").stat().st_size > 1000
-    bad = run_cli("stability", "scenarios/case2.toml", "--vehicles", "1")
+    bad = run_main("stability", "scenarios/case2.toml", "--vehicles", "1")
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and "--vehicles" in bad.stderr
-    txt = run_cli("stability", "scenarios/platoon5.toml", "--set", "consensus.cp0=0",
+    txt = run_main("stability", "scenarios/platoon5.toml", "--set", "consensus.cp0=0",
                "--set", "consensus.cv0=0")  # fmt: skip
     assert txt.returncode == 0 and "STRING UNSTABLE" in txt.stdout

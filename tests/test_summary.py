@@ -180,7 +180,7 @@ def test_run_summary_only():
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert "followers" not in out and out["summary"]["vehicles"][0]["n_runs"] == 25
-    t = run_cli("run", "scenarios/case2.toml", "--runs", "25", "--summary-only")
+    t = run_main("run", "scenarios/case2.toml", "--runs", "25", "--summary-only")
     assert t.returncode == 0, t.stderr
     assert "P(coll)" in t.stdout and "run 0 vehicle" not in t.stdout
 

@@ -128,7 +128,7 @@ def test_sweep_cli_ties_warns_once_and_writes_the_follower_table(tmp_path):
     assert df["comm.reaction_time_s"].tolist() == [0.7, 1.0, 0.7, 1.0]
     fol = pd.read_csv(tmp_path / "sweep_followers.csv")
     assert len(fol) == 4 and set(fol["vehicle"]) == {1}
-    js = run_cli("sweep", "scenarios/case2.toml", "--set", "platoon.initial_speeds_kph=[80,80]",
+    js = run_main("sweep", "scenarios/case2.toml", "--set", "platoon.initial_speeds_kph=[80,80]",
                  "--set", "platoon.start=equilibrium", "--set", "controller.law=acc",
                  "--param", "platoon.gap_factor=1,1.2",
                  "--scheme", "NC", "--runs", "2", "--json")  # fmt: skip

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.helpers import run_cli
+from tests.helpers import run_cli, run_main
 from v2xsafety.comm.models.trace import load_trace
 from v2xsafety.comm.params import CommParams, trace_unit_of
 
@@ -68,7 +68,7 @@ def test_cli_states_the_unit_and_warns_in_one_line(tmp_path):
     proc = run_cli("scenario", "scenarios/case2.toml", *base, "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["comm"]["trace_unit"] == "ms" and proc.stderr == ""
-    lat = run_cli("latency", "--scenario", "scenarios/case2.toml", *base, "--scheme", "TRACE",
+    lat = run_main("latency", "--scenario", "scenarios/case2.toml", *base, "--scheme", "TRACE",
                   "--json", "--samples", "2000")  # fmt: skip
     assert lat.returncode == 0, lat.stderr
     assert lat.stderr == ""

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 from scipy import stats
 
-from tests.helpers import run_cli
+from tests.helpers import run_cli, run_main
 from v2xsafety.comm import CommParams, sample_delivery
 from v2xsafety.errors import InputError
 from v2xsafety.experiments import case_scenario, simulate_platoon
@@ -166,7 +166,7 @@ def test_traffic_cli(tmp_path):
     assert d["v2i_delay_s"]["constant"]["mean"] == pytest.approx(legs + 1 / (mu - 80), rel=0.01)
     for f in ("cell_load.csv", "cell_load.png", "cell_load.pdf", "scenario.toml"):
         assert (tmp_path / "t" / f).stat().st_size > 200
-    bad = run_cli("traffic", "scenarios/case2.toml", "--set", "traffic.packet_rate_hz=5")
+    bad = run_main("traffic", "scenarios/case2.toml", "--set", "traffic.packet_rate_hz=5")
     assert bad.returncode == 2 and bad.stderr.startswith("error:")
     assert "packet_rate_hz" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
 

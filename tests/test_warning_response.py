@@ -104,10 +104,10 @@ def test_run_summary_states_the_response_or_its_absence():
                   "--summary-only")  # fmt: skip
     assert has.returncode == 0, has.stderr
     assert "warning response of controller.law = 'acc': brake-only" in has.stdout
-    none = run_cli("run", "scenarios/case2.toml", "--set", "controller.law=cacc", "--set",
+    none = run_main("run", "scenarios/case2.toml", "--set", "controller.law=cacc", "--set",
                    "cacc.warning_response=none", "--runs", "2", "--summary-only")  # fmt: skip
     assert "ignores the road-side warning" in none.stdout, none.stdout
-    js = run_cli("run", "scenarios/case2.toml", "--runs", "2", "--summary-only", "--json")
+    js = run_main("run", "scenarios/case2.toml", "--runs", "2", "--summary-only", "--json")
     assert "add-on" in json.loads(js.stdout)["warning_response"]
 
 
