@@ -7,7 +7,7 @@ BASE   := $(VENV)/.installed-base
 
 .PHONY: demo test test-all lint clean clean-cache
 
-# The package's bytecode, written once before the tests: the tests start a few hundred
+# The package's bytecode, written once before the tests: the tests start about a hundred
 # `v2xsafety` processes, and with PYTHONDONTWRITEBYTECODE set each would compile the
 # package's sources again (about 0.15 CPU-s each); compileall only redoes changed files.
 BYTECODE = $(BIN)/python -m compileall -q -j 0 src >/dev/null
