@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.analysis.budget import (
     BUDGET_SCHEME,
     _follower_budget,
@@ -347,7 +347,7 @@ def test_a_law_without_a_warning_response_is_refused():
         check_budget_parts(sc.replace(controller=sc.controller.replace(law=name)))
     assert get_law("acc").acts_before_informed  # sensor-based: runs before it is informed
     # with its response switched off the warning changes nothing: no budget to find
-    proc = run_cli("budget", CASE2, "--set", "controller.law=acc",
+    proc = run_main("budget", CASE2, "--set", "controller.law=acc",
                    "--set", "acc.warning_response=none")  # fmt: skip
     assert_input_error(proc, "controller.law", "acc", "budget")
 
@@ -379,12 +379,12 @@ def test_library_rejects_bad_arguments(case2, kwargs, needle):
     ],
 )
 def test_bad_input_exits_2_with_one_line(args, needles):
-    assert_input_error(run_cli("budget", CASE2, *args), *needles)
+    assert_input_error(run_main("budget", CASE2, *args), *needles)
 
 
 def test_unwritable_figure_fails_fast():
     assert_input_error(
-        run_cli("budget", CASE2, "--figure", "/proc/v2xsafety-no/such"), "cannot be written"
+        run_main("budget", CASE2, "--figure", "/proc/v2xsafety-no/such"), "cannot be written"
     )
 
 
@@ -440,5 +440,5 @@ def test_cause_runs_that_do_not_fit_are_refused(monkeypatch):
     from v2xsafety import cost
 
     monkeypatch.setenv(cost.MEMORY_ENV, str(10**6))
-    assert_input_error(run_cli("budget", CASE2, "--runs", "100000"), "--runs 100000",
+    assert_input_error(run_main("budget", CASE2, "--runs", "100000"), "--runs 100000",
                        "lower --runs")  # fmt: skip

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.experiments.paper import reproduce
 from v2xsafety.experiments.platoon import simulate_platoon
 from v2xsafety.plots.figures import paper_figures
@@ -223,11 +223,11 @@ def test_reproduce_cli_json_and_errors(tmp_path):
     assert proc.returncode == 0, proc.stderr
     obj = json.loads(proc.stdout)
     assert len(obj["metrics"]) == 6 and obj["runs"] == 3
-    assert_input_error(run_cli("reproduce", "--runs", "0"), "--runs", "[1, 1000000]")
-    assert_input_error(run_cli("reproduce", "--seed", "-1"), "--seed")
-    assert_input_error(run_cli("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
-    assert_input_error(run_cli("run", "nope.toml"), "does not exist")
-    assert_input_error(run_cli("run", "scenarios/case1.toml", "--scheme", "4G"), "--scheme")
+    assert_input_error(run_main("reproduce", "--runs", "0"), "--runs", "[1, 1000000]")
+    assert_input_error(run_main("reproduce", "--seed", "-1"), "--seed")
+    assert_input_error(run_main("reproduce", "--set", "tyre.surface=lava"), "tyre.surface")
+    assert_input_error(run_main("run", "nope.toml"), "does not exist")
+    assert_input_error(run_main("run", "scenarios/case1.toml", "--scheme", "4G"), "--scheme")
 
 
 def test_traces_read_as_one_dataset(repro):
@@ -264,12 +264,13 @@ def test_traces_read_as_one_dataset_in_polars_and_duckdb(repro):
     assert rows == [(n, 2, 3)]
 
 
-def test_figures_are_byte_identical_across_runs(tmp_path):
-    """No timestamps in PNG or PDF: the same study writes the same files."""
-    a, b = tmp_path / "a", tmp_path / "b"
-    reproduce(a, seed=0, n_mc=5, figures=paper_figures)
-    time.sleep(1.1)  # a creation date, if any were written, would differ now
-    reproduce(b, seed=0, n_mc=5, figures=paper_figures)
+def test_figures_are_byte_identical_across_runs(repro, tmp_path):
+    """No timestamps in PNG or PDF: the same study writes the same files (the module's
+    study is the first run, this test's the second)."""
+    a, b = repro[1], tmp_path / "b"
+    written = max(p.stat().st_mtime for p in (a / "figures").iterdir())
+    time.sleep(max(0.0, 1.1 - (time.time() - written)))  # a creation date would differ now
+    reproduce(b, seed=0, n_mc=100, figures=paper_figures)
     figs = sorted(p.relative_to(a) for p in (a / "figures").iterdir())
     assert {p.suffix for p in figs} == {".png", ".pdf"} and len(figs) >= 16
     assert "case2_gap.png" in {p.name for p in figs}

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tests.helpers import assert_input_error, run_cli
+from tests.helpers import assert_input_error, run_cli, run_main
 from v2xsafety.errors import InputError
 from v2xsafety.experiments.paper import case_scenario
 from v2xsafety.experiments.platoon import simulate_platoon
@@ -128,16 +128,16 @@ def test_sweep_cli_ties_warns_once_and_writes_the_follower_table(tmp_path):
     assert df["comm.reaction_time_s"].tolist() == [0.7, 1.0, 0.7, 1.0]
     fol = pd.read_csv(tmp_path / "sweep_followers.csv")
     assert len(fol) == 4 and set(fol["vehicle"]) == {1}
-    js = run_cli("sweep", "scenarios/case2.toml", "--set", "platoon.initial_speeds_kph=[80,80]",
+    js = run_main("sweep", "scenarios/case2.toml", "--set", "platoon.initial_speeds_kph=[80,80]",
                  "--set", "platoon.start=equilibrium", "--set", "controller.law=acc",
                  "--param", "platoon.gap_factor=1,1.2",
                  "--scheme", "NC", "--runs", "2", "--json")  # fmt: skip
     out = json.loads(js.stdout)
     assert out["warnings"] == [] and len(out["followers"]) == 2
     assert "warning:" not in js.stderr
-    early = run_cli("sweep", "scenarios/case2.toml", "--tie", "comm.reaction_time_s=1,2")
+    early = run_main("sweep", "scenarios/case2.toml", "--tie", "comm.reaction_time_s=1,2")
     assert_input_error(early, "--tie", "before any --param")
-    bad = run_cli("sweep", "scenarios/case2.toml", "--param", "platoon.gap_factor=1,2")
+    bad = run_main("sweep", "scenarios/case2.toml", "--param", "platoon.gap_factor=1,2")
     assert_input_error(bad, "platoon.gap_factor", "start")
 
 
