@@ -52,7 +52,9 @@ def _trivial_engine():
     cx, cv, ca = vk.S_X * bs, vk.S_V * bs, vk.S_A * bs
     ch, cn = W_H * bs, W_NF * bs
 
-    @njit
+    # error_model="numpy": no zero-division branch (dt > 0), so the lane loop vectorizes
+    # and the stand-in costs little next to the engine it measures
+    @njit(error_model="numpy")
     def kinematic_step(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
         for j in range(bs):  # selects, no branch: a vector loop
             dt = ws[ch + j] * ws[cn + j]  # the step prepared (prepare_lanes): h n

@@ -27,7 +27,8 @@ metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
 from v2xsafety.control.laws.base import N_OBS
 from v2xsafety.control.trigger import trigger
@@ -88,6 +89,31 @@ B_ENGAGED = 0  #: informed of the danger (acts on it)
 B_HELD = 1  #: stood still after being informed: holds its brakes from then on
 B_STANDING = 2  #: held and standing still now (the metrics' "stopped")
 NVB = 3
+
+
+@intrinsic
+def _data(typingctx, arr):
+    """Pointer to the first element of a C-contiguous array."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        return None
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _view(a):
+    """The whole C array ``a`` as a view without a reference count (as
+    :func:`.callback._row`): the arrays the kernel hands to :func:`control` and
+    :func:`advance` once per block and controller step, and the lead's program in the
+    per-lane loop, would each cost an atomic increment and decrement per call (a
+    callee takes a reference to every array argument; measured: a fifth of the
+    engine's own time, ``bench_engine_cpu.py --trivial-step``); only for immediate use
+    while ``a`` is alive."""
+    return carray(_data(a), a.shape)
 
 
 @njit(cache=True, nogil=True)
@@ -280,10 +306,16 @@ def kernel(
             trace_sample(trace, b0, np.int64(0), st, nl, n, u_ctrl, theta, live, traced)
         step = np.int64(0)
         for k in range(int(cfg[C_NCTRL])):
-            control(k, k * ts, b0, nl, live, cfg, st, obs, lengths, timing, danger_k, W,
-                    law_rows, law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out)  # fmt: skip
-            step = advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len,
-                           mass, acc, n_imp, dv_imp, trace, b0, nl, n_traced, traced,
+            # every array as a view without a reference count (_view)
+            control(k, k * ts, b0, nl, _view(live), _view(cfg), _view(st), _view(obs),
+                    _view(lengths), _view(timing), _view(danger_k), _view(W),
+                    _view(law_rows), law_addr, _view(lead_t), _view(lead_v),
+                    _view(t_lead0), _view(keys), _view(vf), _view(vb), _view(pv),
+                    _view(out))  # fmt: skip
+            step = advance(step, _view(cfg), _view(st), _view(pl), _view(vp), _view(krow),
+                           _view(vf), _view(live), _view(ws), _view(nmax), _view(flags),
+                           _view(gap_len), _view(mass), _view(acc), _view(n_imp),
+                           _view(dv_imp), _view(trace), b0, nl, n_traced, _view(traced),
                            step_addr)  # fmt: skip
             # a lane in which nothing can move any more stops being live
             n_live = retire_lanes(
