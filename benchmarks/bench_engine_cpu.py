@@ -2,7 +2,7 @@
 
 Usage: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_engine_cpu.py [--runs B]
 [--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--threads T] [--trivial-step]
-[--json]`` (e.g. ``--set vehicle.load_transfer=pitch``: the case files keep the
+[--json] [--perf-map]`` (e.g. ``--set vehicle.load_transfer=pitch``: the case files keep the
 quasi-static load transfer).  Case 2 of the paper under NC, V2I and SV2I, one batch of B
 runs, best of R, measured in process CPU time: on a shared machine this moves far less
 with the other load than wall time does, so it is the figure to compare two versions of
@@ -18,6 +18,13 @@ a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback t
 engine's cached kernel calls as it calls the vehicle's, so the rate is that of the
 engine's own loops (controller, contact test, per-step metrics, bookkeeping); it also
 prints the engine's cost per scenario-step (all vehicles of one scenario advanced by one dt) [ns].
+
+``--perf-map`` writes ``/tmp/perf-<pid>.map`` at the end, the address and name of every
+compiled function numba holds (also those loaded from its cache, which numba's
+``NUMBA_ENABLE_PROFILING`` does not list), so that ``perf record`` / ``perf report`` on
+this process name the kernels: ``perf record -F 4000 -o p.data python
+benchmarks/bench_engine_cpu.py --trivial-step --perf-map`` then ``perf report -i p.data
+--sort sym``.
 
 Each line also gives the simulated time per scenario [s] (about the last vehicle's stop,
 the horizon when some vehicle still moves at its end: the engine stops a scenario when
@@ -95,6 +102,41 @@ def _trivial_engine():
     return steps
 
 
+def _write_perf_map() -> str:
+    """``/tmp/perf-<pid>.map`` (perf's format for JIT code: start, size, name in hex) of
+    every function of every compiled numba dispatcher and cfunc alive; returns its path.
+
+    The size of each function is taken up to the next known address (numba does not
+    keep it), so a name may also cover the padding after its function."""
+    import gc
+    import os
+
+    from numba.core.ccallback import CFunc
+    from numba.core.registry import CPUDispatcher, cpu_target
+
+    libs = []
+    for o in gc.get_objects():
+        if isinstance(o, CPUDispatcher):
+            libs += [cres.library for cres in o.overloads.values()]
+        elif isinstance(o, CFunc):
+            libs.append(o._library)
+    engine = cpu_target.target_context.codegen()._engine._ee
+    syms = {}
+    for lib in libs:
+        for mod in (getattr(lib, "_shared_module", None), getattr(lib, "_final_module", None)):
+            for f in [] if mod is None else mod.functions:
+                addr = 0 if f.is_declaration else engine.get_function_address(f.name)
+                if addr:
+                    syms[addr] = f.name
+    addrs = sorted(syms)
+    path = f"/tmp/perf-{os.getpid()}.map"
+    with open(path, "w") as fh:
+        for k, a in enumerate(addrs):
+            size = addrs[k + 1] - a if k + 1 < len(addrs) else 0x10000
+            fh.write(f"{a:x} {min(size, 0x100000):x} {syms[a]}\n")
+    return path
+
+
 def _simulated_s(res, horizon_s: float) -> float:
     """The mean simulated time per scenario [s]: its last vehicle's stop, or the horizon
     when a vehicle still moves at the end."""
@@ -115,6 +157,7 @@ def main() -> None:
     ap.add_argument("--wall", action="store_true", help="wall time (default with --threads > 1)")
     ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--perf-map", action="store_true", help="write /tmp/perf-<pid>.map")
     args = ap.parse_args()
     clock = time.perf_counter if args.wall or args.threads > 1 else time.process_time
     import numba
@@ -136,6 +179,8 @@ def main() -> None:
         out[f"{scheme}_sim_s"] = _simulated_s(res, sc.sim.horizon_s)
         if steps is not None:
             out[f"{scheme}_ns_per_scenario_step"] = best / (steps[0] / args.repeat) * 1e9
+    if args.perf_map:
+        out["perf_map"] = _write_perf_map()
     if args.json:
         print(json.dumps(out))
         return
@@ -153,6 +198,8 @@ def main() -> None:
         if steps is not None:
             line += f", {out[f'{s}_ns_per_scenario_step']:6.1f} ns per scenario-step"
         print(line)
+    if args.perf_map:
+        print(f"perf map: {out['perf_map']}")
 
 
 if __name__ == "__main__":
