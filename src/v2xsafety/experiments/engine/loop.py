@@ -116,6 +116,23 @@ def _view(a):
     return carray(_data(a), a.shape)
 
 
+_ALIGN = 64  #: [bytes] a cache line: one 8-lane zmm load or store never spans two
+
+
+@njit(cache=True, nogil=True)
+def _zeros(n, m, dtype):
+    """Zeros (n, m) of ``dtype`` with the data at a multiple of ``_ALIGN`` bytes.
+
+    numba aligns an array's data to 32 bytes, so an 8-wide (64-byte) load of a lane
+    block falls across two cache lines where an array starts mid-line: the block step
+    runs 5-7 % slower on such arrays (19.6 against 20.9 ns per lane-step, one stop
+    stepped through the engine's callback, alternated).  A view into a slightly longer
+    array, so the block's arrays are always aligned."""
+    buf = np.zeros(n * m + _ALIGN, dtype)  # _ALIGN items: at least _ALIGN bytes to spare
+    off = ((_ALIGN - buf.ctypes.data % _ALIGN) % _ALIGN) // buf.itemsize
+    return buf[off : off + n * m].reshape((n, m))
+
+
 @njit(cache=True, nogil=True)
 def control(k, t, b0, nl, live, cfg, st, obs, lengths, timing, danger_k, W, law_rows,
             law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out):  # fmt: skip
@@ -274,14 +291,15 @@ def kernel(
     every = int(cfg[C_EVERY])
     gap_len, mass = _shared(vp, vrow, lengths)
     # each vehicle's work array of the vehicle step, prepared once per block
-    ws = np.empty((n, vk.NW * BS))
+    ws = _zeros(n, vk.NW * BS, np.float64)
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
-        # the block: vehicle states (lanes innermost) and their parameters
-        st = np.zeros((n, vk.NS * BS))
-        pl = np.zeros((n, NPL * BS))
-        krow = np.empty((n, BS), dtype=np.int64)
+        # the block: vehicle states (lanes innermost) and their parameters, their lane
+        # blocks at cache-line boundaries (_zeros)
+        st = _zeros(n, vk.NS * BS, np.float64)
+        pl = _zeros(n, NPL * BS, np.float64)
+        krow = _zeros(n, BS, np.int64)
         load_block(st, pl, krow, state, vp, vrow, b0, nl)
         # per lane; per vehicle and lane (planes V_*, B_*); the metrics' accumulators A_*
         live = np.zeros(BS, dtype=np.bool_)
@@ -292,10 +310,10 @@ def kernel(
         pv = np.zeros((2, n))  # work rows of the observation: p^i, v^i (eq. (1))
         n_imp = np.zeros((BS, n))
         dv_imp = np.zeros((BS, n))
-        vf = np.zeros((NVF, n, BS))
+        vf = _zeros(NVF * n, BS, np.float64).reshape((NVF, n, BS))
         vb = np.zeros((NVB, n, BS), dtype=np.bool_)
         keys = np.zeros((n, BS), dtype=np.uint64)
-        acc = np.empty((NACC, n, BS))
+        acc = _zeros(NACC * n, BS, np.float64).reshape((NACC, n, BS))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
