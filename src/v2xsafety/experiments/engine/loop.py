@@ -27,7 +27,8 @@ metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 from __future__ import annotations
 
 import numpy as np
-from numba import carray, njit, types
+from numba import njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from v2xsafety.control.laws.base import N_OBS
@@ -92,45 +93,44 @@ NVB = 3
 
 
 @intrinsic
-def _data(typingctx, arr):
-    """Pointer to the first element of a C-contiguous array."""
+def _view(typingctx, arr):
+    """The whole C array ``arr`` as a view without a reference count (as
+    :func:`.callback._row`: no meminfo, no parent): the arrays the kernel hands to
+    :func:`control` and :func:`advance` once per block and controller step would each
+    cost an atomic increment and decrement per call (a callee takes a reference to every
+    array argument; measured: a fifth of the engine's own time, ``bench_engine_cpu.py
+    --trivial-step``); only for immediate use while ``arr`` is alive.  An intrinsic, not
+    ``carray`` inlined at numba's IR level: one struct copy, nothing to type or inline
+    per call site (compile time)."""
     if not (isinstance(arr, types.Array) and arr.layout == "C"):
         return None
-    sig = types.CPointer(arr.dtype)(arr)
+    sig = arr(arr)
 
     def codegen(context, builder, signature, args):
-        return context.make_array(signature.args[0])(context, builder, args[0]).data
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
 
     return sig, codegen
-
-
-@njit(cache=True, inline="always")
-def _view(a):
-    """The whole C array ``a`` as a view without a reference count (as
-    :func:`.callback._row`): the arrays the kernel hands to :func:`control` and
-    :func:`advance` once per block and controller step, and the lead's program in the
-    per-lane loop, would each cost an atomic increment and decrement per call (a
-    callee takes a reference to every array argument; measured: a fifth of the
-    engine's own time, ``bench_engine_cpu.py --trivial-step``); only for immediate use
-    while ``a`` is alive."""
-    return carray(_data(a), a.shape)
 
 
 _ALIGN = 64  #: [bytes] a cache line: one 8-lane zmm load or store never spans two
 
 
 @njit(cache=True, nogil=True)
-def _zeros(n, m, dtype):
-    """Zeros (n, m) of ``dtype`` with the data at a multiple of ``_ALIGN`` bytes.
+def _zeros(size):
+    """``size`` float zeros with the data at a multiple of ``_ALIGN`` bytes (a view into a
+    slightly longer array; reshape it to the block's shape).
 
     numba aligns an array's data to 32 bytes, so an 8-wide (64-byte) load of a lane
     block falls across two cache lines where an array starts mid-line: the block step
     runs 5-7 % slower on such arrays (19.6 against 20.9 ns per lane-step, one stop
-    stepped through the engine's callback, alternated).  A view into a slightly longer
-    array, so the block's arrays are always aligned."""
-    buf = np.zeros(n * m + _ALIGN, dtype)  # _ALIGN items: at least _ALIGN bytes to spare
-    off = ((_ALIGN - buf.ctypes.data % _ALIGN) % _ALIGN) // buf.itemsize
-    return buf[off : off + n * m].reshape((n, m))
+    stepped through the engine's callback, alternated).  One signature (an int64 size,
+    float64) for every caller: each more would be compiled on a cold start."""
+    buf = np.zeros(size + _ALIGN // 8)
+    off = ((_ALIGN - buf.ctypes.data % _ALIGN) % _ALIGN) // 8
+    return buf[off : off + size]
 
 
 @njit(cache=True, nogil=True)
@@ -291,15 +291,15 @@ def kernel(
     every = int(cfg[C_EVERY])
     gap_len, mass = _shared(vp, vrow, lengths)
     # each vehicle's work array of the vehicle step, prepared once per block
-    ws = _zeros(n, vk.NW * BS, np.float64)
+    ws = _zeros(n * (vk.NW * BS)).reshape((n, vk.NW * BS))
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
         # the block: vehicle states (lanes innermost) and their parameters, their lane
         # blocks at cache-line boundaries (_zeros)
-        st = _zeros(n, vk.NS * BS, np.float64)
-        pl = _zeros(n, NPL * BS, np.float64)
-        krow = _zeros(n, BS, np.int64)
+        st = _zeros(n * (vk.NS * BS)).reshape((n, vk.NS * BS))
+        pl = _zeros(n * (NPL * BS)).reshape((n, NPL * BS))
+        krow = np.empty((n, BS), dtype=np.int64)
         load_block(st, pl, krow, state, vp, vrow, b0, nl)
         # per lane; per vehicle and lane (planes V_*, B_*); the metrics' accumulators A_*
         live = np.zeros(BS, dtype=np.bool_)
@@ -310,10 +310,10 @@ def kernel(
         pv = np.zeros((2, n))  # work rows of the observation: p^i, v^i (eq. (1))
         n_imp = np.zeros((BS, n))
         dv_imp = np.zeros((BS, n))
-        vf = _zeros(NVF * n, BS, np.float64).reshape((NVF, n, BS))
+        vf = _zeros(NVF * n * BS).reshape((NVF, n, BS))
         vb = np.zeros((NVB, n, BS), dtype=np.bool_)
         keys = np.zeros((n, BS), dtype=np.uint64)
-        acc = _zeros(NACC * n, BS, np.float64).reshape((NACC, n, BS))
+        acc = _zeros(NACC * n * BS).reshape((NACC, n, BS))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
