@@ -27,7 +27,9 @@ metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from v2xsafety.control.laws.base import N_OBS
 from v2xsafety.control.trigger import trigger
@@ -88,6 +90,47 @@ B_ENGAGED = 0  #: informed of the danger (acts on it)
 B_HELD = 1  #: stood still after being informed: holds its brakes from then on
 B_STANDING = 2  #: held and standing still now (the metrics' "stopped")
 NVB = 3
+
+
+@intrinsic
+def _view(typingctx, arr):
+    """The whole C array ``arr`` as a view without a reference count (as
+    :func:`.callback._row`: no meminfo, no parent): the arrays the kernel hands to
+    :func:`control` and :func:`advance` once per block and controller step would each
+    cost an atomic increment and decrement per call (a callee takes a reference to every
+    array argument; measured: a fifth of the engine's own time, ``bench_engine_cpu.py
+    --trivial-step``); only for immediate use while ``arr`` is alive.  An intrinsic, not
+    ``carray`` inlined at numba's IR level: one struct copy, nothing to type or inline
+    per call site (compile time)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        return None
+    sig = arr(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+
+    return sig, codegen
+
+
+_ALIGN = 64  #: [bytes] a cache line: one 8-lane zmm load or store never spans two
+
+
+@njit(cache=True, nogil=True)
+def _zeros(size):
+    """``size`` float zeros with the data at a multiple of ``_ALIGN`` bytes (a view into a
+    slightly longer array; reshape it to the block's shape).
+
+    numba aligns an array's data to 32 bytes, so an 8-wide (64-byte) load of a lane
+    block falls across two cache lines where an array starts mid-line: the block step
+    runs 5-7 % slower on such arrays (19.6 against 20.9 ns per lane-step, one stop
+    stepped through the engine's callback, alternated).  One signature (an int64 size,
+    float64) for every caller: each more would be compiled on a cold start."""
+    buf = np.zeros(size + _ALIGN // 8)
+    off = ((_ALIGN - buf.ctypes.data % _ALIGN) % _ALIGN) // 8
+    return buf[off : off + size]
 
 
 @njit(cache=True, nogil=True)
@@ -248,13 +291,14 @@ def kernel(
     every = int(cfg[C_EVERY])
     gap_len, mass = _shared(vp, vrow, lengths)
     # each vehicle's work array of the vehicle step, prepared once per block
-    ws = np.empty((n, vk.NW * BS))
+    ws = _zeros(n * (vk.NW * BS)).reshape((n, vk.NW * BS))
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
-        # the block: vehicle states (lanes innermost) and their parameters
-        st = np.zeros((n, vk.NS * BS))
-        pl = np.zeros((n, NPL * BS))
+        # the block: vehicle states (lanes innermost) and their parameters, their lane
+        # blocks at cache-line boundaries (_zeros)
+        st = _zeros(n * (vk.NS * BS)).reshape((n, vk.NS * BS))
+        pl = _zeros(n * (NPL * BS)).reshape((n, NPL * BS))
         krow = np.empty((n, BS), dtype=np.int64)
         load_block(st, pl, krow, state, vp, vrow, b0, nl)
         # per lane; per vehicle and lane (planes V_*, B_*); the metrics' accumulators A_*
@@ -266,10 +310,10 @@ def kernel(
         pv = np.zeros((2, n))  # work rows of the observation: p^i, v^i (eq. (1))
         n_imp = np.zeros((BS, n))
         dv_imp = np.zeros((BS, n))
-        vf = np.zeros((NVF, n, BS))
+        vf = _zeros(NVF * n * BS).reshape((NVF, n, BS))
         vb = np.zeros((NVB, n, BS), dtype=np.bool_)
         keys = np.zeros((n, BS), dtype=np.uint64)
-        acc = np.empty((NACC, n, BS))
+        acc = _zeros(NACC * n * BS).reshape((NACC, n, BS))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
@@ -280,10 +324,16 @@ def kernel(
             trace_sample(trace, b0, np.int64(0), st, nl, n, u_ctrl, theta, live, traced)
         step = np.int64(0)
         for k in range(int(cfg[C_NCTRL])):
-            control(k, k * ts, b0, nl, live, cfg, st, obs, lengths, timing, danger_k, W,
-                    law_rows, law_addr, lead_t, lead_v, t_lead0, keys, vf, vb, pv, out)  # fmt: skip
-            step = advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len,
-                           mass, acc, n_imp, dv_imp, trace, b0, nl, n_traced, traced,
+            # every array as a view without a reference count (_view)
+            control(k, k * ts, b0, nl, _view(live), _view(cfg), _view(st), _view(obs),
+                    _view(lengths), _view(timing), _view(danger_k), _view(W),
+                    _view(law_rows), law_addr, _view(lead_t), _view(lead_v),
+                    _view(t_lead0), _view(keys), _view(vf), _view(vb), _view(pv),
+                    _view(out))  # fmt: skip
+            step = advance(step, _view(cfg), _view(st), _view(pl), _view(vp), _view(krow),
+                           _view(vf), _view(live), _view(ws), _view(nmax), _view(flags),
+                           _view(gap_len), _view(mass), _view(acc), _view(n_imp),
+                           _view(dv_imp), _view(trace), b0, nl, n_traced, _view(traced),
                            step_addr)  # fmt: skip
             # a lane in which nothing can move any more stops being live
             n_live = retire_lanes(
