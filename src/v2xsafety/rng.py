@@ -67,7 +67,10 @@ def _mix(z):
     return z ^ (z >> _S31)
 
 
-@njit(cache=True)
+# Inlined at numba's IR level into each caller: its callers pass every mix of integer
+# types and literal stream constants, each a compilation of its own otherwise (four to
+# five per run, bench_compile.py); the callers' copies all call the one _mix(uint64).
+@njit(cache=True, inline="always")
 def key(seed, scenario, vehicle, stream):
     """Key of the draw sequence of one (seed, scenario, vehicle, stream); a uint64."""
     h = _mix(np.uint64(seed) + _GOLDEN)

@@ -29,6 +29,7 @@ argument, the load factors, mu of an axle), which LLVM inlines into the loops.
 from __future__ import annotations
 
 import math
+import types
 
 import numba as nb
 import numpy as np
@@ -513,20 +514,21 @@ def _gather_special(st, ws, vp, krow, live, sub, nl):
             ws[(g0 + G_DMU) * BS + j] = dmu
 
 
-@_inline
-def _lanes_step(st, pl, ws, live, sub, nl, full):
+def _lanes_step(st, pl, ws, live, sub, nl):
     """(1.9) hydraulics, drive torque (1.8)-(1.8d), (1.12) hold, tyre forces (1.6) and the
     bounded linearly implicit step (1.11), (1.11a) with the guard (1.11c), per lane the
     pieces of :mod:`.lane`.
 
-    Inlined twice with a constant ``full``.  ``full=False``, the common path: the branches
+    Compiled twice, with a constant ``_FULL`` (:func:`_copy_with`).  ``_FULL=False``,
+    :func:`_lanes_step_common`, the common path: the branches
     that are rare in a stop (the power limit (1.8b), the second pass of (1.11a), the guard
     (1.11c), the slip at standstill (1.5)) are only detected, and LLVM drops their
     arithmetic (seven divisions and a second solve per lane); the lanes that need one are
     left unwritten and marked ``W_RARE``, and the number of them is returned.
-    ``full=True`` then steps exactly those lanes with every branch.  Either way a lane
-    gets the row step's arithmetic.
+    ``_FULL=True``, :func:`_lanes_step_rare`, then steps exactly those lanes with every
+    branch.  Either way a lane gets the row step's arithmetic.
     """
+    full = bool(_FULL)  # a run-time bool to the helpers: each compiles once (LLVM folds it)
     n_rare = 0
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
@@ -616,17 +618,31 @@ def _lanes_step(st, pl, ws, live, sub, nl, full):
     return n_rare
 
 
-@_jit
-def _lanes_step_common(st, pl, ws, live, sub, nl):
-    """:func:`_lanes_step` on its common path (returns the number of lanes left to
-    :func:`_lanes_step_rare`)."""
-    return _lanes_step(st, pl, ws, live, sub, nl, False)
+def _copy_with(fn, name, doc, **consts):
+    """A copy of the Python function ``fn`` named ``name`` (its own entry in numba's cache)
+    whose globals are this module's with ``consts`` replaced: numba compiles each copy
+    with its constants folded, as two functions written out (inlining one body at numba's
+    IR level into two wrappers cost about 1 CPU-s of compiling per copy, bench_compile.py).
+    """
+    g = dict(fn.__globals__)
+    g.update(consts)
+    f = types.FunctionType(fn.__code__, g, name, fn.__defaults__, fn.__closure__)
+    f.__qualname__ = name
+    f.__doc__ = doc
+    return f
 
 
-@_jit
-def _lanes_step_rare(st, pl, ws, live, sub, nl):
-    """:func:`_lanes_step` with every branch, for the lanes marked ``W_RARE``."""
-    return _lanes_step(st, pl, ws, live, sub, nl, True)
+_FULL = False  #: the constant of :func:`_lanes_step`: each compiled copy has its own
+
+#: :func:`_lanes_step` on its common path (returns the number of lanes left to
+#: :func:`_lanes_step_rare`)
+_lanes_step_common = _jit(
+    _copy_with(_lanes_step, "_lanes_step_common", _lanes_step.__doc__, _FULL=False)
+)
+#: :func:`_lanes_step` with every branch, for the lanes marked ``W_RARE``
+_lanes_step_rare = _jit(
+    _copy_with(_lanes_step, "_lanes_step_rare", _lanes_step.__doc__, _FULL=True)
+)
 
 
 # ----------------------------------------------------------------------------- the step
@@ -652,6 +668,9 @@ def prepare_lanes(pl, ws, dt, live, nl, any_exact):
     return nmax
 
 
+_ALL = True  #: the constant of :func:`step_prepared` (False in :func:`step_prepared_lite`)
+
+
 @_inline
 def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
     """:func:`step_lanes` after :func:`prepare_lanes` (``nmax`` its result): the lanes'
@@ -660,17 +679,48 @@ def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch
     for sub in range(n):
         fsub = float(sub)
         _lanes_loads(st, pl, ws, live, fsub, nl)
-        if any_ld:
+        if _ALL and any_ld:
             _lanes_load_scales(st, pl, ws, nl)
         _lanes_control(st, pl, ws, a_req, nl)
-        if any_bosch:
+        if _ALL and any_bosch:
             _lanes_bosch(st, pl, ws, live, fsub, nl)
         n_special = _lanes_index(st, pl, ws, nl)
-        if n_special > 0:
+        if _ALL and n_special > 0:
             _gather_special(st, ws, vp, krow, live, fsub, nl)
         _gather(ws, vp, krow, live, fsub, nl)
         if _lanes_step_common(st, pl, ws, live, fsub, nl) > 0:
             _lanes_step_rare(st, pl, ws, live, fsub, nl)
+
+
+# The step without the features a default vehicle never uses: the load-dependent tyre
+# (1.6b), the Bosch cycle (1.10b), the formula beyond the table and PAC2002 (1.6c).  Its
+# branches on them are pruned at numba's IR level (``_ALL`` a constant False), so a caller
+# of it compiles none of them (about 1.6 CPU-s of a cold run, bench_compile.py).  For a
+# block whose rows use none of them (:func:`needs_full_step` False) it runs exactly the
+# operations of step_prepared, whose branches on them are then never taken.
+step_prepared_lite = _inline(
+    _copy_with(
+        step_prepared.py_func,
+        "step_prepared_lite",
+        ":func:`step_prepared` for rows without a load-dependent tyre, the Bosch cycle or "
+        "PAC2002 (:func:`needs_full_step` False): ``any_ld`` and ``any_bosch`` ignored.",
+        _ALL=False,
+    )
+)
+
+
+def needs_full_step(vp) -> bool:
+    """Whether a row of ``vp`` (shape (m, NP)) uses the load-dependent tyre (1.6b), the
+    Bosch cycle (1.10b) or PAC2002 (1.6c): then only :func:`step_prepared` steps it
+    correctly, else :func:`step_prepared_lite` does the same, bit for bit, and compiles
+    less.  The tests are those of :func:`block_flags` and :func:`.tyre.table_arg` (the
+    formula beyond the table is reached only through the load factors (1.6b))."""
+    vp = np.asarray(vp, dtype=np.float64).reshape(-1, vp.shape[-1])
+    return bool(
+        np.any(vp[:, P_LOAD_DEP] >= 0.5)
+        or np.any(vp[:, P_ABS_BOSCH] >= 0.5)
+        or np.any(vp[:, P_PAC] > 0.5)
+    )
 
 
 @_jit

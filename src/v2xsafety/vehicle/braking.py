@@ -526,12 +526,18 @@ def run_braking_batch(
     n = max(vp.shape[0], np.size(v0_mps), np.size(a_req))
     if vp.shape[0] not in (1, n):
         raise InputError(f"vp has {vp.shape[0]} rows: expected 1 (shared) or {n}")
-    v0 = np.ascontiguousarray(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
-    ar = np.ascontiguousarray(np.broadcast_to(np.asarray(a_req, float), (n,)))
+    # writable copies (a broadcast view is read-only: another array type to numba, so a
+    # second specialisation of the drivers' _run_block beside brake_trace's)
+    v0 = np.array(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
+    ar = np.array(np.broadcast_to(np.asarray(a_req, float), (n,)))
     if max_steps is None:
         max_steps = _step_budget(vp, v0, ar, dt)
     out = np.zeros((n, k.NM))
-    kernel = k.brake_batch if n >= SERIAL_BELOW else k.brake_batch_serial
+    # the drivers over the lite block step when no row needs more (fewer kernels compiled)
+    if k.needs_full_step(vp):
+        kernel = k.brake_batch if n >= SERIAL_BELOW else k.brake_batch_serial
+    else:
+        kernel = k.brake_batch_lite if n >= SERIAL_BELOW else k.brake_batch_serial_lite
     kernel(vp, v0, ar, float(dt), int(max_steps), out)
     return out
 
@@ -565,7 +571,8 @@ def _stop_trace(
     buf = np.zeros((n_keep, k.NS + 1))
     out1 = np.zeros((1, k.NM))
     vp1 = vp[:1].copy()
-    n = k.brake_trace(vp1, v0, a_req, dt, max_steps, every, out1, buf)
+    trace = k.brake_trace if k.needs_full_step(vp1) else k.brake_trace_lite
+    n = trace(vp1, v0, a_req, dt, max_steps, every, out1, buf)
     tr = {"time_s": buf[:n, 0].copy()}
     for c, name in enumerate(k.STATE_NAMES):
         tr[name] = buf[:n, c + 1].copy()

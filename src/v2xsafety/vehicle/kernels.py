@@ -26,15 +26,18 @@ from v2xsafety.vehicle.block import (  # noqa: F401  (re-exported)
     BS,
     NPL,
     NW,
+    _copy_with,
     block_flags,
     init_lanes,
     lane_params,
+    needs_full_step,
     param_column,
     prepare_lanes,
     step_block,
     step_block_ws,
     step_lanes,
     step_prepared,
+    step_prepared_lite,
 )
 from v2xsafety.vehicle.layout import (  # noqa: F401  (re-exported)
     _JAC_EPS,
@@ -277,6 +280,13 @@ def step_engine(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
 
 
 @_jit
+def step_engine_lite(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
+    """:func:`step_prepared_lite` as the engine's C callback calls it, for a batch whose
+    rows need no more (:func:`needs_full_step` False)."""
+    step_prepared_lite(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)
+
+
+@_jit
 def vehicle_step(state, i, a_req, vp, dt):
     """:func:`vehicle_step_row` with the parameters in row ``i`` of ``vp`` (one row per vehicle)."""
     vehicle_step_row(state, i, a_req, vp, i, dt)
@@ -497,7 +507,7 @@ def brake_batch(vp, v0, a_req, dt, max_steps, out):
         # an int64 index, as the serial callers pass: the parfor's own index type would make
         # numba compile _run_block a second time (bench_compile.py)
         b = np.int64(b_)
-        _run_block(vp, stride, b * BS, v0, a_req, dt, max_steps, out, no_trace, 1)
+        _run_block(vp, stride, b * BS, v0, a_req, dt, max_steps, out, no_trace, np.int64(1))
 
 
 @_jit
@@ -507,7 +517,7 @@ def brake_batch_serial(vp, v0, a_req, dt, max_steps, out):
     stride = 0 if vp.shape[0] == 1 else 1
     no_trace = np.zeros((0, NS + 1))
     for b in range((n + BS - 1) // BS):
-        _run_block(vp, stride, b * BS, v0, a_req, dt, max_steps, out, no_trace, 1)
+        _run_block(vp, stride, b * BS, v0, a_req, dt, max_steps, out, no_trace, np.int64(1))
 
 
 @_jit
@@ -520,4 +530,32 @@ def brake_trace(vp, v0, a_req, dt, max_steps, every, out, trace):
     """
     v0a = np.full(1, v0)
     aa = np.full(1, a_req)
-    return _run_block(vp, 0, 0, v0a, aa, dt, max_steps, out, trace, every)
+    # int64 stride and offset, as the batch drivers pass theirs (literal zeros would be
+    # a second specialisation of _run_block, tests/test_compile_once.py)
+    zero = np.int64(0)
+    return _run_block(vp, zero, zero, v0a, aa, dt, max_steps, out, trace, np.int64(every))
+
+
+# ------------------------------------------------ the drivers over the lite block step
+# Copies of the drivers above whose block step is step_prepared_lite (block.py): without
+# the load-dependent tyre, the Bosch cycle and PAC2002, which a batch of rows that use
+# none of them never runs (needs_full_step(vp) False: the default vehicle); braking.py
+# picks them per batch, so the brake command of such rows compiles none of those
+# features.  The copies are functions of their own (their own cache entries), each with
+# the same arithmetic as its original.
+_run_block_lite = _jit(
+    _copy_with(_run_block.py_func, "_run_block_lite", _run_block.__doc__,
+               step_prepared=step_prepared_lite)
+)  # fmt: skip
+brake_batch_lite = nb.njit(cache=True, parallel=True, nogil=True, error_model="numpy")(
+    _copy_with(brake_batch.py_func, "brake_batch_lite", brake_batch.__doc__,
+               _run_block=_run_block_lite)
+)  # fmt: skip
+brake_batch_serial_lite = _jit(
+    _copy_with(brake_batch_serial.py_func, "brake_batch_serial_lite",
+               brake_batch_serial.__doc__, _run_block=_run_block_lite)
+)  # fmt: skip
+brake_trace_lite = _jit(
+    _copy_with(brake_trace.py_func, "brake_trace_lite", brake_trace.__doc__,
+               _run_block=_run_block_lite)
+)  # fmt: skip

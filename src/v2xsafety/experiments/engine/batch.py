@@ -138,7 +138,7 @@ def run_kernel(
         int(n_trace),
         out,
         np.zeros((0, n, N_MEM)) if memory is None else memory,
-        np.int64(_step_address()),
+        np.int64(_step_address(vk.needs_full_step(vp))),  # the lite step if it suffices
         np.int64(_law_address(law)),
     )
     n_blocks = (nb + BS - 1) // BS

@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.kernels import BS, NPL, NW, step_engine
+from v2xsafety.vehicle.kernels import BS, NPL, NW, step_engine, step_engine_lite
 
 __all__ = ["block_step_cfunc", "law_cfunc"]
 
@@ -142,17 +142,22 @@ def _call_step(typingctx, addr, st, pl, vp, krow, a_req, live, ws, nmax, flags):
     return sig, codegen
 
 
-_step_c_cache: list = []
+_step_c_cache: dict[bool, object] = {}
 # The package's step is kernels.step_engine, a plain kernel around step_prepared: a cfunc
 # calling step_prepared itself compiled the step's chain 1.5-2x slower (bench_compile.py:
-# run:all-laws 38 against 26 CPU-s, run:consensus 27 against 24).
+# run:all-laws 38 against 26 CPU-s, run:consensus 27 against 24).  A batch whose rows use
+# no load-dependent tyre, Bosch cycle or PAC2002 (vehicle.block.needs_full_step) gets
+# kernels.step_engine_lite, which leaves those out: the same lanes bit for bit, and a cold
+# run of such a batch (Case 2) compiles none of them.
 
 
-def _step_address() -> int:
-    """Address of the package's block step as a C callback (compiled or loaded once)."""
-    if not _step_c_cache:
-        _step_c_cache.append(block_step_cfunc(step_engine))
-    return _step_c_cache[0].address
+def _step_address(full: bool = True) -> int:
+    """Address of the package's block step as a C callback (compiled or loaded once):
+    ``step_engine``, or with ``full`` False ``step_engine_lite``."""
+    c = _step_c_cache.get(full)
+    if c is None:
+        c = _step_c_cache[full] = block_step_cfunc(step_engine if full else step_engine_lite)
+    return c.address
 
 
 # The control law behind a C function pointer, as the block step: the engine's kernel is

@@ -1,0 +1,113 @@
+"""The lite block step (issue 20, item 4): what a default vehicle never uses is not compiled.
+
+``vehicle.block.step_prepared_lite`` is ``step_prepared`` without the load-dependent tyre
+(1.6b), the Bosch cycle (1.10b) and PAC2002 (1.6c); the engine (its C callback) and the
+brake drivers take it for a batch whose rows use none of them
+(``vehicle.block.needs_full_step``), so a cold Case 2 run compiles none of those
+features.  It must then step every lane bit for bit as the full step does: checked here
+against the frozen row oracle and against the full step itself, and the choice is
+checked to follow the rows (a Bosch, PAC2002 or load-dependent row gets the full step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.reference import row_kernel_39dd5d4 as ref
+from tests.test_vehicle_block import FEATURES, VP, _bits, _stops
+from v2xsafety.experiments import simulate_platoon
+from v2xsafety.experiments.engine import batch as engine_batch
+from v2xsafety.experiments.paper import case_scenario
+from v2xsafety.vehicle import kernels as k
+from v2xsafety.vehicle.braking import run_braking_batch
+
+BS = k.BS
+#: the rows of the pool that need the full step: Bosch, PAC2002, load-dependent tyre
+FULL_ROWS = {r for r in range(VP.shape[0]) if VP[r, k.P_ABS_BOSCH] or VP[r, k.P_PAC]} | {
+    r for r in range(VP.shape[0]) if VP[r, k.P_LOAD_DEP]
+}
+LITE_ROWS = sorted(set(range(VP.shape[0])) - FULL_ROWS)
+
+
+def _same(x):
+    """``x`` to compare bit for bit: a float array as its bits."""
+    x = np.ascontiguousarray(x)
+    return x.astype(np.float64).view(np.int64) if x.dtype.kind == "f" else x
+
+
+def test_needs_full_step_follows_the_features_the_lite_step_leaves_out():
+    assert {r for r, col in FEATURES.items() if col != k.P_EBD_ON} <= FULL_ROWS
+    assert len(LITE_ROWS) >= 6 and 0 in LITE_ROWS
+    for r in range(VP.shape[0]):
+        assert k.needs_full_step(VP[r : r + 1]) == (r in FULL_ROWS), r
+    assert not k.needs_full_step(VP[LITE_ROWS])
+    for r in FULL_ROWS:  # one such row among lite ones asks for the full step
+        assert k.needs_full_step(VP[[*LITE_ROWS, r]])
+
+
+def test_the_lite_brake_drivers_are_the_oracle_on_rows_that_need_no_more():
+    rng = np.random.default_rng(5)
+    n = 2 * BS + 9  # not a multiple of BS
+    vp, v0, a_req = _stops(n, rng)
+    vp = np.ascontiguousarray(VP[rng.choice(LITE_ROWS, n)])
+    dt, max_steps = 0.001, 20000
+    want = np.zeros((n, k.NM))
+    ref.brake_batch_serial(vp, v0, a_req, dt, max_steps, want)
+    assert want[:, k.M_ABS_S].max() > 0.0 and want[:, k.M_STOPPED].sum() > n / 2
+    for driver in (k.brake_batch_serial_lite, k.brake_batch_lite, k.brake_batch_serial):
+        got = np.zeros((n, k.NM))
+        driver(vp, v0, a_req, dt, max_steps, got)
+        assert np.array_equal(_bits(got), _bits(want)), driver
+    # the Python entry point takes the lite drivers here, the full ones with a Bosch row
+    assert np.array_equal(_bits(run_braking_batch(vp, v0, a_req, dt, max_steps)), _bits(want))
+    nt = 8000
+    for row in (0, LITE_ROWS[-1]):
+        vp1 = VP[row : row + 1].copy()
+        outs = [np.zeros((1, k.NM)) for _ in range(2)]
+        trs = [np.zeros((nt // 3 + 2, k.NS + 1)) for _ in range(2)]
+        m1 = k.brake_trace_lite(vp1, 25.0, -np.inf, dt, nt, 3, outs[0], trs[0])
+        m2 = ref.brake_trace(vp1, 25.0, -np.inf, dt, nt, 3, outs[1], trs[1])
+        assert m1 == m2 > 10
+        assert np.array_equal(_bits(trs[0]), _bits(trs[1]))
+
+
+def test_the_lite_step_is_not_the_full_one_on_a_bosch_row():
+    """Teeth: a Bosch row stepped by the lite drivers gives other stops (so the choice by
+    needs_full_step matters), the full drivers the oracle's."""
+    vp = VP[[r for r in sorted(FULL_ROWS) if VP[r, k.P_ABS_BOSCH]][:1]].copy()
+    v0 = np.linspace(15.0, 35.0, 5)
+    a_req = np.full(v0.size, -np.inf)
+    want, lite, full = (np.zeros((v0.size, k.NM)) for _ in range(3))
+    ref.brake_batch_serial(vp, v0, a_req, 0.001, 20000, want)
+    k.brake_batch_serial_lite(vp, v0, a_req, 0.001, 20000, lite)
+    k.brake_batch_serial(vp, v0, a_req, 0.001, 20000, full)
+    assert np.array_equal(_bits(full), _bits(want))
+    assert not np.array_equal(_bits(lite), _bits(want))
+    assert np.array_equal(_bits(run_braking_batch(vp, v0, a_req, 0.001, 20000)), _bits(want))
+
+
+@pytest.mark.parametrize("override", [[], ["abs.cycle=bosch"]])
+def test_the_engine_takes_the_lite_step_exactly_when_it_suffices(monkeypatch, override):
+    """Case 2 runs the lite callback, a Bosch Case 2 the full one; forced onto the full
+    callback, Case 2 gives the same results bit for bit."""
+    sc = case_scenario("case2", override)
+    asked = []
+    real = engine_batch._step_address
+
+    def spy(full=True):
+        asked.append(full)
+        return real(full)
+
+    monkeypatch.setattr(engine_batch, "_step_address", spy)
+    res = simulate_platoon(sc, scheme="SV2I", n_runs=40, n_trace=1, warn=False)
+    assert asked == [bool(override)]
+    if override:
+        return
+    monkeypatch.setattr(engine_batch, "_step_address", lambda full=True: real(True))
+    forced = simulate_platoon(sc, scheme="SV2I", n_runs=40, n_trace=1, warn=False)
+    assert res.metrics.keys() == forced.metrics.keys()
+    for name, m in res.metrics.items():
+        assert np.array_equal(_same(m), _same(forced.metrics[name])), name
+    assert np.array_equal(_bits(res.traces), _bits(forced.traces))
+    assert np.nanmax(res.traces) > 0.0  # a trace was recorded
