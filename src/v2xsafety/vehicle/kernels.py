@@ -274,19 +274,6 @@ def vehicle_step_row(state, i, a_req, vp, k, dt):
 
 
 @_jit
-def step_engine(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
-    """:func:`step_prepared` as the engine's C callback calls it (engine.callback)."""
-    step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)
-
-
-@_jit
-def step_engine_lite(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
-    """:func:`step_prepared_lite` as the engine's C callback calls it, for a batch whose
-    rows need no more (:func:`needs_full_step` False)."""
-    step_prepared_lite(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch)
-
-
-@_jit
 def vehicle_step(state, i, a_req, vp, dt):
     """:func:`vehicle_step_row` with the parameters in row ``i`` of ``vp`` (one row per vehicle)."""
     vehicle_step_row(state, i, a_req, vp, i, dt)

@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
 from v2xsafety.vehicle import kernels as vk
-from v2xsafety.vehicle.kernels import BS, NPL, NW, step_engine, step_engine_lite
+from v2xsafety.vehicle.kernels import BS, NPL, NW, step_prepared, step_prepared_lite
 
 __all__ = ["block_step_cfunc", "law_cfunc"]
 
@@ -143,20 +143,21 @@ def _call_step(typingctx, addr, st, pl, vp, krow, a_req, live, ws, nmax, flags):
 
 
 _step_c_cache: dict[bool, object] = {}
-# The package's step is kernels.step_engine, a plain kernel around step_prepared: a cfunc
-# calling step_prepared itself compiled the step's chain 1.5-2x slower (bench_compile.py:
-# run:all-laws 38 against 26 CPU-s, run:consensus 27 against 24).  A batch whose rows use
-# no load-dependent tyre, Bosch cycle or PAC2002 (vehicle.block.needs_full_step) gets
-# kernels.step_engine_lite, which leaves those out: the same lanes bit for bit, and a cold
-# run of such a batch (Case 2) compiles none of them.
+# The callback calls vehicle.block.step_prepared (inlined into it at numba's IR level), or
+# step_prepared_lite for a batch whose rows use no load-dependent tyre, Bosch cycle or
+# PAC2002 (vehicle.block.needs_full_step): the same lanes bit for bit, and a cold run of
+# such a batch (Case 2) compiles none of those features.  A plain kernel between the
+# callback and the step (kernels.step_engine until issue 20's compile round) made LLVM
+# optimise the whole linked chain once more: bench_compile.py, run:consensus 18.8-19.2
+# against 20.8-21.9 CPU-s, run:all-laws 22.0 against 29.3, alternately on the same machine.
 
 
 def _step_address(full: bool = True) -> int:
     """Address of the package's block step as a C callback (compiled or loaded once):
-    ``step_engine``, or with ``full`` False ``step_engine_lite``."""
+    over ``step_prepared``, or with ``full`` False over ``step_prepared_lite``."""
     c = _step_c_cache.get(full)
     if c is None:
-        c = _step_c_cache[full] = block_step_cfunc(step_engine if full else step_engine_lite)
+        c = _step_c_cache[full] = block_step_cfunc(step_prepared if full else step_prepared_lite)
     return c.address
 
 
