@@ -32,7 +32,7 @@ _ENGINE = (("experiments/engine/loop.py", "kernel"),)
 COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "latency": ((("comm/delivery.py", "_fallback"),), 3.0),
     "traffic": ((("comm/delivery.py", "_fallback"),), 3.0),
-    "brake": ((("vehicle/kernels.py", "brake_batch_serial"),), 15.0),
+    "brake": ((("vehicle/kernels.py", "brake_batch_serial_lite"),), 15.0),  # default rows
     "run": (_ENGINE, 25.0),
     "reproduce": (_ENGINE, 25.0),
     "sweep": (_ENGINE, 25.0),
