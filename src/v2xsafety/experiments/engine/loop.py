@@ -290,30 +290,33 @@ def kernel(
     ts = cfg[C_DT] * int(cfg[C_SUB])
     every = int(cfg[C_EVERY])
     gap_len, mass = _shared(vp, vrow, lengths)
+    # every array allocated flat with an int64 size, then reshaped: one compiled
+    # allocation per dtype (each form of np.zeros / np.empty is compiled on a cold start)
+    bs = np.int64(BS)
     # each vehicle's work array of the vehicle step, prepared once per block
-    ws = _zeros(n * (vk.NW * BS)).reshape((n, vk.NW * BS))
+    ws = _zeros(n * (vk.NW * bs)).reshape((n, vk.NW * bs))
     for bl in range(lo, hi):
         b0 = bl * BS
         nl = min(BS, nb - b0)  # lanes holding a run; the rest are padding
         # the block: vehicle states (lanes innermost) and their parameters, their lane
         # blocks at cache-line boundaries (_zeros)
-        st = _zeros(n * (vk.NS * BS)).reshape((n, vk.NS * BS))
-        pl = _zeros(n * (NPL * BS)).reshape((n, NPL * BS))
-        krow = np.empty((n, BS), dtype=np.int64)
+        st = _zeros(n * (vk.NS * bs)).reshape((n, vk.NS * bs))
+        pl = _zeros(n * (NPL * bs)).reshape((n, NPL * bs))
+        krow = np.empty(n * bs, dtype=np.int64).reshape((n, bs))
         load_block(st, pl, krow, state, vp, vrow, b0, nl)
         # per lane; per vehicle and lane (planes V_*, B_*); the metrics' accumulators A_*
-        live = np.zeros(BS, dtype=np.bool_)
-        traced = np.zeros(BS, dtype=np.bool_)
-        t_end = np.zeros(BS)  # end of the last controller step simulated [s]
-        t_lead0 = np.zeros(BS)
-        obs = np.zeros((BS, n, N_OBS))
-        pv = np.zeros((2, n))  # work rows of the observation: p^i, v^i (eq. (1))
-        n_imp = np.zeros((BS, n))
-        dv_imp = np.zeros((BS, n))
-        vf = _zeros(NVF * n * BS).reshape((NVF, n, BS))
-        vb = np.zeros((NVB, n, BS), dtype=np.bool_)
-        keys = np.zeros((n, BS), dtype=np.uint64)
-        acc = _zeros(NACC * n * BS).reshape((NACC, n, BS))
+        live = np.zeros(bs, dtype=np.bool_)
+        traced = np.zeros(bs, dtype=np.bool_)
+        t_end = np.zeros(bs)  # end of the last controller step simulated [s]
+        t_lead0 = np.zeros(bs)
+        obs = np.zeros(bs * n * N_OBS).reshape((bs, n, np.int64(N_OBS)))
+        pv = np.zeros(2 * n).reshape((np.int64(2), n))  # observation rows p^i, v^i (eq. (1))
+        n_imp = np.zeros(bs * n).reshape((bs, n))
+        dv_imp = np.zeros(bs * n).reshape((bs, n))
+        vf = _zeros(NVF * n * bs).reshape((np.int64(NVF), n, bs))
+        vb = np.zeros(NVB * n * bs, dtype=np.bool_).reshape((np.int64(NVB), n, bs))
+        keys = np.zeros(n * bs, dtype=np.uint64).reshape((n, bs))
+        acc = _zeros(NACC * n * bs).reshape((np.int64(NACC), n, bs))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
