@@ -111,3 +111,65 @@ def test_the_engine_takes_the_lite_step_exactly_when_it_suffices(monkeypatch, ov
         assert np.array_equal(_same(m), _same(forced.metrics[name])), name
     assert np.array_equal(_bits(res.traces), _bits(forced.traces))
     assert np.nanmax(res.traces) > 0.0  # a trace was recorded
+
+
+def test_each_callback_has_a_cache_entry_of_its_own():
+    """numba's cache index is named by a function's file and name and keyed by its
+    signature and bytecode, not by the globals it calls: the lite and the full block
+    step's C callbacks (one source, one file) must differ in name, or the one saved first
+    is loaded for both (found at review: a Bosch run on a cache a default run had filled
+    got the lite step, and ignored the Bosch cycle).  The same for the built-in laws'
+    callbacks."""
+    from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
+    from v2xsafety.experiments.engine import callback
+
+    callback._step_address(True)
+    callback._step_address(False)
+    steps = [callback._step_c_cache[f]._cache._cache_file._index_path for f in (True, False)]
+    assert steps[0] != steps[1]
+    laws = [callback.law_cfunc(law, cache=True)._cache._cache_file._index_path
+            for law in BUILTIN_LAWS]  # fmt: skip
+    assert len(set(laws)) == len(laws)
+
+
+_TWO_PROCESSES = """
+import json, sys
+import numpy as np
+from v2xsafety.experiments import simulate_platoon
+from v2xsafety.experiments.paper import case_scenario
+out = {}
+for name in sys.argv[1:]:
+    sc = case_scenario("case1", [] if name == "slip" else ["abs.cycle=bosch"])
+    res = simulate_platoon(sc, scheme="NC", n_runs=3, n_trace=0, warn=False)
+    out[name] = {k: np.asarray(v, float).tolist() for k, v in res.metrics.items()}
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow  # two processes on a new cache. Default tier: the test above (the cause)
+def test_a_bosch_run_on_a_cache_a_default_run_filled_is_the_bosch_run(tmp_path):
+    """Case 1 under NC (the ABS engages): a process compiles the lite step (a default run)
+    and then the full one (a Bosch run) into an empty cache; a second process loads the
+    full step from that cache, and its Bosch run is the first process's, bit for bit,
+    and not the slip cycle's."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(*names):
+        p = subprocess.run([sys.executable, "-c", _TWO_PROCESSES, *names], env=env,
+                           capture_output=True, text=True, check=True)  # fmt: skip
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    def same(a, b):  # every metric equal, nan where nan
+        return a.keys() == b.keys() and all(
+            np.array_equal(np.asarray(a[m]), np.asarray(b[m]), equal_nan=True) for m in a
+        )
+
+    first = run("slip", "bosch")
+    second = run("bosch")
+    assert same(second["bosch"], first["bosch"])
+    assert not same(first["bosch"], first["slip"])  # the Bosch cycle engaged

@@ -97,13 +97,19 @@ def block_step_cfunc(step, cache=True):
 
     The callback is compiled as if it were written in ``step``'s own source file, so
     numba keys its cache entry on that file (a change of the vehicle kernel recompiles
-    it; numba checks only the file a function is written in).
+    it; numba checks only the file a function is written in), and it is named after
+    ``step`` (``_step_c_step_prepared``, ``_step_c_step_prepared_lite``): numba's cache
+    index is named by the function's file and name and keyed by its signature and
+    bytecode, not by the globals it calls, so two callbacks of one name over two steps
+    of one file would share one entry, and the one saved first would be loaded for both.
     """
     ns = {"__name__": step.py_func.__module__, "step": step, "carray": carray,
           "float64": np.float64, "int64": np.int64, "bool_": np.bool_, "NSL": vk.NS * BS,
           "NPLL": NPL * BS, "NWL": NW * BS, "BS": BS}  # fmt: skip
-    exec(compile(_STEP_C_SRC, inspect.getfile(step.py_func), "exec"), ns)
-    return cfunc(_STEP_C_SIG, cache=cache)(ns["_step_c"])
+    name = f"_step_c_{step.py_func.__name__}"
+    src = _STEP_C_SRC.replace("def _step_c(", f"def {name}(")
+    exec(compile(src, inspect.getfile(step.py_func), "exec"), ns)
+    return cfunc(_STEP_C_SIG, cache=cache)(ns[name])
 
 
 @intrinsic
@@ -187,8 +193,10 @@ def law_cfunc(law, cache=False):
     ns = {"__name__": law.py_func.__module__, "law": law, "carray": carray,
           "float64": np.float64}  # fmt: skip
     where = inspect.getfile(law.py_func) if cache else "<v2xsafety law callback>"
-    exec(compile(_LAW_C_SRC, where, "exec"), ns)
-    return cfunc(_LAW_C_SIG, cache=cache)(ns["_law_c"])
+    # named after the law: two laws of one file get two cache entries (see block_step_cfunc)
+    name = f"_law_c_{law.py_func.__name__}"
+    exec(compile(_LAW_C_SRC.replace("def _law_c(", f"def {name}("), where, "exec"), ns)
+    return cfunc(_LAW_C_SIG, cache=cache)(ns[name])
 
 
 @intrinsic
