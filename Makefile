@@ -7,6 +7,10 @@ BASE   := $(VENV)/.installed-base
 
 .PHONY: demo test test-all lint clean clean-cache
 
+# Serial, also under `make -j`: the two install stamps write into one .venv (the tests
+# run on pytest-xdist workers, not on make's jobs)
+.NOTPARALLEL:
+
 # The package's bytecode, written once before the tests: the tests start about a hundred
 # `v2xsafety` processes, and with PYTHONDONTWRITEBYTECODE set each would compile the
 # package's sources again (about 0.15 CPU-s each); compileall only redoes changed files.

@@ -39,15 +39,18 @@ def run_main(*args: str, cwd=None) -> subprocess.CompletedProcess:
     interpreter costs about 1 CPU-s each (importing numba and the package, loading the
     kernels), the check itself milliseconds.  An exception that escapes ``main`` (which
     a process would print as a traceback) fails the test here.  Warnings are shown as the
-    command shows them, and the warn-once-per-process registry of the platoon runs is
-    restored afterwards, so no other test's warning is silenced.  The checks that need a
+    command shows them (under a new interpreter's filters), and the warn-once-per-process
+    registry of the platoon runs starts empty, as in a new process, and is restored
+    afterwards, so no test's warning is silenced by another's.  The checks that need a
     real process (signals, pipes, plugins loaded by ``--plugin``, kills) keep
     :func:`run_cli`."""
     from v2xsafety.cli import main
+    from v2xsafety.control.params import DeprecatedInterfaceWarning, DeprecatedKeyWarning
     from v2xsafety.experiments import platoon
 
     out, err = io.StringIO(), io.StringIO()
     warned = set(platoon._WARNED)
+    platoon._WARNED.clear()  # warn once per process: this "process" has warned nothing yet
     columns = os.environ.pop("COLUMNS", None)
     try:
         with contextlib.ExitStack() as stack:
@@ -56,7 +59,15 @@ def run_main(*args: str, cwd=None) -> subprocess.CompletedProcess:
             stack.enter_context(contextlib.redirect_stdout(out))
             stack.enter_context(contextlib.redirect_stderr(err))
             stack.enter_context(warnings.catch_warnings())
+            # the filters of a new interpreter started without -W (pytest's are stricter)
+            warnings.resetwarnings()
             warnings.simplefilter("default")
+            for cat in (DeprecationWarning, PendingDeprecationWarning, ImportWarning,
+                        ResourceWarning):  # fmt: skip
+                warnings.filterwarnings("ignore", category=cat)
+            warnings.filterwarnings("default", category=DeprecationWarning, module="__main__")
+            for cat in (DeprecatedKeyWarning, DeprecatedInterfaceWarning):  # as on import
+                warnings.filterwarnings("default", category=cat)
             try:
                 rc = main(list(args))
             except SystemExit as exc:  # argparse's --help/--version and usage errors
