@@ -27,18 +27,19 @@ __all__ = ["progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_n
 #: machine, 2026-12-17, load average 5: latency 2.6 s, brake 22.9 s, run 57-79 s; the
 #: other simulating commands compile the run's kernels, counted as the run's; run 41 s
 #: once the prange index is int64, benchmarks/bench_compile.py, 2026-12-18; with the
-#: block kernels of issue 20, bench_compile.py 2026-12-18: brake 15.2, run 25.5 CPU-s).
+#: block kernels of issue 20, bench_compile.py 2026-12-18: brake 15.2, run 25.5 CPU-s;
+#: with the lite step of the same issue, 2026-12-18: brake 11.1, run 18.7-20.5 CPU-s).
 _ENGINE = (("experiments/engine/loop.py", "kernel"),)
 COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "latency": ((("comm/delivery.py", "_fallback"),), 3.0),
     "traffic": ((("comm/delivery.py", "_fallback"),), 3.0),
-    "brake": ((("vehicle/kernels.py", "brake_batch_serial_lite"),), 15.0),  # default rows
-    "run": (_ENGINE, 25.0),
-    "reproduce": (_ENGINE, 25.0),
-    "sweep": (_ENGINE, 25.0),
-    "budget": (_ENGINE, 25.0),
-    "tune": (_ENGINE, 25.0),
-    "ncap": (_ENGINE, 25.0),
+    "brake": ((("vehicle/kernels.py", "brake_batch_serial_lite"),), 11.0),  # default rows
+    "run": (_ENGINE, 20.0),
+    "reproduce": (_ENGINE, 20.0),
+    "sweep": (_ENGINE, 20.0),
+    "budget": (_ENGINE, 20.0),
+    "tune": (_ENGINE, 20.0),
+    "ncap": (_ENGINE, 20.0),
 }
 
 
