@@ -45,7 +45,8 @@ def _engine() -> None:
     def idle(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch):
         return None
 
-    callback._step_c_cache[:] = [callback.block_step_cfunc(idle, cache=False)]
+    stand_in = callback.block_step_cfunc(idle, cache=False)
+    callback._step_c_cache.update({True: stand_in, False: stand_in})  # full and lite step
     try:
         for law in ("consensus", "acc", "cacc", "aeb"):
             sc = case_scenario("case2", [f"controller.law={law}"])
@@ -53,7 +54,10 @@ def _engine() -> None:
                 simulate_platoon(sc, scheme=scheme, n_runs=2, n_trace=1, warn=False)
     finally:
         callback._step_c_cache.clear()
-    simulate_platoon(case_scenario("case2", []), scheme="NC", n_runs=2, n_trace=1, warn=False)
+    # the real callbacks: the lite step (a default vehicle), the full one (a Bosch cycle)
+    for over in ([], ["abs.cycle=bosch"]):
+        sc = case_scenario("case2", over)
+        simulate_platoon(sc, scheme="NC", n_runs=2, n_trace=1, warn=False)
 
 
 def _vehicle() -> None:
@@ -65,15 +69,20 @@ def _vehicle() -> None:
     import numpy as np
 
     from v2xsafety.cli import main
-    from v2xsafety.vehicle import pack_vehicle_params
+    from v2xsafety.vehicle import AbsParams, pack_vehicle_params
     from v2xsafety.vehicle.braking import run_braking_batch
 
     vp = pack_vehicle_params()[None, :]
     run_braking_batch(vp, np.full(64, 27.0), np.full(64, -np.inf), 0.001)  # the parallel one
     with contextlib.redirect_stdout(io.StringIO()), tempfile.TemporaryDirectory() as tmp:
-        main(["brake", "--json"])
-        main(["brake", "--json", "--surface", "wet", "--trace", str(Path(tmp) / "trace.csv")])
+        # the lite drivers (default rows), then the full ones (a Bosch row)
+        for over in ([], ["--set", "abs.cycle=bosch"]):
+            main(["brake", "--json", *over])
+            main(["brake", "--json", "--surface", "wet", *over, "--trace",
+                  str(Path(tmp) / "trace.csv")])  # fmt: skip
         main(["ncap", "--protocol", "r152", "--runs", "1", "--phases", "1", "--json"])
+    bosch = pack_vehicle_params(abs=AbsParams(cycle="bosch"))[None, :]
+    run_braking_batch(bosch, np.full(64, 27.0), np.full(64, -np.inf), 0.001)
 
 
 def warm(timeout_s: float = 600.0) -> float:
