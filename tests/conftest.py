@@ -85,6 +85,15 @@ SLOW: dict[str, str] = {
     # The bound figure re-simulates the scenario at a fine step.  Default tier: the
     # bounds CLI tests of test_analysis.py.
     "tests/test_analysis.py::test_bound_figure_simulates_the_given_scenario": "bounds CLI",
+    # The lite brake drivers against the frozen row kernel (tests/reference), whose cold
+    # compile is ~50 CPU-s.  Default tier: the lite drivers against the full ones
+    # (test_the_lite_brake_drivers_are_the_full_ones_on_rows_that_need_no_more), which
+    # test_vehicle_golden.py checks against the oracle's stored output.
+    "tests/test_vehicle_lite.py::"
+    "test_the_lite_brake_drivers_are_the_oracle_on_rows_that_need_no_more": "lite = full",
+    "tests/test_vehicle_lite.py::test_the_lite_step_is_not_the_full_one_on_a_bosch_row": (
+        "lite = full"
+    ),
     # The block vehicle step against the frozen pre-block row kernel (tests/reference),
     # whose own cold compile is ~20-35 CPU-s per specialisation.  Default tier:
     # test_vehicle_golden.py (every row of the pool, a whole stop, and the step budgets,
