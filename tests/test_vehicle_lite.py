@@ -46,40 +46,42 @@ def test_needs_full_step_follows_the_features_the_lite_step_leaves_out():
         assert k.needs_full_step(VP[[*LITE_ROWS, r]])
 
 
-def test_the_lite_brake_drivers_are_the_oracle_on_rows_that_need_no_more():
+def _lite_drivers_against(serial, trace, drivers):
+    """Stops of lite rows (a batch that is not a multiple of BS, and two traces): each of
+    ``drivers`` and the lite trace give the reference's (``serial``, ``trace``) bit for bit;
+    returns the batch and its reference stops."""
     rng = np.random.default_rng(5)
     n = 2 * BS + 9  # not a multiple of BS
     vp, v0, a_req = _stops(n, rng)
     vp = np.ascontiguousarray(VP[rng.choice(LITE_ROWS, n)])
     dt, max_steps = 0.001, 20000
     want = np.zeros((n, k.NM))
-    ref.brake_batch_serial(vp, v0, a_req, dt, max_steps, want)
+    serial(vp, v0, a_req, dt, max_steps, want)
     assert want[:, k.M_ABS_S].max() > 0.0 and want[:, k.M_STOPPED].sum() > n / 2
-    for driver in (k.brake_batch_serial_lite, k.brake_batch_lite, k.brake_batch_serial):
+    for driver in drivers:
         got = np.zeros((n, k.NM))
         driver(vp, v0, a_req, dt, max_steps, got)
         assert np.array_equal(_bits(got), _bits(want)), driver
-    # the Python entry point takes the lite drivers here, the full ones with a Bosch row
-    assert np.array_equal(_bits(run_braking_batch(vp, v0, a_req, dt, max_steps)), _bits(want))
     nt = 8000
     for row in (0, LITE_ROWS[-1]):
         vp1 = VP[row : row + 1].copy()
         outs = [np.zeros((1, k.NM)) for _ in range(2)]
         trs = [np.zeros((nt // 3 + 2, k.NS + 1)) for _ in range(2)]
         m1 = k.brake_trace_lite(vp1, 25.0, -np.inf, dt, nt, 3, outs[0], trs[0])
-        m2 = ref.brake_trace(vp1, 25.0, -np.inf, dt, nt, 3, outs[1], trs[1])
+        m2 = trace(vp1, 25.0, -np.inf, dt, nt, 3, outs[1], trs[1])
         assert m1 == m2 > 10
         assert np.array_equal(_bits(trs[0]), _bits(trs[1]))
+    return (vp, v0, a_req, dt, max_steps), want
 
 
-def test_the_lite_step_is_not_the_full_one_on_a_bosch_row():
-    """Teeth: a Bosch row stepped by the lite drivers gives other stops (so the choice by
-    needs_full_step matters), the full drivers the oracle's."""
+def _bosch_against(serial):
+    """A Bosch row: the lite driver's stops differ from the reference's (``serial``), the
+    full driver's and the Python entry point's are the reference's."""
     vp = VP[[r for r in sorted(FULL_ROWS) if VP[r, k.P_ABS_BOSCH]][:1]].copy()
     v0 = np.linspace(15.0, 35.0, 5)
     a_req = np.full(v0.size, -np.inf)
     want, lite, full = (np.zeros((v0.size, k.NM)) for _ in range(3))
-    ref.brake_batch_serial(vp, v0, a_req, 0.001, 20000, want)
+    serial(vp, v0, a_req, 0.001, 20000, want)
     k.brake_batch_serial_lite(vp, v0, a_req, 0.001, 20000, lite)
     k.brake_batch_serial(vp, v0, a_req, 0.001, 20000, full)
     assert np.array_equal(_bits(full), _bits(want))
@@ -87,40 +89,27 @@ def test_the_lite_step_is_not_the_full_one_on_a_bosch_row():
     assert np.array_equal(_bits(run_braking_batch(vp, v0, a_req, 0.001, 20000)), _bits(want))
 
 
+def test_the_lite_brake_drivers_are_the_oracle_on_rows_that_need_no_more():
+    drivers = (k.brake_batch_serial_lite, k.brake_batch_lite, k.brake_batch_serial)
+    args, want = _lite_drivers_against(ref.brake_batch_serial, ref.brake_trace, drivers)
+    # the Python entry point takes the lite drivers here, the full ones with a Bosch row
+    assert np.array_equal(_bits(run_braking_batch(*args)), _bits(want))
+
+
+def test_the_lite_step_is_not_the_full_one_on_a_bosch_row():
+    """Teeth: a Bosch row stepped by the lite drivers gives other stops (so the choice by
+    needs_full_step matters), the full drivers the oracle's."""
+    _bosch_against(ref.brake_batch_serial)
+
+
 def test_the_lite_brake_drivers_are_the_full_ones_on_rows_that_need_no_more():
     """The default tier's check (the two above run the frozen oracle, whose cold compile
     is about 50 CPU-s: slow tier): on rows without the load-dependent tyre, the Bosch cycle
     and PAC2002 the lite drivers are the full drivers bit for bit (these the oracle's
     stored stops, tests/test_vehicle_golden.py), and on a Bosch row they are not."""
-    rng = np.random.default_rng(5)
-    n = 2 * BS + 9  # not a multiple of BS
-    vp, v0, a_req = _stops(n, rng)
-    vp = np.ascontiguousarray(VP[rng.choice(LITE_ROWS, n)])
-    dt, max_steps = 0.001, 20000
-    want = np.zeros((n, k.NM))
-    k.brake_batch_serial(vp, v0, a_req, dt, max_steps, want)
-    assert want[:, k.M_ABS_S].max() > 0.0 and want[:, k.M_STOPPED].sum() > n / 2
-    for driver in (k.brake_batch_serial_lite, k.brake_batch_lite):
-        got = np.zeros((n, k.NM))
-        driver(vp, v0, a_req, dt, max_steps, got)
-        assert np.array_equal(_bits(got), _bits(want)), driver
-    nt = 8000
-    for row in (0, LITE_ROWS[-1]):
-        vp1 = VP[row : row + 1].copy()
-        outs = [np.zeros((1, k.NM)) for _ in range(2)]
-        trs = [np.zeros((nt // 3 + 2, k.NS + 1)) for _ in range(2)]
-        m1 = k.brake_trace_lite(vp1, 25.0, -np.inf, dt, nt, 3, outs[0], trs[0])
-        m2 = k.brake_trace(vp1, 25.0, -np.inf, dt, nt, 3, outs[1], trs[1])
-        assert m1 == m2 > 10
-        assert np.array_equal(_bits(trs[0]), _bits(trs[1]))
-    bosch = VP[[r for r in sorted(FULL_ROWS) if VP[r, k.P_ABS_BOSCH]][:1]].copy()
-    v0 = np.linspace(15.0, 35.0, 5)
-    a_req = np.full(v0.size, -np.inf)
-    lite, full = (np.zeros((v0.size, k.NM)) for _ in range(2))
-    k.brake_batch_serial_lite(bosch, v0, a_req, dt, max_steps, lite)
-    k.brake_batch_serial(bosch, v0, a_req, dt, max_steps, full)
-    assert not np.array_equal(_bits(lite), _bits(full))
-    assert np.array_equal(_bits(run_braking_batch(bosch, v0, a_req, dt, max_steps)), _bits(full))
+    _lite_drivers_against(k.brake_batch_serial, k.brake_trace,
+                          (k.brake_batch_serial_lite, k.brake_batch_lite))  # fmt: skip
+    _bosch_against(k.brake_batch_serial)
 
 
 @pytest.mark.parametrize("override", [[], ["abs.cycle=bosch"]])
