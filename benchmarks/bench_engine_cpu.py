@@ -2,16 +2,21 @@
 
 Usage: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_engine_cpu.py [--runs B]
 [--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--threads T] [--trivial-step]
-[--json] [--perf-map]`` (e.g. ``--set vehicle.load_transfer=pitch``: the case files keep the
-quasi-static load transfer).  Case 2 of the paper under NC, V2I and SV2I, one batch of B
-runs, best of R, measured in process CPU time: on a shared machine this moves far less
-with the other load than wall time does, so it is the figure to compare two versions of
-the engine with (run both alternately).
+[--speedup T] [--json] [--perf-map]`` (e.g. ``--set vehicle.load_transfer=pitch``: the
+case files keep the quasi-static load transfer).  Case 2 of the paper under NC, V2I and
+SV2I, one batch of B runs, best of R, measured in process CPU time: on a shared machine
+this moves far less with the other load than wall time does, so it is the figure to
+compare two versions of the engine with (run both alternately).
 
 ``--threads T`` (T > 1) measures wall time instead, with T numba threads (start the
 process with ``NUMBA_NUM_THREADS >= T``); ``--wall`` measures wall time on one thread: the
 parallel speed-up is the rate of ``--threads 2`` over that of ``--wall`` (on an idle
 machine).
+
+``--speedup T`` measures the parallel speed-up in one process: per scheme, alternately one
+batch on one thread and one on T threads (wall time, best of R each), so a change of the
+machine's load falls on both; it prints both rates and their ratio (start the process with
+``NUMBA_NUM_THREADS >= T``; meaningful on an idle machine, where it is at most T).
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
 a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback the
@@ -147,6 +152,33 @@ def _simulated_s(res, horizon_s: float) -> float:
     return float(np.mean(np.where(moving.any(axis=1), horizon_s, last)))
 
 
+def _speedup(args) -> None:
+    """--speedup T: one-thread and T-thread wall rates, alternated batch by batch."""
+    import numba
+
+    sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
+    out = {}
+    for scheme in ("NC", "V2I", "SV2I"):
+        simulate_platoon(sc, scheme=scheme, n_runs=50, n_trace=0, warn=False)  # compile/load
+        best = {1: float("inf"), args.speedup: float("inf")}
+        for _ in range(args.repeat):
+            for thr in best:
+                numba.set_num_threads(thr)
+                t = time.perf_counter()
+                simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
+                best[thr] = min(best[thr], time.perf_counter() - t)
+        one, many = args.runs / best[1], args.runs / best[args.speedup]
+        out[scheme] = {"one_thread": one, f"{args.speedup}_threads": many, "ratio": many / one}
+    if args.json:
+        print(json.dumps(out))
+        return
+    print(f"Case 2, law {args.law}, {args.runs} runs, wall time, 1 against {args.speedup} "
+          "threads (alternated, best of each):")  # fmt: skip
+    for s, r in out.items():
+        print(f"  {s:<5} {r['one_thread']:8.0f} / {r[f'{args.speedup}_threads']:8.0f} "
+              f"scenarios per second: {r['ratio']:.2f}x")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2000)
@@ -155,6 +187,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--wall", action="store_true", help="wall time (default with --threads > 1)")
+    ap.add_argument("--speedup", type=int, default=0, metavar="T",
+                    help="wall rate on T threads over that on one, alternated")  # fmt: skip
     ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--perf-map", action="store_true", help="write /tmp/perf-<pid>.map")
@@ -162,7 +196,10 @@ def main() -> None:
     clock = time.perf_counter if args.wall or args.threads > 1 else time.process_time
     import numba
 
-    numba.set_num_threads(args.threads)  # the numba threads of the engine's prange
+    numba.set_num_threads(args.threads)  # the threads the engine shares its blocks over
+    if args.speedup > 1:
+        _speedup(args)
+        return
     steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
     out = {}

@@ -98,6 +98,100 @@ def test_a_run_does_not_depend_on_the_thread_count(name):
     _assert_same_runs(one, two, 0)
 
 
+def _kernel_inputs(name, n_runs, n_trace):
+    """The arguments ``simulate_platoon`` hands ``run_kernel`` for config ``name``."""
+    calls = []
+
+    def spy(state, *args, **kw):
+        calls.append((state.copy(), args, kw))
+        return engine.run_kernel(state, *args, **kw)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(platoon_mod, "run_kernel", spy)
+    try:
+        case, sets, scheme = CONFIGS[name]
+        simulate_platoon(case_scenario(case, sets), scheme=scheme, n_runs=n_runs,
+                         n_trace=n_trace, warn=False)  # fmt: skip
+    finally:
+        mp.undo()
+    return calls[0]
+
+
+# (threads, chunks of blocks or None for the guided default, given the block count)
+_SINGLE = lambda nb: [(b, b + 1) for b in range(nb)][::-1]  # noqa: E731
+SCHEDULES = {
+    "one thread": (1, None),
+    "two threads, guided": (2, None),
+    "two threads, static halves": (2, lambda nb: [(0, nb // 2), (nb // 2, nb)]),
+    "three threads, single blocks from the end": (3, _SINGLE),
+    "two threads, uneven chunks": (2, lambda nb: [(0, 1), (1, nb - 1), (nb - 1, nb)]),
+}
+
+
+@pytest.mark.parametrize(
+    ("name", "n_runs", "n_trace"),
+    [("consensus-nc", 77, 77), ("aeb", 77, 77), ("consensus", 2000, 40)],
+)
+def test_a_run_does_not_depend_on_the_schedule(name, n_runs, n_trace, monkeypatch):
+    """Batches that do not divide into blocks (77 runs: 2 blocks and 13 runs; 2,000 runs:
+    62 blocks and 16 runs), run on 1, 2 and 3 threads under the guided schedule and
+    others (static halves, single blocks in reverse order, uneven chunks): metrics,
+    traces and final states bit for bit the same."""
+    from v2xsafety.experiments.engine import batch
+
+    state, args, kw = _kernel_inputs(name, n_runs, n_trace)
+    nb = (n_runs + BS - 1) // BS
+    results = {}
+    real = batch._run_blocks
+    for label, (n_thr, chunks) in SCHEDULES.items():
+        todo = None if chunks is None else chunks(nb)
+        monkeypatch.setattr(
+            batch, "_run_blocks",
+            lambda k, n, a, t=n_thr, c=todo: real(k, n, a, n_threads=t, chunks=c),
+        )  # fmt: skip
+        st_ = state.copy()
+        out, trace = engine.run_kernel(st_, *args, **kw)
+        results[label] = (out, trace, st_)
+    ref = results["one thread"]
+    assert len(set(ref[0][:, 1, engine.M_TSTOP].tolist())) > 1  # the runs differ
+    for label, res in results.items():
+        for a, b in zip(res, ref, strict=True):
+            np.testing.assert_array_equal(_bits(a), _bits(b), err_msg=label)
+
+
+@settings(max_examples=200, deadline=None)
+@given(n_blocks=st.integers(1, 400), n_threads=st.integers(1, 8))
+def test_the_guided_chunks_cover_the_blocks_once_largest_first(n_blocks, n_threads):
+    chunks = engine.guided_chunks(n_blocks, n_threads)
+    assert chunks[0][0] == 0 and chunks[-1][1] == n_blocks
+    assert all(a[1] == b[0] for a, b in zip(chunks[:-1], chunks[1:], strict=True))  # contiguous
+    sizes = [hi - lo for lo, hi in chunks]
+    assert min(sizes) >= 1 and sizes == sorted(sizes, reverse=True)
+    assert sizes[0] <= max(1, n_blocks // (2 * n_threads))  # no thread takes half the batch
+    assert sizes[-1] == 1  # the end is single blocks
+
+
+def test_run_blocks_runs_every_block_once_and_hands_on_an_error():
+    from v2xsafety.experiments.engine import batch
+
+    seen = []
+    lock = __import__("threading").Lock()
+
+    def kernel(lo, hi, tag):
+        with lock:
+            seen.extend(range(lo, hi))
+
+    batch._run_blocks(kernel, 63, ("x",), n_threads=2)
+    assert sorted(seen) == list(range(63))
+
+    def failing(lo, hi):
+        if lo <= 40 < hi:
+            raise ValueError("block 40")
+
+    with pytest.raises(ValueError, match="block 40"):
+        batch._run_blocks(failing, 63, (), n_threads=2)
+
+
 @pytest.mark.parametrize("name", ["consensus-nc", "aeb", "plugin"])
 def test_a_run_does_not_depend_on_the_order_of_the_batch(name, monkeypatch):
     """The kernel's inputs permuted (runs in another order and other blocks): each run's

@@ -63,6 +63,7 @@ from __future__ import annotations
 
 from v2xsafety.experiments.engine.batch import (  # noqa: F401  (re-exported)
     _run_blocks,
+    guided_chunks,
     init_rows,
     run_kernel,
 )

@@ -1,11 +1,11 @@
 """The engine's batch: the Python side of the kernel (:func:`run_kernel`), which packs
 the arrays, takes the addresses of the law's and the vehicle step's C callbacks and
-shares the blocks out over threads.
+shares the blocks out over threads (a dynamic, guided schedule: :func:`_run_blocks`).
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+import threading
 
 import numba
 import numpy as np
@@ -19,7 +19,7 @@ from v2xsafety.experiments.engine.loop import kernel
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.kernels import BS
 
-__all__ = ["init_rows", "run_kernel"]
+__all__ = ["guided_chunks", "init_rows", "run_kernel"]
 
 
 @njit(cache=True)
@@ -34,19 +34,66 @@ def init_rows(state, v0, x0, vp, vrow):
         state[r, vk.S_X] = x0[r]
 
 
-def _run_blocks(kernel, n_blocks, args):
-    """``kernel`` over the blocks, on ``numba.get_num_threads()`` threads: contiguous,
-    equal ranges of blocks (as a static prange schedules them); a block's result does not
-    depend on its thread."""
-    n_thr = max(1, min(numba.get_num_threads(), n_blocks))
+def guided_chunks(n_blocks: int, n_threads: int) -> list[tuple[int, int]]:
+    """The blocks ``0 .. n_blocks - 1`` cut into contiguous chunks ``(lo, hi)``, largest
+    first (a guided schedule): each chunk is the blocks left over ``2 n_threads``, at
+    least one block, so the threads start on large chunks (few calls) and end on single
+    blocks (an uneven end costs at most about one block).
+
+    >>> guided_chunks(10, 2)
+    [(0, 2), (2, 4), (4, 5), (5, 6), (6, 7), (7, 8), (8, 9), (9, 10)]
+    """
+    chunks, lo, div = [], 0, 2 * max(1, n_threads)
+    while lo < n_blocks:
+        hi = lo + max(1, (n_blocks - lo) // div)
+        chunks.append((lo, hi))
+        lo = hi
+    return chunks
+
+
+def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
+    """``kernel(lo, hi, *args)`` over the blocks on ``n_threads`` threads (default
+    ``numba.get_num_threads()``), scheduled dynamically: the chunks of blocks
+    (``chunks``, default :func:`guided_chunks`) are handed out in turn, each to the
+    first thread that is free (the caller's thread is one of them), so a thread that is
+    held up (another process on its core) takes fewer blocks instead of delaying the
+    batch.  A block's result depends neither on its chunk nor on its thread: every block
+    is set up, stepped and measured within one call, from the batch's inputs alone.
+
+    A call costs about 2 us of Python (numba's dispatch of the ~20 arguments, under the
+    GIL) against about 7 ms a block of Case 2; the kernel runs without the GIL.
+    """
+    n_thr = numba.get_num_threads() if n_threads is None else n_threads
+    n_thr = max(1, min(n_thr, n_blocks))
+    todo = guided_chunks(n_blocks, n_thr) if chunks is None else list(chunks)
     if n_thr == 1:
-        kernel(0, n_blocks, *args)
+        for lo, hi in todo:
+            kernel(lo, hi, *args)
         return
-    edges = [n_blocks * t // n_thr for t in range(n_thr + 1)]
-    with ThreadPoolExecutor(n_thr) as pool:
-        jobs = [pool.submit(kernel, edges[t], edges[t + 1], *args) for t in range(n_thr)]
-        for job in jobs:
-            job.result()
+    lock = threading.Lock()
+    queue = iter(todo)
+    failed: list[BaseException] = []
+
+    def work():
+        while not failed:
+            with lock:
+                chunk = next(queue, None)
+            if chunk is None:
+                return
+            try:
+                kernel(chunk[0], chunk[1], *args)
+            except BaseException as e:  # handed to the caller; the other threads stop
+                failed.append(e)
+                return
+
+    helpers = [threading.Thread(target=work, daemon=True) for _ in range(n_thr - 1)]
+    for h in helpers:
+        h.start()
+    work()
+    for h in helpers:
+        h.join()
+    if failed:
+        raise failed[0]
 
 
 def run_kernel(

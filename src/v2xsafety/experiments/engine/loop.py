@@ -269,8 +269,8 @@ def kernel(
     seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr,
 ):  # fmt: skip
     """The engine's batch kernel: blocks ``lo .. hi - 1`` of BS scenarios in turn, without
-    the GIL (:func:`.batch.run_kernel` runs one call per thread on contiguous ranges of
-    blocks).
+    the GIL (:func:`.batch._run_blocks` hands chunks of contiguous blocks out to the
+    threads as they come free: any number of calls, in any order, on any thread).
 
     The control law and the vehicle step are C callbacks, called through their addresses
     ``law_addr`` (:func:`.callback.law_cfunc`) and ``step_addr``
