@@ -90,11 +90,13 @@ def _trivial_engine():
         ]
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
         W = np.ascontiguousarray(W, np.float64)
+        # the last: the impacts' callback, 0 until bumpers first meet (engine._run_blocks)
         args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
                 np.uint64(seed), i64[3], trace, 0, out,
                 np.zeros((0, timing.shape[1], N_MEM)) if memory is None else memory,
                 np.int64(step_c.address),
-                np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))))  # fmt: skip
+                np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))),
+                np.int64(0))  # fmt: skip
         engine._run_blocks(engine.kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)

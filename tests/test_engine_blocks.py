@@ -137,7 +137,7 @@ def test_a_run_does_not_depend_on_the_schedule(name, n_runs, n_trace, monkeypatc
     62 blocks and 16 runs), run on 1, 2 and 3 threads under the guided schedule and
     others (static halves, single blocks in reverse order, uneven chunks): metrics,
     traces and final states bit for bit the same."""
-    from v2xsafety.experiments.engine import batch
+    from v2xsafety.experiments.engine import batch, callback
 
     state, args, kw = _kernel_inputs(name, n_runs, n_trace)
     nb = (n_runs + BS - 1) // BS
@@ -149,14 +149,35 @@ def test_a_run_does_not_depend_on_the_schedule(name, n_runs, n_trace, monkeypatc
             batch, "_run_blocks",
             lambda k, n, a, t=n_thr, c=todo: real(k, n, a, n_threads=t, chunks=c),
         )  # fmt: skip
+        # as in a new process: the impacts' callback not there yet, so a block whose
+        # bumpers meet stops, and runs again from its start with it
+        monkeypatch.setattr(callback, "_contacts_c_cache", [])
         st_ = state.copy()
         out, trace = engine.run_kernel(st_, *args, **kw)
         results[label] = (out, trace, st_)
+        collided = bool(np.any(out[:, 1:, engine.M_COLL] == 1.0))
+        assert bool(callback._contacts_c_cache) == collided, label  # compiled when needed
     ref = results["one thread"]
     assert len(set(ref[0][:, 1, engine.M_TSTOP].tolist())) > 1  # the runs differ
+    if name == "consensus-nc":  # collisions: the restart was taken
+        assert np.any(ref[0][:, 1, engine.M_COLL] == 1.0)
     for label, res in results.items():
         for a, b in zip(res, ref, strict=True):
             np.testing.assert_array_equal(_bits(a), _bits(b), err_msg=label)
+
+
+def test_a_batch_without_contact_does_not_compile_the_impacts(monkeypatch):
+    """The impacts' C callback (lanes.contacts, about 1 CPU-s cold) is asked for only
+    when bumpers meet: not by Case 2 under V2I, by Case 2 under NC (a collision)."""
+    from v2xsafety.experiments.engine import callback
+
+    monkeypatch.setattr(callback, "_contacts_c_cache", [])
+    res = _run("consensus", 0, BS + 3)  # SV2I
+    assert not np.any(res.metrics["collision"] == 1.0)
+    assert callback._contacts_c_cache == []
+    res = _run("consensus-nc", 0, 3)
+    assert np.any(res.metrics["collision"] == 1.0)
+    assert len(callback._contacts_c_cache) == 1
 
 
 @settings(max_examples=200, deadline=None)
@@ -171,6 +192,12 @@ def test_the_guided_chunks_cover_the_blocks_once_largest_first(n_blocks, n_threa
     assert sizes[-1] == 1  # the end is single blocks
 
 
+def callback_address():
+    from v2xsafety.experiments.engine import callback
+
+    return callback._contacts_address()
+
+
 def test_run_blocks_runs_every_block_once_and_hands_on_an_error():
     from v2xsafety.experiments.engine import batch
 
@@ -183,6 +210,20 @@ def test_run_blocks_runs_every_block_once_and_hands_on_an_error():
 
     batch._run_blocks(kernel, 63, ("x",), n_threads=2)
     assert sorted(seen) == list(range(63))
+
+    # a kernel that stops short (bumpers met, no impacts' callback: the last argument 0)
+    # is run again from the block it stopped at, with the callback's address
+    calls = []
+
+    def short(lo, hi, addr):
+        with lock:
+            calls.append((lo, hi, addr))
+        return lo if addr == 0 and lo <= 40 < hi else hi
+
+    batch._run_blocks(short, 63, (np.int64(0),), n_threads=2)
+    again = [c for c in calls if c[2] != 0]
+    assert again and all(c[2] == callback_address() for c in again)
+    assert any(lo == 40 or lo <= 40 < hi for lo, hi, a in again)
 
     def failing(lo, hi):
         if lo <= 40 < hi:

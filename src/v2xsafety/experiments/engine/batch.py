@@ -13,7 +13,11 @@ from numba import njit
 
 from v2xsafety.control.laws._dispatch import law_of_rows
 from v2xsafety.control.laws.base import N_MEM
-from v2xsafety.experiments.engine.callback import _law_address, _step_address
+from v2xsafety.experiments.engine.callback import (
+    _contacts_address,
+    _law_address,
+    _step_address,
+)
 from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
 from v2xsafety.experiments.engine.loop import kernel
 from v2xsafety.vehicle import kernels as vk
@@ -62,15 +66,35 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
 
     A call costs about 2 us of Python (numba's dispatch of the ~20 arguments, under the
     GIL) against about 7 ms a block of Case 2; the kernel runs without the GIL.
+
+    The last argument is the address of the impacts' C callback, 0 while no run of the
+    process has needed them (:func:`.loop.kernel`): a call that returns a block ``b <
+    hi`` stopped there because bumpers met, and the range is run again from ``b`` with
+    the callback compiled (or loaded from the cache) and its address in ``args``.
     """
     n_thr = numba.get_num_threads() if n_threads is None else n_threads
     n_thr = max(1, min(n_thr, n_blocks))
     todo = guided_chunks(n_blocks, n_thr) if chunks is None else list(chunks)
+    lock = threading.Lock()
+    shared = [args]
+
+    def run(lo, hi):
+        while True:
+            a = shared[0]
+            done = kernel(lo, hi, *a)
+            if done is None or done >= hi:
+                return
+            with lock:  # bumpers met in block `done`: the impacts' callback, then again
+                if shared[0][-1] == 0:
+                    shared[0] = shared[0][:-1] + (np.int64(_contacts_address()),)
+                elif a[-1] != 0:
+                    raise RuntimeError(f"the engine stopped at block {done} with its impacts")
+            lo = done
+
     if n_thr == 1:
         for lo, hi in todo:
-            kernel(lo, hi, *args)
+            run(lo, hi)
         return
-    lock = threading.Lock()
     queue = iter(todo)
     failed: list[BaseException] = []
 
@@ -81,7 +105,7 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
             if chunk is None:
                 return
             try:
-                kernel(chunk[0], chunk[1], *args)
+                run(*chunk)
             except BaseException as e:  # handed to the caller; the other threads stop
                 failed.append(e)
                 return
@@ -187,6 +211,7 @@ def run_kernel(
         np.zeros((0, n, N_MEM)) if memory is None else memory,
         np.int64(_step_address(vk.needs_full_step(vp))),  # the lite step if it suffices
         np.int64(_law_address(law)),
+        np.int64(_contacts_address(compile_=False)),  # 0: compiled when bumpers first meet
     )
     n_blocks = (nb + BS - 1) // BS
     _run_blocks(kernel, n_blocks, args)

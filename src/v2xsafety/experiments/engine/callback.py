@@ -12,6 +12,10 @@ block step behind a C function pointer.
   step.
 * :func:`law_cfunc` does the same for a control law (:func:`_call_law`), so one cached
   engine kernel serves every law and a user's plugin law compiles only its callback.
+* :func:`contacts_cfunc` does it for the impacts of a block's lanes
+  (:func:`.lanes.contacts`, :func:`_call_contacts`), compiled (or loaded from the cache)
+  only when a run's bumpers first meet in the process: a batch without contact never
+  compiles it (:func:`.batch._run_blocks` redoes the block that needed it).
 """
 
 from __future__ import annotations
@@ -20,47 +24,59 @@ import inspect
 
 import numpy as np
 from llvmlite import ir
-from numba import carray, cfunc, njit, types
+from numba import carray, cfunc, types
+from numba.core import cgutils
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from v2xsafety.control.laws._dispatch import BUILTIN_LAWS
+from v2xsafety.experiments.engine.lanes import contacts
+from v2xsafety.experiments.engine.layout import NACC
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.kernels import BS, NPL, NW, step_prepared, step_prepared_lite
 
-__all__ = ["block_step_cfunc", "law_cfunc"]
+__all__ = ["block_step_cfunc", "contacts_cfunc", "law_cfunc"]
 
 
-@intrinsic
-def _sub_ptr(typingctx, arr, i):
-    """Pointer to ``arr[i]`` of a C-contiguous array (its first element)."""
-    if not (isinstance(arr, types.Array) and arr.layout == "C" and arr.ndim >= 2):
-        return None
-    if not isinstance(i, types.Integer):
-        return None
-    sig = types.CPointer(arr.dtype)(arr, i)
+def _sub_view(ndim):
+    """An intrinsic ``f(a, i)``: ``a[i]`` of an ``ndim``-D C array as a C view of one
+    dimension less without a reference count (no meminfo, no parent), built in place:
+    one struct, no ``carray`` (each of whose typed variants numba compiles on a cold
+    start)."""
 
-    def codegen(context, builder, signature, args):
-        ary = context.make_array(signature.args[0])(context, builder, args[0])
-        size = context.get_constant(types.intp, 1)
-        for d in range(1, signature.args[0].ndim):
-            size = builder.mul(size, builder.extract_value(ary.shape, d))
-        return builder.gep(ary.data, [builder.mul(args[1], size)])
+    @intrinsic
+    def sub(typingctx, arr, i):
+        if not (isinstance(arr, types.Array) and arr.layout == "C" and arr.ndim == ndim):
+            return None
+        if not isinstance(i, types.Integer):
+            return None
+        sig = types.Array(arr.dtype, ndim - 1, "C")(arr, i)
 
-    return sig, codegen
+        def codegen(context, builder, signature, args):
+            src = context.make_array(signature.args[0])(context, builder, args[0])
+            shape = cgutils.unpack_tuple(builder, src.shape, ndim)
+            strides = cgutils.unpack_tuple(builder, src.strides, ndim)
+            idx = context.cast(builder, args[1], signature.args[1], types.intp)
+            size = context.get_constant(types.intp, 1)
+            for d in range(1, ndim):
+                size = builder.mul(size, shape[d])
+            out = context.make_array(signature.return_type)(context, builder)
+            populate_array(out, data=builder.gep(src.data, [builder.mul(idx, size)]),
+                           shape=shape[1:], strides=strides[1:], itemsize=src.itemsize,
+                           meminfo=None)  # fmt: skip
+            return out._getvalue()
+
+        return sig, codegen
+
+    return sub
 
 
-@njit(cache=True, inline="always")
-def _row(a, i):
-    """``a[i]`` of a 2-D C array as a view without a reference count (numba's views
-    increment and decrement the parent's count atomically, several times the cost of the
-    engine's own work per lane); only for immediate use while ``a`` is alive."""
-    return carray(_sub_ptr(a, i), (a.shape[1],))
-
-
-@njit(cache=True, inline="always")
-def _plane(a, i):
-    """``a[i]`` of a 3-D C array as a 2-D view without a reference count (see _row)."""
-    return carray(_sub_ptr(a, i), (a.shape[1], a.shape[2]))
+#: ``a[i]`` of a 2-D C array as a view without a reference count (numba's views
+#: increment and decrement the parent's count atomically, several times the cost of the
+#: engine's own work per lane); only for immediate use while ``a`` is alive.
+_row = _sub_view(2)
+#: ``a[i]`` of a 3-D C array as a 2-D view without a reference count (see _row).
+_plane = _sub_view(3)
 
 
 # The block step behind a C function pointer: the engine calls it through its address
@@ -240,3 +256,88 @@ def _law_address(law) -> int:
         c = (law, law_cfunc(law, cache=any(law is b for b in BUILTIN_LAWS)))
         _law_c_cache[id(law)] = c
     return c[1].address
+
+
+# The impacts behind a C function pointer, as the block step: lanes.contacts (about 1
+# CPU-s of compiling, and numba links a callee into each caller and optimises and
+# generates it there again: advance, kernel) is needed only by a batch whose bumpers
+# meet, so the kernel gets its address, 0 until a run of the process needed it: the
+# kernel then stops at the block that did (loop.advance returns -1), and
+# batch._run_blocks compiles or loads the callback and runs that block again from its
+# start (a block is set up from the batch's inputs alone: the same bits).
+_CONTACTS_C_SIG = types.void(
+    types.voidptr, types.voidptr, types.intp, types.voidptr, types.voidptr, types.intp,
+    types.float64, types.float64, types.float64, types.voidptr, types.voidptr, types.voidptr,
+)  # fmt: skip
+
+_CONTACTS_C_SRC = """
+def _contacts_c(st, live, n, gap_len, mass, contact, e, count_speed, tt, acc, n_imp, dv_imp):
+    contacts(carray(st, (n, NSL), float64), carray(live, (BS,), bool_), n,
+             carray(gap_len, (n,), float64), carray(mass, (n,), float64), contact != 0, e,
+             count_speed, tt, carray(acc, (NACC, n, BS), float64),
+             carray(n_imp, (BS, n), float64), carray(dv_imp, (BS, n), float64))
+"""
+
+
+def contacts_cfunc(cache=True):
+    """:func:`.lanes.contacts` as a C callback ``(st*, live*, N, gap_len*, mass*,
+    contact, e, count_speed, tt, acc*, n_imp*, dv_imp*)`` for the engine (``st`` (N,
+    NS * BS), ``live`` (BS,), ``acc`` (NACC, N, BS), ``n_imp`` and ``dv_imp`` (BS, N)),
+    compiled as if written in ``contacts``'s own source file (its cache entry is keyed
+    on that file)."""
+    ns = {"__name__": contacts.py_func.__module__, "contacts": contacts, "carray": carray,
+          "float64": np.float64, "bool_": np.bool_, "NSL": vk.NS * BS, "BS": BS,
+          "NACC": NACC}  # fmt: skip
+    exec(compile(_CONTACTS_C_SRC, inspect.getfile(contacts.py_func), "exec"), ns)
+    return cfunc(_CONTACTS_C_SIG, cache=cache)(ns["_contacts_c"])
+
+
+_contacts_c_cache: list = []
+
+
+def _contacts_address(compile_: bool = True) -> int:
+    """Address of the impacts' C callback, compiled or loaded on the first call with
+    ``compile_`` (once per process); 0 while it is not (with ``compile_`` False)."""
+    if not _contacts_c_cache:
+        if not compile_:
+            return 0
+        _contacts_c_cache.append(contacts_cfunc())
+    return _contacts_c_cache[0].address
+
+
+@intrinsic
+def _call_contacts(typingctx, addr, st, live, gap_len, mass, contact, e, count_speed, tt,
+                   acc, n_imp, dv_imp):  # fmt: skip
+    """The impacts at address ``addr`` (:func:`contacts_cfunc`) on these block arrays:
+    ``contacts(st, live, N, gap_len, mass, contact, e, count_speed, tt, acc, n_imp,
+    dv_imp)``, N the rows of ``st``."""
+    if not isinstance(addr, types.Integer):
+        return None
+    sig = types.void(addr, st, live, gap_len, mass, contact, e, count_speed, tt, acc,
+                     n_imp, dv_imp)  # fmt: skip
+
+    def codegen(context, builder, signature, args):
+        a = signature.args
+        i8p = ir.IntType(8).as_pointer()
+        i64 = ir.IntType(64)
+        dbl = ir.DoubleType()
+
+        def ptr(k):
+            ary = context.make_array(a[k])(context, builder, args[k])
+            return builder.bitcast(ary.data, i8p)
+
+        st_ = context.make_array(a[1])(context, builder, args[1])
+        fnty = ir.FunctionType(
+            ir.VoidType(), [i8p, i8p, i64, i8p, i8p, i64, dbl, dbl, dbl, i8p, i8p, i8p]
+        )
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        f64 = [context.cast(builder, args[k], a[k], types.float64) for k in (6, 7, 8)]
+        builder.call(
+            fn,
+            [ptr(1), ptr(2), builder.extract_value(st_.shape, 0), ptr(3), ptr(4),
+             context.cast(builder, args[5], a[5], types.intp), *f64, ptr(9), ptr(10),
+             ptr(11)],
+        )  # fmt: skip
+        return context.get_dummy_value()
+
+    return sig, codegen

@@ -33,11 +33,16 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws.base import N_OBS
 from v2xsafety.control.trigger import trigger
-from v2xsafety.experiments.engine.callback import _call_law, _call_step, _plane, _row
+from v2xsafety.experiments.engine.callback import (
+    _call_contacts,
+    _call_law,
+    _call_step,
+    _plane,
+    _row,
+)
 from v2xsafety.experiments.engine.lanes import (
     _observe,
     accumulate_metrics,
-    contacts,
     count_contacts,
     final_metrics,
     keep_memory,
@@ -221,10 +226,12 @@ def prepare_block(pl, ws, live, dt, nmax, flags):
 
 @njit(cache=True, nogil=True)
 def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mass, acc,
-            n_imp, dv_imp, trace, b0, nl, n_traced, traced, step_addr):  # fmt: skip
+            n_imp, dv_imp, trace, b0, nl, n_traced, traced, step_addr, contact_addr):  # fmt: skip
     """The ``dt`` steps of one controller step from step ``step`` on: the vehicle step of
     the whole block (every vehicle, its live lanes), the contacts, the per-step metrics
-    and the trace samples; returns the step count after them."""
+    and the trace samples; returns the step count after them, or -1 when bumpers met and
+    the impacts' C callback is not there (``contact_addr`` 0: the block is to be run
+    again with it, :func:`.batch._run_blocks`)."""
     n = st.shape[0]
     dt = cfg[C_DT]
     every = int(cfg[C_EVERY])
@@ -238,9 +245,11 @@ def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mas
         step += 1
         tt = step * dt
         if count_contacts(st, live, n, gap_len) > 0:
-            contacts(
-                st, live, n, gap_len, mass, cfg[C_CONTACT] != 0.0, cfg[C_REST], cfg[C_IMPV],
-                tt, acc, n_imp, dv_imp,
+            if contact_addr == 0:
+                return np.int64(-1)
+            _call_contacts(
+                contact_addr, st, live, gap_len, mass, cfg[C_CONTACT] != 0.0, cfg[C_REST],
+                cfg[C_IMPV], tt, acc, n_imp, dv_imp,
             )  # fmt: skip
         accumulate_metrics(st, live, n, gap_len, dt, tt, acc)
         if n_traced > 0 and step % every == 0:
@@ -266,7 +275,7 @@ def _shared(vp, vrow, lengths):
 @njit(cache=True, nogil=True)
 def kernel(
     lo, hi, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
-    seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr,
+    seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr, contact_addr,
 ):  # fmt: skip
     """The engine's batch kernel: blocks ``lo .. hi - 1`` of BS scenarios in turn, without
     the GIL (:func:`.batch._run_blocks` hands chunks of contiguous blocks out to the
@@ -284,6 +293,12 @@ def kernel(
     whole block, masked by ``live``.  A lane whose scenario is over (nothing can move any
     more) stops being live: its state and metrics are frozen bit for bit, so every run's
     results are those of a run alone.
+
+    The impacts are a C callback too, at ``contact_addr`` (:func:`.callback.contacts_cfunc`),
+    0 while no run of the process needed them: the kernel then stops at the first block
+    whose bumpers meet and returns its index (else ``hi``), and is called again from that
+    block with the callback (the block is set up again from the batch's inputs: its
+    results are the same bits).
     """
     n = W.shape[0]
     nb = timing.shape[0]
@@ -337,7 +352,9 @@ def kernel(
                            _view(vf), _view(live), _view(ws), _view(nmax), _view(flags),
                            _view(gap_len), _view(mass), _view(acc), _view(n_imp),
                            _view(dv_imp), _view(trace), b0, nl, n_traced, _view(traced),
-                           step_addr)  # fmt: skip
+                           step_addr, contact_addr)  # fmt: skip
+            if step < 0:  # bumpers met, and the impacts are not compiled: back to Python
+                return bl
             # a lane in which nothing can move any more stops being live
             n_live = retire_lanes(
                 st, live, _plane(vb, B_HELD), traced, t_end, (k + 1) * ts,
@@ -351,3 +368,4 @@ def kernel(
                       acc)  # fmt: skip
         if memory.shape[0] > 0:  # the law publishes events: keep its memory cells
             keep_memory(memory, obs, b0, nl)
+    return hi
