@@ -100,7 +100,7 @@ def limit_request(u, brake_only, informed):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _write_trace(trace, b, s, st, j, n, u_ctrl, theta):
     """Trace sample ``s`` of run ``b`` from lane ``j`` of its block (every vehicle)."""
     for i in range(n):
@@ -308,21 +308,14 @@ def retire_lanes(st, live, held, traced, t_end, t_now, contact, gap_len, trace, 
 
 
 @njit(cache=True)
-def keep_memory(memory, obs, b0, nl):
-    """Each run's law memory at its end, ``obs[j, i, O_MEM:]``, into ``memory[b0 + j, i]``
-    (a lane's observation is left as it was when the lane stopped being live): the law's
-    published events are read from it afterwards (``ControlLaw.event_times``)."""
-    for j in range(nl):
-        for i in range(obs.shape[1]):
-            for c in range(memory.shape[2]):
-                memory[b0 + j, i, c] = obs[j, i, O_MEM + c]
-
-
-@njit(cache=True)
 def final_metrics(out, state, st, b0, nl, gap_len, held, standing, x_brake, t_end,
-                  n_imp, dv_imp, acc):  # fmt: skip
-    """Each run's final metrics from its lane's accumulators, and its final state back
-    into its rows of ``state``."""
+                  n_imp, dv_imp, acc, memory, obs):  # fmt: skip
+    """Each run's final metrics from its lane's accumulators, its final state back into
+    its rows of ``state`` and, when ``memory`` has rows (the law publishes events), its
+    law memory at its end, ``obs[j, i, O_MEM:]``, into ``memory[b0 + j, i]`` (a lane's
+    observation is left as it was when the lane stopped being live): the law's published
+    events are read from it afterwards (``ControlLaw.event_times``).  One function for
+    the block's end: each compiled function costs a fixed part of a cold start."""
     n = st.shape[0]
     for j in range(nl):
         b = b0 + j
@@ -347,3 +340,8 @@ def final_metrics(out, state, st, b0, nl, gap_len, held, standing, x_brake, t_en
             out[b, i, M_FINGAP] = st[i - 1, vk.S_X * BS + j] - st[i, vk.S_X * BS + j] - gap_len[i]
         out[b, 0, M_MINGAP] = np.nan
         out[b, 0, M_FINGAP] = np.nan
+    if memory.shape[0] > 0:
+        for j in range(nl):
+            for i in range(obs.shape[1]):
+                for c in range(memory.shape[2]):
+                    memory[b0 + j, i, c] = obs[j, i, O_MEM + c]

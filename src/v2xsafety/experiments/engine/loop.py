@@ -45,7 +45,6 @@ from v2xsafety.experiments.engine.lanes import (
     accumulate_metrics,
     count_contacts,
     final_metrics,
-    keep_memory,
     limit_request,
     load_block,
     retire_lanes,
@@ -258,7 +257,7 @@ def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mas
     return step
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _shared(vp, vrow, lengths):
     """What the blocks share: each follower's bumper offset (CG to CG minus half of both
     lengths) [m] and each vehicle's mass [kg]."""
@@ -330,12 +329,12 @@ def kernel(
         dv_imp = np.zeros(bs * n).reshape((bs, n))
         vf = _zeros(NVF * n * bs).reshape((np.int64(NVF), n, bs))
         vb = np.zeros(NVB * n * bs, dtype=np.bool_).reshape((np.int64(NVB), n, bs))
-        keys = np.zeros(n * bs, dtype=np.uint64).reshape((n, bs))
+        keys = np.empty(n * bs, dtype=np.uint64).reshape((n, bs))  # live lanes': start_lanes
         acc = _zeros(NACC * n * bs).reshape((np.int64(NACC), n, bs))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
-        flags = np.zeros(n, dtype=np.int64)
+        flags = np.empty(n, dtype=np.int64)  # every vehicle's: prepare_block
         prepare_block(pl, ws, live, cfg[C_DT], nmax, flags)
         u_ctrl, theta = _plane(vf, V_UCTRL), _plane(vf, V_THETA)
         if n_traced > 0:
@@ -363,9 +362,8 @@ def kernel(
             )  # fmt: skip
             if n_live == 0:
                 break
+        # and the law's memory cells, when it publishes events (memory has rows)
         final_metrics(out, state, st, b0, nl, gap_len, _plane(vb, B_HELD),
                       _plane(vb, B_STANDING), _plane(vf, V_XBRAKE), t_end, n_imp, dv_imp,
-                      acc)  # fmt: skip
-        if memory.shape[0] > 0:  # the law publishes events: keep its memory cells
-            keep_memory(memory, obs, b0, nl)
+                      acc, memory, obs)  # fmt: skip
     return hi
