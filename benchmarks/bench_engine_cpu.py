@@ -2,11 +2,12 @@
 
 Usage: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_engine_cpu.py [--runs B]
 [--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--threads T] [--trivial-step]
-[--speedup T] [--json] [--perf-map]`` (e.g. ``--set vehicle.load_transfer=pitch``: the
-case files keep the quasi-static load transfer).  Case 2 of the paper under NC, V2I and
-SV2I, one batch of B runs, best of R, measured in process CPU time: on a shared machine
-this moves far less with the other load than wall time does, so it is the figure to
-compare two versions of the engine with (run both alternately).
+[--speedup T] [--occupancy T] [--json] [--perf-map]`` (e.g. ``--set
+vehicle.load_transfer=pitch``: the case files keep the quasi-static load transfer).  Case
+2 of the paper under NC, V2I and SV2I, one batch of B runs, best of R, measured in
+process CPU time: on a shared machine this moves far less with the other load than wall
+time does, so it is the figure to compare two versions of the engine with (run both
+alternately).
 
 ``--threads T`` (T > 1) measures wall time instead, with T numba threads (start the
 process with ``NUMBA_NUM_THREADS >= T``); ``--wall`` measures wall time on one thread: the
@@ -17,6 +18,12 @@ machine).
 batch on one thread and one on T threads (wall time, best of R each), so a change of the
 machine's load falls on both; it prints both rates and their ratio (start the process with
 ``NUMBA_NUM_THREADS >= T``; meaningful on an idle machine, where it is at most T).
+
+``--occupancy T`` measures how well the blocks are shared out over T threads, a figure
+that moves little with the machine's other load (a speed-up does not): per scheme and
+batch, the time between the first and the last thread's end (the tail, when a thread is
+idle and the batch waits) and the share of the batch's wall time the T threads spend in
+kernel calls (median of R batches).
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
 a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback the
@@ -181,6 +188,52 @@ def _speedup(args) -> None:
               f"scenarios per second: {r['ratio']:.2f}x")  # fmt: skip
 
 
+def _occupancy(args) -> None:
+    """--occupancy T: the tail and the threads' busy share of each batch on T threads."""
+    import threading
+
+    import numba
+
+    from v2xsafety.experiments.engine import batch
+
+    numba.set_num_threads(args.occupancy)
+    calls = []
+    kernel = batch.kernel
+
+    def timed(lo, hi, *a):
+        t0 = time.perf_counter()
+        done = kernel(lo, hi, *a)
+        calls.append((threading.get_ident(), t0, time.perf_counter()))
+        return done
+
+    batch.kernel = timed
+    sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
+    out = {}
+    for scheme in ("NC", "V2I", "SV2I"):
+        simulate_platoon(sc, scheme=scheme, n_runs=50, n_trace=0, warn=False)  # compile/load
+        tails, busy = [], []
+        for _ in range(args.repeat):
+            calls.clear()
+            t = time.perf_counter()
+            simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
+            wall = time.perf_counter() - t
+            ends: dict[int, float] = {}
+            for tid, _a, b in calls:
+                ends[tid] = max(ends.get(tid, 0.0), b)
+            tails.append(max(ends.values()) - min(ends.values()) if len(ends) > 1 else 0.0)
+            busy.append(sum(b - a for _, a, b in calls) / (args.occupancy * wall))
+        out[scheme] = {"tail_ms": float(np.median(tails)) * 1e3, "busy": float(np.median(busy)),
+                       "calls": len(calls)}  # fmt: skip
+    if args.json:
+        print(json.dumps(out))
+        return
+    print(f"Case 2, law {args.law}, {args.runs} runs on {args.occupancy} threads (median of "
+          f"{args.repeat} batches):")  # fmt: skip
+    for s, r in out.items():
+        print(f"  {s:<5} tail {r['tail_ms']:6.1f} ms, threads busy {100 * r['busy']:5.1f} % "
+              f"of the wall, {r['calls']} kernel calls")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2000)
@@ -191,6 +244,8 @@ def main() -> None:
     ap.add_argument("--wall", action="store_true", help="wall time (default with --threads > 1)")
     ap.add_argument("--speedup", type=int, default=0, metavar="T",
                     help="wall rate on T threads over that on one, alternated")  # fmt: skip
+    ap.add_argument("--occupancy", type=int, default=0, metavar="T",
+                    help="tail and busy share of T threads per batch")  # fmt: skip
     ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--perf-map", action="store_true", help="write /tmp/perf-<pid>.map")
@@ -201,6 +256,9 @@ def main() -> None:
     numba.set_num_threads(args.threads)  # the threads the engine shares its blocks over
     if args.speedup > 1:
         _speedup(args)
+        return
+    if args.occupancy > 1:
+        _occupancy(args)
         return
     steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
