@@ -2,16 +2,28 @@
 
 Usage: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_engine_cpu.py [--runs B]
 [--repeat R] [--law L] [--set SECTION.KEY=VALUE ...] [--threads T] [--trivial-step]
-[--json] [--perf-map]`` (e.g. ``--set vehicle.load_transfer=pitch``: the case files keep the
-quasi-static load transfer).  Case 2 of the paper under NC, V2I and SV2I, one batch of B
-runs, best of R, measured in process CPU time: on a shared machine this moves far less
-with the other load than wall time does, so it is the figure to compare two versions of
-the engine with (run both alternately).
+[--speedup T] [--occupancy T] [--json] [--perf-map]`` (e.g. ``--set
+vehicle.load_transfer=pitch``: the case files keep the quasi-static load transfer).  Case
+2 of the paper under NC, V2I and SV2I, one batch of B runs, best of R, measured in
+process CPU time: on a shared machine this moves far less with the other load than wall
+time does, so it is the figure to compare two versions of the engine with (run both
+alternately).
 
 ``--threads T`` (T > 1) measures wall time instead, with T numba threads (start the
 process with ``NUMBA_NUM_THREADS >= T``); ``--wall`` measures wall time on one thread: the
 parallel speed-up is the rate of ``--threads 2`` over that of ``--wall`` (on an idle
 machine).
+
+``--speedup T`` measures the parallel speed-up in one process: per scheme, alternately one
+batch on one thread and one on T threads (wall time, best of R each), so a change of the
+machine's load falls on both; it prints both rates and their ratio (start the process with
+``NUMBA_NUM_THREADS >= T``; meaningful on an idle machine, where it is at most T).
+
+``--occupancy T`` measures how well the blocks are shared out over T threads, a figure
+that moves little with the machine's other load (a speed-up does not): per scheme and
+batch, the time between the first and the last thread's end (the tail, when a thread is
+idle and the batch waits) and the share of the batch's wall time the T threads spend in
+kernel calls (median of R batches).
 
 ``--trivial-step`` measures the engine without the vehicle: its block step is replaced by
 a kinematic one (``v += max(a_req, -8) dt``, a few flops a lane), a C callback the
@@ -85,11 +97,13 @@ def _trivial_engine():
         ]
         i64 = [np.ascontiguousarray(a, np.int64) for a in (vrow, timing, danger_k, scen_ids)]
         W = np.ascontiguousarray(W, np.float64)
+        # the last: the impacts' callback, 0 until bumpers first meet (engine._run_blocks)
         args = (state, vp, i64[0], f64[0], i64[1], i64[2], W, f64[1], f64[2], f64[3], f64[4],
                 np.uint64(seed), i64[3], trace, 0, out,
                 np.zeros((0, timing.shape[1], N_MEM)) if memory is None else memory,
                 np.int64(step_c.address),
-                np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))))  # fmt: skip
+                np.int64(engine._law_address(law_kernel or law_of_rows(f64[1]))),
+                np.int64(0))  # fmt: skip
         engine._run_blocks(engine.kernel, (timing.shape[0] + engine.BS - 1) // engine.BS, args)
         # scenario-steps: each run is stepped until it is at rest (about its latest stop)
         t_end = np.nanmax(out[:, :, engine.M_TSTOP], axis=1)
@@ -147,6 +161,79 @@ def _simulated_s(res, horizon_s: float) -> float:
     return float(np.mean(np.where(moving.any(axis=1), horizon_s, last)))
 
 
+def _speedup(args) -> None:
+    """--speedup T: one-thread and T-thread wall rates, alternated batch by batch."""
+    import numba
+
+    sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
+    out = {}
+    for scheme in ("NC", "V2I", "SV2I"):
+        simulate_platoon(sc, scheme=scheme, n_runs=50, n_trace=0, warn=False)  # compile/load
+        best = {1: float("inf"), args.speedup: float("inf")}
+        for _ in range(args.repeat):
+            for thr in best:
+                numba.set_num_threads(thr)
+                t = time.perf_counter()
+                simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
+                best[thr] = min(best[thr], time.perf_counter() - t)
+        one, many = args.runs / best[1], args.runs / best[args.speedup]
+        out[scheme] = {"one_thread": one, f"{args.speedup}_threads": many, "ratio": many / one}
+    if args.json:
+        print(json.dumps(out))
+        return
+    print(f"Case 2, law {args.law}, {args.runs} runs, wall time, 1 against {args.speedup} "
+          "threads (alternated, best of each):")  # fmt: skip
+    for s, r in out.items():
+        print(f"  {s:<5} {r['one_thread']:8.0f} / {r[f'{args.speedup}_threads']:8.0f} "
+              f"scenarios per second: {r['ratio']:.2f}x")  # fmt: skip
+
+
+def _occupancy(args) -> None:
+    """--occupancy T: the tail and the threads' busy share of each batch on T threads."""
+    import threading
+
+    import numba
+
+    from v2xsafety.experiments.engine import batch
+
+    numba.set_num_threads(args.occupancy)
+    calls = []
+    kernel = batch.kernel
+
+    def timed(lo, hi, *a):
+        t0 = time.perf_counter()
+        done = kernel(lo, hi, *a)
+        calls.append((threading.get_ident(), t0, time.perf_counter()))
+        return done
+
+    batch.kernel = timed
+    sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
+    out = {}
+    for scheme in ("NC", "V2I", "SV2I"):
+        simulate_platoon(sc, scheme=scheme, n_runs=50, n_trace=0, warn=False)  # compile/load
+        tails, busy = [], []
+        for _ in range(args.repeat):
+            calls.clear()
+            t = time.perf_counter()
+            simulate_platoon(sc, scheme=scheme, n_runs=args.runs, n_trace=0, warn=False)
+            wall = time.perf_counter() - t
+            ends: dict[int, float] = {}
+            for tid, _a, b in calls:
+                ends[tid] = max(ends.get(tid, 0.0), b)
+            tails.append(max(ends.values()) - min(ends.values()) if len(ends) > 1 else 0.0)
+            busy.append(sum(b - a for _, a, b in calls) / (args.occupancy * wall))
+        out[scheme] = {"tail_ms": float(np.median(tails)) * 1e3, "busy": float(np.median(busy)),
+                       "calls": len(calls)}  # fmt: skip
+    if args.json:
+        print(json.dumps(out))
+        return
+    print(f"Case 2, law {args.law}, {args.runs} runs on {args.occupancy} threads (median of "
+          f"{args.repeat} batches):")  # fmt: skip
+    for s, r in out.items():
+        print(f"  {s:<5} tail {r['tail_ms']:6.1f} ms, threads busy {100 * r['busy']:5.1f} % "
+              f"of the wall, {r['calls']} kernel calls")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2000)
@@ -155,6 +242,10 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--wall", action="store_true", help="wall time (default with --threads > 1)")
+    ap.add_argument("--speedup", type=int, default=0, metavar="T",
+                    help="wall rate on T threads over that on one, alternated")  # fmt: skip
+    ap.add_argument("--occupancy", type=int, default=0, metavar="T",
+                    help="tail and busy share of T threads per batch")  # fmt: skip
     ap.add_argument("--trivial-step", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--perf-map", action="store_true", help="write /tmp/perf-<pid>.map")
@@ -162,7 +253,13 @@ def main() -> None:
     clock = time.perf_counter if args.wall or args.threads > 1 else time.process_time
     import numba
 
-    numba.set_num_threads(args.threads)  # the numba threads of the engine's prange
+    numba.set_num_threads(args.threads)  # the threads the engine shares its blocks over
+    if args.speedup > 1:
+        _speedup(args)
+        return
+    if args.occupancy > 1:
+        _occupancy(args)
+        return
     steps = _trivial_engine() if args.trivial_step else None
     sc = case_scenario("case2", [f"controller.law={args.law}", *args.set])
     out = {}

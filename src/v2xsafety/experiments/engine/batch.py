@@ -1,11 +1,11 @@
 """The engine's batch: the Python side of the kernel (:func:`run_kernel`), which packs
 the arrays, takes the addresses of the law's and the vehicle step's C callbacks and
-shares the blocks out over threads.
+shares the blocks out over threads (a dynamic, guided schedule: :func:`_run_blocks`).
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+import threading
 
 import numba
 import numpy as np
@@ -13,13 +13,17 @@ from numba import njit
 
 from v2xsafety.control.laws._dispatch import law_of_rows
 from v2xsafety.control.laws.base import N_MEM
-from v2xsafety.experiments.engine.callback import _law_address, _step_address
+from v2xsafety.experiments.engine.callback import (
+    _contacts_address,
+    _law_address,
+    _step_address,
+)
 from v2xsafety.experiments.engine.layout import C_EVERY, C_NCTRL, C_SUB, NCH, NM
 from v2xsafety.experiments.engine.loop import kernel
 from v2xsafety.vehicle import kernels as vk
 from v2xsafety.vehicle.kernels import BS
 
-__all__ = ["init_rows", "run_kernel"]
+__all__ = ["guided_chunks", "init_rows", "run_kernel"]
 
 
 @njit(cache=True)
@@ -34,19 +38,86 @@ def init_rows(state, v0, x0, vp, vrow):
         state[r, vk.S_X] = x0[r]
 
 
-def _run_blocks(kernel, n_blocks, args):
-    """``kernel`` over the blocks, on ``numba.get_num_threads()`` threads: contiguous,
-    equal ranges of blocks (as a static prange schedules them); a block's result does not
-    depend on its thread."""
-    n_thr = max(1, min(numba.get_num_threads(), n_blocks))
+def guided_chunks(n_blocks: int, n_threads: int) -> list[tuple[int, int]]:
+    """The blocks ``0 .. n_blocks - 1`` cut into contiguous chunks ``(lo, hi)``, largest
+    first (a guided schedule): each chunk is the blocks left over ``2 n_threads``, at
+    least one block, so the threads start on large chunks (few calls) and end on single
+    blocks (an uneven end costs at most about one block).
+
+    >>> guided_chunks(10, 2)
+    [(0, 2), (2, 4), (4, 5), (5, 6), (6, 7), (7, 8), (8, 9), (9, 10)]
+    """
+    chunks, lo, div = [], 0, 2 * max(1, n_threads)
+    while lo < n_blocks:
+        hi = lo + max(1, (n_blocks - lo) // div)
+        chunks.append((lo, hi))
+        lo = hi
+    return chunks
+
+
+def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
+    """``kernel(lo, hi, *args)`` over the blocks on ``n_threads`` threads (default
+    ``numba.get_num_threads()``), scheduled dynamically: the chunks of blocks
+    (``chunks``, default :func:`guided_chunks`) are handed out in turn, each to the
+    first thread that is free (the caller's thread is one of them), so a thread that is
+    held up (another process on its core) takes fewer blocks instead of delaying the
+    batch.  A block's result depends neither on its chunk nor on its thread: every block
+    is set up, stepped and measured within one call, from the batch's inputs alone.
+
+    A call costs about 2 us of Python (numba's dispatch of the ~20 arguments, under the
+    GIL) against about 7 ms a block of Case 2; the kernel runs without the GIL.
+
+    The last argument is the address of the impacts' C callback, 0 while no run of the
+    process has needed them (:func:`.loop.kernel`): a call that returns a block ``b <
+    hi`` stopped there because bumpers met, and the range is run again from ``b`` with
+    the callback compiled (or loaded from the cache) and its address in ``args``.
+    """
+    n_thr = numba.get_num_threads() if n_threads is None else n_threads
+    n_thr = max(1, min(n_thr, n_blocks))
+    todo = guided_chunks(n_blocks, n_thr) if chunks is None else list(chunks)
+    lock = threading.Lock()
+    shared = [args]
+
+    def run(lo, hi):
+        while True:
+            a = shared[0]
+            done = kernel(lo, hi, *a)
+            if done is None or done >= hi:
+                return
+            with lock:  # bumpers met in block `done`: the impacts' callback, then again
+                if shared[0][-1] == 0:
+                    shared[0] = shared[0][:-1] + (np.int64(_contacts_address()),)
+                elif a[-1] != 0:
+                    raise RuntimeError(f"the engine stopped at block {done} with its impacts")
+            lo = done
+
     if n_thr == 1:
-        kernel(0, n_blocks, *args)
+        for lo, hi in todo:
+            run(lo, hi)
         return
-    edges = [n_blocks * t // n_thr for t in range(n_thr + 1)]
-    with ThreadPoolExecutor(n_thr) as pool:
-        jobs = [pool.submit(kernel, edges[t], edges[t + 1], *args) for t in range(n_thr)]
-        for job in jobs:
-            job.result()
+    queue = iter(todo)
+    failed: list[BaseException] = []
+
+    def work():
+        while not failed:
+            with lock:
+                chunk = next(queue, None)
+            if chunk is None:
+                return
+            try:
+                run(*chunk)
+            except BaseException as e:  # handed to the caller; the other threads stop
+                failed.append(e)
+                return
+
+    helpers = [threading.Thread(target=work, daemon=True) for _ in range(n_thr - 1)]
+    for h in helpers:
+        h.start()
+    work()
+    for h in helpers:
+        h.join()
+    if failed:
+        raise failed[0]
 
 
 def run_kernel(
@@ -140,6 +211,7 @@ def run_kernel(
         np.zeros((0, n, N_MEM)) if memory is None else memory,
         np.int64(_step_address(vk.needs_full_step(vp))),  # the lite step if it suffices
         np.int64(_law_address(law)),
+        np.int64(_contacts_address(compile_=False)),  # 0: compiled when bumpers first meet
     )
     n_blocks = (nb + BS - 1) // BS
     _run_blocks(kernel, n_blocks, args)

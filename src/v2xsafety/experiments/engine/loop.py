@@ -33,14 +33,18 @@ from numba.extending import intrinsic
 
 from v2xsafety.control.laws.base import N_OBS
 from v2xsafety.control.trigger import trigger
-from v2xsafety.experiments.engine.callback import _call_law, _call_step, _plane, _row
+from v2xsafety.experiments.engine.callback import (
+    _call_contacts,
+    _call_law,
+    _call_step,
+    _plane,
+    _row,
+)
 from v2xsafety.experiments.engine.lanes import (
     _observe,
     accumulate_metrics,
-    contacts,
     count_contacts,
     final_metrics,
-    keep_memory,
     limit_request,
     load_block,
     retire_lanes,
@@ -221,10 +225,12 @@ def prepare_block(pl, ws, live, dt, nmax, flags):
 
 @njit(cache=True, nogil=True)
 def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mass, acc,
-            n_imp, dv_imp, trace, b0, nl, n_traced, traced, step_addr):  # fmt: skip
+            n_imp, dv_imp, trace, b0, nl, n_traced, traced, step_addr, contact_addr):  # fmt: skip
     """The ``dt`` steps of one controller step from step ``step`` on: the vehicle step of
     the whole block (every vehicle, its live lanes), the contacts, the per-step metrics
-    and the trace samples; returns the step count after them."""
+    and the trace samples; returns the step count after them, or -1 when bumpers met and
+    the impacts' C callback is not there (``contact_addr`` 0: the block is to be run
+    again with it, :func:`.batch._run_blocks`)."""
     n = st.shape[0]
     dt = cfg[C_DT]
     every = int(cfg[C_EVERY])
@@ -238,9 +244,11 @@ def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mas
         step += 1
         tt = step * dt
         if count_contacts(st, live, n, gap_len) > 0:
-            contacts(
-                st, live, n, gap_len, mass, cfg[C_CONTACT] != 0.0, cfg[C_REST], cfg[C_IMPV],
-                tt, acc, n_imp, dv_imp,
+            if contact_addr == 0:
+                return np.int64(-1)
+            _call_contacts(
+                contact_addr, st, live, gap_len, mass, cfg[C_CONTACT] != 0.0, cfg[C_REST],
+                cfg[C_IMPV], tt, acc, n_imp, dv_imp,
             )  # fmt: skip
         accumulate_metrics(st, live, n, gap_len, dt, tt, acc)
         if n_traced > 0 and step % every == 0:
@@ -249,7 +257,7 @@ def advance(step, cfg, st, pl, vp, krow, vf, live, ws, nmax, flags, gap_len, mas
     return step
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _shared(vp, vrow, lengths):
     """What the blocks share: each follower's bumper offset (CG to CG minus half of both
     lengths) [m] and each vehicle's mass [kg]."""
@@ -266,11 +274,11 @@ def _shared(vp, vrow, lengths):
 @njit(cache=True, nogil=True)
 def kernel(
     lo, hi, state, vp, vrow, lengths, timing, danger_k, W, law_rows, cfg, lead_t, lead_v,
-    seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr,
+    seed, scen_ids, trace, n_trace, out, memory, step_addr, law_addr, contact_addr,
 ):  # fmt: skip
     """The engine's batch kernel: blocks ``lo .. hi - 1`` of BS scenarios in turn, without
-    the GIL (:func:`.batch.run_kernel` runs one call per thread on contiguous ranges of
-    blocks).
+    the GIL (:func:`.batch._run_blocks` hands chunks of contiguous blocks out to the
+    threads as they come free: any number of calls, in any order, on any thread).
 
     The control law and the vehicle step are C callbacks, called through their addresses
     ``law_addr`` (:func:`.callback.law_cfunc`) and ``step_addr``
@@ -284,6 +292,12 @@ def kernel(
     whole block, masked by ``live``.  A lane whose scenario is over (nothing can move any
     more) stops being live: its state and metrics are frozen bit for bit, so every run's
     results are those of a run alone.
+
+    The impacts are a C callback too, at ``contact_addr`` (:func:`.callback.contacts_cfunc`),
+    0 while no run of the process needed them: the kernel then stops at the first block
+    whose bumpers meet and returns its index (else ``hi``), and is called again from that
+    block with the callback (the block is set up again from the batch's inputs: its
+    results are the same bits).
     """
     n = W.shape[0]
     nb = timing.shape[0]
@@ -315,12 +329,12 @@ def kernel(
         dv_imp = np.zeros(bs * n).reshape((bs, n))
         vf = _zeros(NVF * n * bs).reshape((np.int64(NVF), n, bs))
         vb = np.zeros(NVB * n * bs, dtype=np.bool_).reshape((np.int64(NVB), n, bs))
-        keys = np.zeros(n * bs, dtype=np.uint64).reshape((n, bs))
+        keys = np.empty(n * bs, dtype=np.uint64).reshape((n, bs))  # live lanes': start_lanes
         acc = _zeros(NACC * n * bs).reshape((np.int64(NACC), n, bs))
         n_traced = start_lanes(live, traced, t_lead0, keys, out, acc, b0, nl, n_trace,
                                cfg[C_LSTART] != 0.0, danger_k, ts, seed, scen_ids)  # fmt: skip
         nmax = np.zeros(n)
-        flags = np.zeros(n, dtype=np.int64)
+        flags = np.empty(n, dtype=np.int64)  # every vehicle's: prepare_block
         prepare_block(pl, ws, live, cfg[C_DT], nmax, flags)
         u_ctrl, theta = _plane(vf, V_UCTRL), _plane(vf, V_THETA)
         if n_traced > 0:
@@ -337,7 +351,9 @@ def kernel(
                            _view(vf), _view(live), _view(ws), _view(nmax), _view(flags),
                            _view(gap_len), _view(mass), _view(acc), _view(n_imp),
                            _view(dv_imp), _view(trace), b0, nl, n_traced, _view(traced),
-                           step_addr)  # fmt: skip
+                           step_addr, contact_addr)  # fmt: skip
+            if step < 0:  # bumpers met, and the impacts are not compiled: back to Python
+                return bl
             # a lane in which nothing can move any more stops being live
             n_live = retire_lanes(
                 st, live, _plane(vb, B_HELD), traced, t_end, (k + 1) * ts,
@@ -346,8 +362,8 @@ def kernel(
             )  # fmt: skip
             if n_live == 0:
                 break
+        # and the law's memory cells, when it publishes events (memory has rows)
         final_metrics(out, state, st, b0, nl, gap_len, _plane(vb, B_HELD),
                       _plane(vb, B_STANDING), _plane(vf, V_XBRAKE), t_end, n_imp, dv_imp,
-                      acc)  # fmt: skip
-        if memory.shape[0] > 0:  # the law publishes events: keep its memory cells
-            keep_memory(memory, obs, b0, nl)
+                      acc, memory, obs)  # fmt: skip
+    return hi
