@@ -51,6 +51,7 @@ from v2xsafety.vehicle.lane import (  # noqa: F401  (re-exported)
     slips,
 )
 from v2xsafety.vehicle.layout import (
+    CAP_TOL,
     L_EXACT_D,
     L_EXACT_P,
     L_MU1,
@@ -142,6 +143,7 @@ from v2xsafety.vehicle.layout import (
     S_TD,
     S_V,
     S_X,
+    TC_CUT,
     G,
 )
 from v2xsafety.vehicle.tyre import axle_mu, magic_formula, pac_mu, scales, table_arg
@@ -166,14 +168,30 @@ W_PH_R = 13
 W_TPH_F = 14  #: the torque law of the phase (ABS_OFF .. ABS_RELEASE), front
 W_TPH_R = 15
 W_REAPPLY = 16  #: ABS reapply rate of the lane's cycle [N m/s]
-W_FREE = 17  #: (unused)
+W_RATE_H = 17  #: the brake torque rate times h [N m] (1.9)
 W_KP_F = 18  #: kappa* / lambda_B of the front axle, the guard's bound (1.11c)
 W_KP_R = 19
 W_RARE = 20  #: 1.0 where the step needs its rare branches (see :func:`_lanes_step`)
 W_INV_H = 21  #: 1 / h [1/s]
 W_LAG_P = 22  #: the brake lag's share of T_req - T_b applied per internal step (1.9), (1.11b)
 W_LAG_D = 23  #: the powertrain lag's share of T_d,cmd - T_d per internal step (1.8), (1.11b)
-W_G0 = 24  #: first gathered tyre field; per axle (front, then rear) the fields below
+# the lane's constant products (prepared once per run with the internal step, _lanes_substeps:
+# each the very operation the step made, so the step's arithmetic is unchanged)
+W_REL_H = 24  #: the ABS release rate times h [N m] (1.9)
+W_REAP_H = 25  #: the slip cycle's reapply rate times h [N m] (1.10)
+W_H2 = 26  #: h h [s^2] (1.11)
+W_HALF_H = 27  #: 0.5 h [s]
+W_H_IY = 28  #: h / I_y, h times 1 / I_y (1.3b)
+W_PDEN = 29  #: 1 + (h / I_y) C, the pitch step's denominator (1.3b)
+W_MG = 30  #: M g [N]
+W_ROLL_MG = 31  #: f_r (M g) [N] (1.4)
+W_TD_CAP0 = 32  #: M_eff a_cap [N] (1.8)
+W_TC_RE = 33  #: TC_CUT R_e [m] (1.8c)
+W_CAP_D = 34  #: CAP_TOL D [-] (1.11a)
+W_EBD_K = 35  #: (keep R_e) D [m] (1.9b)
+W_RE2 = 36  #: R_e R_e [m^2] (1.11)
+W_SHARE_R = 37  #: 1 - the front share of the brake force [-] (1.8)
+W_G0 = 38  #: first gathered tyre field; per axle (front, then rear) the fields below
 G_T = 0  #: position t in the table interval [-]
 G_Y0 = 1  #: mu at the interval's left node
 G_M0 = 2  #: its slope times the node spacing
@@ -295,6 +313,34 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         ws[W_INV_H * BS + j] = 1.0 / h
         ws[W_LAG_P * BS + j] = h * pl[P_INV_TAU_P * BS + j]
         ws[W_LAG_D * BS + j] = 0.0
+        # the lane's constant products, and the fields the step reads that only the load
+        # factors (1.6b) and the Bosch cycle (1.10b) overwrite (every step, every lane)
+        ws[W_RATE_H * BS + j] = pl[P_TB_RATE * BS + j] * h
+        ws[W_REL_H * BS + j] = pl[P_ABS_REL_RATE * BS + j] * h
+        ws[W_REAP_H * BS + j] = pl[P_REAPPLY_RATE * BS + j] * h
+        ws[W_H2 * BS + j] = h * h
+        ws[W_HALF_H * BS + j] = 0.5 * h
+        h_iy = h * pl[P_INV_IY * BS + j]
+        ws[W_H_IY * BS + j] = h_iy
+        ws[W_PDEN * BS + j] = 1.0 + h_iy * pl[P_C_PITCH * BS + j]
+        mg = pl[P_MASS * BS + j] * G
+        r_e = pl[P_RE * BS + j]
+        d_peak = pl[P_MF_D * BS + j]
+        ws[W_MG * BS + j] = mg
+        ws[W_ROLL_MG * BS + j] = pl[P_ROLL * BS + j] * mg
+        ws[W_TD_CAP0 * BS + j] = pl[P_MEFF * BS + j] * pl[P_ACCEL_CAP * BS + j]
+        ws[W_TC_RE * BS + j] = TC_CUT * r_e
+        ws[W_CAP_D * BS + j] = CAP_TOL * d_peak
+        ws[W_EBD_K * BS + j] = pl[P_EBD_KEEP * BS + j] * r_e * d_peak
+        ws[W_RE2 * BS + j] = r_e * r_e
+        ws[W_SHARE_R * BS + j] = 1.0 - pl[P_SHARE_F * BS + j]
+        ws[W_LD_F * BS + j] = 1.0
+        ws[W_LB_F * BS + j] = 1.0
+        ws[W_LD_R * BS + j] = 1.0
+        ws[W_LB_R * BS + j] = 1.0
+        ws[W_KP_F * BS + j] = pl[P_KAPPA_PEAK * BS + j]
+        ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
+        ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
     nmax = 0.0
     for j in range(nl):
         nf = ws[W_NF * BS + j]
@@ -319,18 +365,19 @@ def _lanes_exact_lags(pl, ws, nl):
 
 @_jit
 def _lanes_loads(st, pl, ws, live, sub, nl):
-    """(1.3) quasi-static or (1.3b) pitch-mode axle loads (:func:`.lane.axle_loads`); load
-    factors 1 (:func:`_lanes_load_scales` sets them when needed)."""
+    """(1.3) quasi-static or (1.3b) pitch-mode axle loads (:func:`.lane.axle_loads`); the
+    load factors stay 1 from :func:`prepare_lanes` (:func:`_lanes_load_scales` sets them
+    every step when needed)."""
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
         th = st[S_PITCH * BS + j]
         om = st[S_PITCH_RATE * BS + j]
         pitch = pl[P_PITCH_ON * BS + j] > 0.5
         fz_f, fz_r, th_n, om_n = axle_loads(
-            st[S_A * BS + j], th, om, ws[W_H * BS + j], pl[P_MASS * BS + j] * G,
+            st[S_A * BS + j], th, om, ws[W_H * BS + j], ws[W_MG * BS + j],
             pl[P_FZ0_F * BS + j], pl[P_AD_MH_L * BS + j], pl[P_MH_L * BS + j],
             pl[P_MH_PITCH * BS + j], pl[P_K_PITCH * BS + j], pl[P_C_PITCH * BS + j],
-            pl[P_INV_IY * BS + j], pl[P_INV_L * BS + j], pitch)  # fmt: skip
+            ws[W_H_IY * BS + j], ws[W_PDEN * BS + j], pl[P_INV_L * BS + j], pitch)  # fmt: skip
         fz_f0 = st[S_FZ_F * BS + j]
         fz_r0 = st[S_FZ_R * BS + j]
         ap = act & pitch
@@ -338,12 +385,6 @@ def _lanes_loads(st, pl, ws, live, sub, nl):
         st[S_PITCH_RATE * BS + j] = om_n if ap else om
         st[S_FZ_F * BS + j] = fz_f if act else fz_f0
         st[S_FZ_R * BS + j] = fz_r if act else fz_r0
-        ws[W_LD_F * BS + j] = 1.0
-        ws[W_LB_F * BS + j] = 1.0
-        ws[W_LD_R * BS + j] = 1.0
-        ws[W_LB_R * BS + j] = 1.0
-        ws[W_KP_F * BS + j] = pl[P_KAPPA_PEAK * BS + j]
-        ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
 
 
 @_jit
@@ -366,18 +407,23 @@ def _lanes_load_scales(st, pl, ws, nl):
         ws[W_KP_R * BS + j] = kp / lb_r if dep else kp
 
 
-@_jit
 def _lanes_control(st, pl, ws, a_req, nl):
     """(1.4) road load, (1.8) low-level controller, (1.9b) EBD (:func:`.lane.controller`);
-    the slip cycle (1.10) (:func:`.lane.abs_phase_sel`)."""
+    the slip cycle (1.10) (:func:`.lane.abs_phase_sel`).
+
+    Compiled twice (:func:`_copy_with`): with ``_UNIT`` True, :func:`_lanes_control_unit`,
+    for blocks without load-dependent tyres, whose load factors are 1 (a constant: LLVM
+    drops the products by them, which are exact)."""
     for j in range(nl):
-        mg = pl[P_MASS * BS + j] * G
         v = st[S_V * BS + j]
+        ld_r = 1.0 if _UNIT else ws[W_LD_R * BS + j]
+        lb_f = 1.0 if _UNIT else ws[W_LB_F * BS + j]
+        lb_r = 1.0 if _UNIT else ws[W_LB_R * BS + j]
         treq_f, treq_r, td_cmd, t_ebd, f_res, df_res = controller(
-            a_req[j], v, mg, pl[P_RE * BS + j], pl[P_DRAG * BS + j], pl[P_ROLL * BS + j],
-            pl[P_MEFF * BS + j], pl[P_SHARE_F * BS + j], pl[P_TB_MAX_F * BS + j],
-            pl[P_TB_MAX_R * BS + j], pl[P_TD_MAX * BS + j], pl[P_EBD_ON * BS + j] > 0.5,
-            pl[P_EBD_KEEP * BS + j], pl[P_MF_D * BS + j], ws[W_LD_R * BS + j],
+            a_req[j], v, pl[P_RE * BS + j], pl[P_DRAG * BS + j], ws[W_ROLL_MG * BS + j],
+            pl[P_MEFF * BS + j], pl[P_SHARE_F * BS + j], ws[W_SHARE_R * BS + j],
+            pl[P_TB_MAX_F * BS + j], pl[P_TB_MAX_R * BS + j], pl[P_TD_MAX * BS + j],
+            pl[P_EBD_ON * BS + j] > 0.5, ws[W_EBD_K * BS + j], ld_r,
             st[S_FZ_R * BS + j])  # fmt: skip
         ws[W_TREQ_F * BS + j] = treq_f
         ws[W_TREQ_R * BS + j] = treq_r
@@ -390,34 +436,35 @@ def _lanes_control(st, pl, ws, a_req, nl):
         s_rel = pl[P_SLIP_REL * BS + j]
         s_re = pl[P_SLIP_REAPPLY * BS + j]
         a_end = pl[P_ABS_A_END * BS + j]
-        ph_f = abs_phase_sel(st[S_ABS_F * BS + j], -st[S_KAPPA_F * BS + j] * ws[W_LB_F * BS + j],
+        ph_f = abs_phase_sel(st[S_ABS_F * BS + j], -st[S_KAPPA_F * BS + j] * lb_f,
                              st[S_AW_F * BS + j], treq_f, st[S_TB_F * BS + j], active, s_rel,
                              s_re, a_end)  # fmt: skip
-        ph_r = abs_phase_sel(st[S_ABS_R * BS + j], -st[S_KAPPA_R * BS + j] * ws[W_LB_R * BS + j],
+        ph_r = abs_phase_sel(st[S_ABS_R * BS + j], -st[S_KAPPA_R * BS + j] * lb_r,
                              st[S_AW_R * BS + j], treq_r, st[S_TB_R * BS + j], active, s_rel,
                              s_re, a_end)  # fmt: skip
         ws[W_PH_F * BS + j] = ph_f
         ws[W_PH_R * BS + j] = ph_r
         ws[W_TPH_F * BS + j] = ph_f
         ws[W_TPH_R * BS + j] = ph_r
-        ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
 
 
-@_jit
 def _lanes_index(st, pl, ws, nl):
     """Table arguments (:func:`.tyre.table_arg`) of every lane (vectorized); returns the
-    number of axles that need the formula (1.6) or PAC2002 (1.6c) instead of the table."""
+    number of axles that need the formula (1.6) or PAC2002 (1.6c) instead of the table
+    (``_UNIT``: compiled twice, as :func:`_lanes_control`)."""
     n_special = 0
     for j in range(nl):
         pac = pl[P_PAC * BS + j] > 0.5
-        t, jf, x, mode_f = table_arg(st[S_KAPPA_F * BS + j], ws[W_LD_F * BS + j],
-                                     ws[W_LB_F * BS + j], pac)  # fmt: skip
+        ld_f = 1.0 if _UNIT else ws[W_LD_F * BS + j]
+        lb_f = 1.0 if _UNIT else ws[W_LB_F * BS + j]
+        ld_r = 1.0 if _UNIT else ws[W_LD_R * BS + j]
+        lb_r = 1.0 if _UNIT else ws[W_LB_R * BS + j]
+        t, jf, x, mode_f = table_arg(st[S_KAPPA_F * BS + j], ld_f, lb_f, pac)
         ws[(W_G0 + G_T) * BS + j] = t
         ws[(W_G0 + G_J) * BS + j] = jf
         ws[(W_G0 + G_X) * BS + j] = x
         ws[(W_G0 + G_MODE) * BS + j] = mode_f
-        t, jf, x, mode_r = table_arg(st[S_KAPPA_R * BS + j], ws[W_LD_R * BS + j],
-                                     ws[W_LB_R * BS + j], pac)  # fmt: skip
+        t, jf, x, mode_r = table_arg(st[S_KAPPA_R * BS + j], ld_r, lb_r, pac)
         ws[(W_G0 + NG + G_T) * BS + j] = t
         ws[(W_G0 + NG + G_J) * BS + j] = jf
         ws[(W_G0 + NG + G_X) * BS + j] = x
@@ -529,6 +576,7 @@ def _lanes_step(st, pl, ws, live, sub, nl):
     branch.  Either way a lane gets the row step's arithmetic.
     """
     full = bool(_FULL)  # a run-time bool to the helpers: each compiles once (LLVM folds it)
+    unit = bool(_UNIT)
     n_rare = 0
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
@@ -540,9 +588,15 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         wr = st[S_OMEGA_R * BS + j]
         fz_f = st[S_FZ_F * BS + j]
         fz_r = st[S_FZ_R * BS + j]
-        ld_f = ws[W_LD_F * BS + j]
-        ld_r = ws[W_LD_R * BS + j]
-        lb_f = ws[W_LB_F * BS + j]
+        ld_f = 1.0 if unit else ws[W_LD_F * BS + j]
+        ld_r = 1.0 if unit else ws[W_LD_R * BS + j]
+        lb_f = 1.0 if unit else ws[W_LB_F * BS + j]
+        lb_r = 1.0 if unit else ws[W_LB_R * BS + j]
+        kp = pl[P_KAPPA_PEAK * BS + j]
+        kp_f = kp if unit else ws[W_KP_F * BS + j]
+        kp_r = kp if unit else ws[W_KP_R * BS + j]
+        # the reapply rate times h: the slip cycle's (prepared), or a Bosch lane's pulses
+        reap_dt = ws[W_REAP_H * BS + j] if unit else ws[W_REAPPLY * BS + j] * dt
         tb_f0 = st[S_TB_F * BS + j]
         tb_r0 = st[S_TB_R * BS + j]
         td0 = st[S_TD * BS + j]
@@ -551,15 +605,15 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         tb_f, tb_r = hydraulics(
             ws[W_TPH_F * BS + j], ws[W_TPH_R * BS + j], tb_f0, tb_r0, ws[W_TREQ_F * BS + j],
             ws[W_TREQ_R * BS + j], pl[P_TB_MAX_F * BS + j], pl[P_TB_MAX_R * BS + j],
-            ws[W_LAG_P * BS + j], pl[P_TB_RATE * BS + j], ws[W_REAPPLY * BS + j],
-            pl[P_ABS_REL_RATE * BS + j], dt, pl[P_EBD_ON * BS + j] > 0.5,
-            ws[W_T_EBD * BS + j])  # fmt: skip
-        past = st[S_KAPPA_F * BS + j] * lb_f > pl[P_KAPPA_PEAK * BS + j]
+            ws[W_LAG_P * BS + j], ws[W_RATE_H * BS + j], reap_dt, ws[W_REL_H * BS + j],
+            pl[P_EBD_ON * BS + j] > 0.5, ws[W_T_EBD * BS + j])  # fmt: skip
+        past = st[S_KAPPA_F * BS + j] * lb_f > kp
         td, pw = drive_torque(
             ws[W_TD_CMD * BS + j], td0, ws[W_LAG_D * BS + j], pl[L_EXACT_D * BS + j] >= 0.5, dt,
-            pl[P_INV_TAU_D * BS + j], pl[P_MEFF * BS + j], pl[P_ACCEL_CAP * BS + j], f_res,
-            r_e, pl[P_POWER * BS + j], wf, past, fz_f, pl[L_MU1 * BS + j], d_peak, ld_f,
-            pl[P_TC_ON * BS + j] > 0.5, pl[P_WHEEL_V_MAX * BS + j], full)  # fmt: skip
+            pl[P_INV_TAU_D * BS + j], ws[W_TD_CAP0 * BS + j], f_res, r_e,
+            pl[P_POWER * BS + j], wf, past, fz_f, pl[L_MU1 * BS + j], d_peak, ld_f,
+            pl[P_TC_ON * BS + j] > 0.5, ws[W_TC_RE * BS + j], pl[P_WHEEL_V_MAX * BS + j],
+            full)  # fmt: skip
         # (1.12) standstill hold
         hold = (v <= 0.0) & (tb_f + tb_r >= td) & ((tb_f + tb_r) > 0.0)
         # (1.5), (1.6a) tyre forces at the start of the step, (1.11) their Jacobian
@@ -572,17 +626,18 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         mu_r, dmu_r = axle_mu(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
                               ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
                               ws[gr0 + G_MODE * BS], ws[gr0 + G_MU * BS], ws[gr0 + G_DMU * BS],
-                              ld_r, ws[W_LB_R * BS + j])  # fmt: skip
+                              ld_r, lb_r)  # fmt: skip
         fx_f = fz_f * mu_f
         fx_r = fz_r * mu_r
         q_f, q_r = jacobian(fz_f, fz_r, dmu_f, dmu_r, r_e, wf, wr, v)
+        cap_d = ws[W_CAP_D * BS + j]
         dv, dwf, dwr, fx_f, fx_r, sat = bounded_step(
-            dt, v, wf, wr, r_e, pl[P_INV_M * BS + j], pl[P_INV_JF * BS + j],
-            pl[P_INV_JR * BS + j], td, tb_f, tb_r, fx_f, fx_r, f_res, ws[W_DF_RES * BS + j],
-            q_f, q_r, cap(d_peak, ld_f, fz_f), cap(d_peak, ld_r, fz_r), full)  # fmt: skip
+            dt, ws[W_H2 * BS + j], v, wf, wr, r_e, ws[W_RE2 * BS + j], pl[P_INV_M * BS + j],
+            pl[P_INV_JF * BS + j], pl[P_INV_JR * BS + j], td, tb_f, tb_r, fx_f, fx_r, f_res,
+            ws[W_DF_RES * BS + j], q_f, q_r, cap(cap_d, ld_f, fz_f), cap(cap_d, ld_r, fz_r),
+            full)  # fmt: skip
         v_new, wf_new, wr_new, gf, gr = advance(
-            v, wf, wr, dv, dwf, dwr, r_e, td, tb_f, tb_r, ws[W_KP_F * BS + j],
-            ws[W_KP_R * BS + j], full)  # fmt: skip
+            v, wf, wr, dv, dwf, dwr, r_e, td, tb_f, tb_r, kp_f, kp_r, full)  # fmt: skip
         kf_new, kr_new, both = slips(r_e, wf_new, wr_new, v_new, full)
         # the rare branches (a held lane needs none of them)
         rare = (not hold) & (pw | sat | gf | gr | (not both))
@@ -602,7 +657,7 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         st[S_TD * BS + j] = td if act else td0
         st[S_ABS_F * BS + j] = ws[W_PH_F * BS + j] if act else st[S_ABS_F * BS + j]
         st[S_ABS_R * BS + j] = ws[W_PH_R * BS + j] if act else st[S_ABS_R * BS + j]
-        st[S_X * BS + j] = x0 + 0.5 * dt * (v + v_new) if run else x0
+        st[S_X * BS + j] = x0 + ws[W_HALF_H * BS + j] * (v + v_new) if run else x0
         st[S_V * BS + j] = v_new if run else (0.0 if act else v)
         st[S_A * BS + j] = (v_new - v) * inv_dt if run else (0.0 if act else a0)
         st[S_OMEGA_F * BS + j] = wf_new if run else (0.0 if act else wf)
@@ -633,16 +688,36 @@ def _copy_with(fn, name, doc, **consts):
 
 
 _FULL = False  #: the constant of :func:`_lanes_step`: each compiled copy has its own
+#: the constant of :func:`_lanes_step`, :func:`_lanes_control`, :func:`_lanes_index`: True
+#: in their copies for blocks without load-dependent tyres (load factors 1, the peak slip
+#: of the guard kappa*: exactly the values prepare_lanes leaves in ``ws`` for them)
+_UNIT = False
 
 #: :func:`_lanes_step` on its common path (returns the number of lanes left to
 #: :func:`_lanes_step_rare`)
 _lanes_step_common = _jit(
-    _copy_with(_lanes_step, "_lanes_step_common", _lanes_step.__doc__, _FULL=False)
+    _copy_with(_lanes_step, "_lanes_step_common", _lanes_step.__doc__, _FULL=False, _UNIT=False)
 )
-#: :func:`_lanes_step` with every branch, for the lanes marked ``W_RARE``
+#: :func:`_lanes_step_common` for a block without load-dependent tyres (of
+#: :func:`step_prepared_lite`)
+_lanes_step_common_unit = _jit(
+    _copy_with(_lanes_step, "_lanes_step_common_unit", _lanes_step.__doc__, _FULL=False, _UNIT=True)
+)
+#: :func:`_lanes_step` with every branch, for the lanes marked ``W_RARE`` (of both steps:
+#: it reads the load factors from ``ws``)
 _lanes_step_rare = _jit(
-    _copy_with(_lanes_step, "_lanes_step_rare", _lanes_step.__doc__, _FULL=True)
+    _copy_with(_lanes_step, "_lanes_step_rare", _lanes_step.__doc__, _FULL=True, _UNIT=False)
 )
+_lanes_control_unit = _jit(
+    _copy_with(_lanes_control, "_lanes_control_unit", _lanes_control.__doc__, _UNIT=True)
+)
+_lanes_control = _jit(
+    _copy_with(_lanes_control, "_lanes_control", _lanes_control.__doc__, _UNIT=False)
+)
+_lanes_index_unit = _jit(
+    _copy_with(_lanes_index, "_lanes_index_unit", _lanes_index.__doc__, _UNIT=True)
+)
+_lanes_index = _jit(_copy_with(_lanes_index, "_lanes_index", _lanes_index.__doc__, _UNIT=False))
 
 
 # ----------------------------------------------------------------------------- the step
@@ -705,6 +780,9 @@ step_prepared_lite = _inline(
         ":func:`step_prepared` for rows without a load-dependent tyre, the Bosch cycle or "
         "PAC2002 (:func:`needs_full_step` False): ``any_ld`` and ``any_bosch`` ignored.",
         _ALL=False,
+        _lanes_control=_lanes_control_unit,
+        _lanes_index=_lanes_index_unit,
+        _lanes_step_common=_lanes_step_common_unit,
     )
 )
 

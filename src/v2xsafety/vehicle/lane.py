@@ -34,9 +34,7 @@ from v2xsafety.vehicle.layout import (
     ABS_OFF,
     ABS_RELEASE,
     ABS_STEP,
-    CAP_TOL,
     FULL_BRAKE_MPS2,
-    TC_CUT,
 )
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
@@ -135,14 +133,17 @@ def bosch_axle_sel(old, slip, aw, t_old, t_req, t_now, active, s_l1, a_m, a_p, a
 
 # ----------------------------------------------------------------------- the axle loads
 @_jit
-def axle_loads(a_last, th, om, h, mg, fz0, ad_mh_l, mh_l, mh_pitch, k_p, c_p, inv_iy, inv_l,
-               pitch):  # fmt: skip
+def axle_loads(a_last, th, om, h, mg, fz0, ad_mh_l, mh_l, mh_pitch, k_p, c_p, h_iy, pden,
+               inv_l, pitch):  # fmt: skip
     """(1.3) quasi-static or (1.3b) pitch-mode axle loads at the last step's acceleration
     ``a_last`` [m/s^2], and one semi-implicit Euler step ``h`` [s] of the pitch mode
     (``th`` [rad], ``om`` [rad/s]): returns (F_z,f, F_z,r [N], the new pitch angle and
-    rate; used only where ``pitch``)."""
+    rate; used only where ``pitch``).
+
+    ``h_iy = h / I_y`` and ``pden = 1 + h_iy C`` are the step's constants (prepared once
+    per run, :func:`.block.prepare_lanes`: the same products the step made)."""
     fz_p = fz0 - ad_mh_l * a_last + (k_p * th + c_p * om) * inv_l
-    om_n = (om - h * inv_iy * (mh_pitch * a_last + k_p * th)) / (1.0 + h * inv_iy * c_p)
+    om_n = (om - h_iy * (mh_pitch * a_last + k_p * th)) / pden
     fz_q = fz0 - mh_l * a_last
     fz_f = fz_p if pitch else fz_q
     fz_f = 0.0 if fz_f < 0.0 else (mg if fz_f > mg else fz_f)
@@ -151,19 +152,22 @@ def axle_loads(a_last, th, om, h, mg, fz0, ad_mh_l, mh_l, mh_pitch, k_p, c_p, in
 
 # ------------------------------------------------------------------------ the actuators
 @_jit
-def controller(a, v, mg, r_e, drag, roll, meff, share, tmax_f, tmax_r, td_max, ebd, keep,
-               d_peak, ld_r, fz_r):  # fmt: skip
+def controller(a, v, r_e, drag, roll_mg, meff, share, share_r, tmax_f, tmax_r, td_max, ebd,
+               ebd_k, ld_r, fz_r):  # fmt: skip
     """(1.4) road load, (1.8) low-level controller and (1.9b) EBD of a requested
     acceleration ``a`` [m/s^2] at speed ``v``: returns (front and rear brake torque
     requests, drive torque command [N m], the EBD cap [N m], the road load [N], its slope
-    in v [N s/m])."""
+    in v [N s/m]).
+
+    The lane's constant products are given (prepared once per run, the same operations):
+    ``roll_mg = f_r (M g)`` [N], ``share_r = 1 - share``, ``ebd_k = (keep R_e) D`` [m]."""
     moving = v > 0.0
-    f_res = drag * v * v + roll * mg if moving else 0.0
+    f_res = drag * v * v + roll_mg if moving else 0.0
     df_res = 2.0 * drag * v if moving else 0.0
     full = a <= FULL_BRAKE_MPS2
     f_need = meff * a + f_res
     bf = -f_need * share * r_e
-    br = -f_need * (1.0 - share) * r_e
+    br = -f_need * share_r * r_e
     bf = tmax_f if bf > tmax_f else bf
     br = tmax_r if br > tmax_r else br
     tdc = f_need * r_e
@@ -173,7 +177,7 @@ def controller(a, v, mg, r_e, drag, roll, meff, share, tmax_f, tmax_r, td_max, e
     treq_r = tmax_r if full else (br if brk else 0.0)
     td_cmd = 0.0 if (full | brk) else tdc
     # (1.9b) EBD: the rear request capped, the withheld torque to the front axle
-    t_ebd = keep * r_e * d_peak * ld_r * fz_r
+    t_ebd = ebd_k * ld_r * fz_r
     t_ebd = t_ebd if ebd else 0.0
     cut = ebd & (treq_r > t_ebd)
     tf2 = treq_f + (treq_r - t_ebd)
@@ -184,17 +188,18 @@ def controller(a, v, mg, r_e, drag, roll, meff, share, tmax_f, tmax_r, td_max, e
 
 
 @_jit
-def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt):
+def brake_torque_sel(phase, t_now, t_req, t_max, lag, lim, reap_dt, rel_dt):
     """Brake torque after one step of the hydraulics (1.9) under the torque law ``phase``
-    (ABS_OFF: the lag, ABS_APPLY, ABS_HOLD, ABS_RELEASE), as selects."""
+    (ABS_OFF: the lag, ABS_APPLY, ABS_HOLD, ABS_RELEASE), as selects; ``lim``,
+    ``reap_dt``, ``rel_dt`` are the largest rate, the reapply rate and the release rate
+    times the step dt [N m]."""
     dtq = (t_req - t_now) * lag
-    lim = rate * dt
     dtq = lim if dtq > lim else (-lim if dtq < -lim else dtq)
     t_off = t_now + dtq
-    t_ap = t_now + reapply * dt
+    t_ap = t_now + reap_dt
     t_ap = (t_req if t_req > t_now else t_now) if t_ap > t_req else t_ap
     t_ho = t_now if t_now < t_req else t_req
-    t_re = t_now - release * dt
+    t_re = t_now - rel_dt
     t_new = t_re
     t_new = t_ho if phase == _HOLD else t_new
     t_new = t_ap if phase == _APPLY else t_new
@@ -203,34 +208,36 @@ def brake_torque_sel(phase, t_now, t_req, t_max, lag, rate, reapply, release, dt
 
 
 @_jit
-def hydraulics(tph_f, tph_r, tb_f0, tb_r0, treq_f, treq_r, tmax_f, tmax_r, lag, rate,
-               reapply, release, dt, ebd, t_ebd):  # fmt: skip
-    """(1.9) both axles' brake torques after an internal step ``dt`` under their torque
-    laws ``tph_*``, (1.9b) a falling EBD cap ``t_ebd`` followed at the release rate."""
-    tb_f = brake_torque_sel(tph_f, tb_f0, treq_f, tmax_f, lag, rate, reapply, release, dt)
-    tb_r = brake_torque_sel(tph_r, tb_r0, treq_r, tmax_r, lag, rate, reapply, release, dt)
-    lo = tb_r0 - release * dt
+def hydraulics(tph_f, tph_r, tb_f0, tb_r0, treq_f, treq_r, tmax_f, tmax_r, lag, lim,
+               reap_dt, rel_dt, ebd, t_ebd):  # fmt: skip
+    """(1.9) both axles' brake torques after an internal step dt under their torque laws
+    ``tph_*`` (the rates times dt: ``lim``, ``reap_dt``, ``rel_dt`` [N m]), (1.9b) a falling
+    EBD cap ``t_ebd`` followed at the release rate."""
+    tb_f = brake_torque_sel(tph_f, tb_f0, treq_f, tmax_f, lag, lim, reap_dt, rel_dt)
+    tb_r = brake_torque_sel(tph_r, tb_r0, treq_r, tmax_r, lag, lim, reap_dt, rel_dt)
+    lo = tb_r0 - rel_dt
     capped = t_ebd if t_ebd > lo else lo
     tb_r = capped if (ebd & (tb_r > t_ebd)) else tb_r
     return tb_f, tb_r
 
 
 @_jit
-def drive_torque(td_cmd, td0, lag_d, exact_d, dt, inv_tau_d, meff, accel_cap, f_res, r_e,
-                 p_max, wf, past, fz_f, mu1, d_peak, ld_f, tc_on, wheel_v_max, full):  # fmt: skip
+def drive_torque(td_cmd, td0, lag_d, exact_d, dt, inv_tau_d, td_cap0, f_res, r_e, p_max, wf,
+                 past, fz_f, mu1, d_peak, ld_f, tc_on, tc_re, wheel_v_max, full):  # fmt: skip
     """(1.8) the drive torque through the powertrain lag (explicit ``dt / tau_d``, or the
     exact share ``lag_d`` (1.11b)), its ceilings: the acceleration cap, the power limit
     (1.8b), traction control (1.8c) (``past``: the front slip beyond the peak) and the
     wheel-speed limit (1.8d).  Returns (T_d [N m], whether the power limit binds: with
-    ``full=False`` its division is left out and the lane marked rare)."""
+    ``full=False`` its division is left out and the lane marked rare).  ``td_cap0 = M_eff
+    a_cap`` [N] and ``tc_re = TC_CUT R_e`` [m] are the lane's constant products."""
     e_d = td_cmd - td0
     td = td0 + (e_d * lag_d if exact_d else e_d * dt * inv_tau_d)
     td = 0.0 if td < 0.0 else td
-    td_cap = (meff * accel_cap + f_res) * r_e
+    td_cap = (td_cap0 + f_res) * r_e
     td = td_cap if td > td_cap else td
     pw = (wf > _OMEGA_EPS) & (td * wf > p_max)
     td = (p_max / wf if full else td) if pw else td
-    td_tc = TC_CUT * r_e * fz_f * mu1 * ld_f if past else r_e * fz_f * d_peak * ld_f
+    td_tc = tc_re * fz_f * mu1 * ld_f if past else r_e * fz_f * d_peak * ld_f
     tc = (td > 0.0) & tc_on & (td > td_tc)
     td = (td_tc if td_tc > 0.0 else 0.0) if tc else td
     td = 0.0 if ((td > 0.0) & (r_e * wf > wheel_v_max)) else td
@@ -257,11 +264,12 @@ def jacobian(fz_f, fz_r, dmu_f, dmu_r, r_e, wf, wr, v):
 
 
 @_jit
-def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, fx_r,
-               f_res, df_res, q_f, q_r):  # fmt: skip
+def rosenbrock(dt, dt2, v, wf, wr, r_e, r_e2, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f,
+               fx_r, f_res, df_res, q_f, q_r):  # fmt: skip
     """The closed-form linearly implicit step (1.11) of (omega_f, omega_r, v).
 
-    ``q_k = F_z,k max(d mu / d kappa, 0) / m_k^2`` carries the tyre-force Jacobian.
+    ``q_k = F_z,k max(d mu / d kappa, 0) / m_k^2`` carries the tyre-force Jacobian;
+    ``dt2 = dt dt``, ``r_e2 = R_e R_e`` (the lane's constants, prepared once per run).
     Returns (dv, d omega_f, d omega_r).
     """
     f_wf = (td - tb_f - r_e * fx_f) * inv_jf
@@ -269,10 +277,10 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
     f_v = (fx_f + fx_r - f_res) * inv_m
     rwf = r_e * wf
     rwr = r_e * wr
-    a_f = r_e * r_e * v * q_f * inv_jf
+    a_f = r_e2 * v * q_f * inv_jf
     b_f = r_e * rwf * q_f * inv_jf
     c_f = r_e * v * q_f * inv_m
-    a_r = r_e * r_e * v * q_r * inv_jr
+    a_r = r_e2 * v * q_r * inv_jr
     b_r = r_e * rwr * q_r * inv_jr
     c_r = r_e * v * q_r * inv_m
     dd = (rwf * q_f + rwr * q_r + df_res) * inv_m
@@ -281,7 +289,6 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
     inv_p = 1.0 / (p_f * p_r)
     ip_f = p_r * inv_p
     ip_r = p_f * inv_p
-    dt2 = dt * dt
     num = dt * f_v + dt2 * (c_f * f_wf * ip_f + c_r * f_wr * ip_r)
     den = 1.0 + dt * dd - dt2 * (c_f * b_f * ip_f + c_r * b_r * ip_r)
     dv = num / den
@@ -291,14 +298,14 @@ def rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, 
 
 
 @_inline
-def bounded_step(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f, fx_r,
-                 f_res, df_res, q_f, q_r, cap_f, cap_r, full):  # fmt: skip
+def bounded_step(dt, dt2, v, wf, wr, r_e, r_e2, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f,
+                 fx_r, f_res, df_res, q_f, q_r, cap_f, cap_r, full):  # fmt: skip
     """(1.11), (1.11a) the step of (v, omega_f, omega_r), the linearised force bounded by
     the road's peak ``cap_*``: a second pass with the saturated axle's force held at the
     bound (only with ``full``; else the lane is marked rare).  Returns (dv, d omega_f,
     d omega_r, the forces F_x,f, F_x,r [N] the step used, whether an axle saturated)."""
-    dv, dwf, dwr = rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r,
-                              fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
+    dv, dwf, dwr = rosenbrock(dt, dt2, v, wf, wr, r_e, r_e2, inv_m, inv_jf, inv_jr, td, tb_f,
+                              tb_r, fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
     lin_f = fx_f + q_f * r_e * (v * dwf - wf * dv)
     lin_r = fx_r + q_r * r_e * (v * dwr - wr * dv)
     sat_f = (lin_f > cap_f) | (lin_f < -cap_f)
@@ -307,8 +314,8 @@ def bounded_step(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f
     q_f = 0.0 if sat_f else q_f
     fx_r = (cap_r if lin_r > 0.0 else -cap_r) if sat_r else fx_r
     q_r = 0.0 if sat_r else q_r
-    dv2, dwf2, dwr2 = rosenbrock(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r,
-                                 fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
+    dv2, dwf2, dwr2 = rosenbrock(dt, dt2, v, wf, wr, r_e, r_e2, inv_m, inv_jf, inv_jr, td,
+                                 tb_f, tb_r, fx_f, fx_r, f_res, df_res, q_f, q_r)  # fmt: skip
     sat = sat_f | sat_r
     dv = dv2 if (sat & full) else dv
     dwf = dwf2 if (sat & full) else dwf
@@ -317,9 +324,10 @@ def bounded_step(dt, v, wf, wr, r_e, inv_m, inv_jf, inv_jr, td, tb_f, tb_r, fx_f
 
 
 @_jit
-def cap(d_peak, ld, fz):
-    """(1.11a) the bound of an axle's force [N]: CAP_TOL times its peak D lambda_D F_z."""
-    return CAP_TOL * d_peak * ld * fz
+def cap(cap_d, ld, fz):
+    """(1.11a) the bound of an axle's force [N]: CAP_TOL times its peak D lambda_D F_z
+    (``cap_d = CAP_TOL D``, the lane's constant)."""
+    return cap_d * ld * fz
 
 
 @_jit
