@@ -63,6 +63,10 @@ def vectorization() -> None:
             lambda st, pl, ws, live: B._lanes_loads(st, pl, ws, live, 0.0, bs),
             (st, pl, ws, live),
         ),
+        "loads, no pitch lane (flat)": (
+            lambda st, pl, ws, live: B._lanes_loads_flat(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
         "load factors (1.6b)": (
             lambda st, pl, ws: B._lanes_load_scales(st, pl, ws, bs),
             (st, pl, ws),
@@ -71,17 +75,29 @@ def vectorization() -> None:
             lambda st, pl, ws, a: B._lanes_control(st, pl, ws, a, bs),
             (st, pl, ws, a),
         ),
+        "controller, load factors 1": (
+            lambda st, pl, ws, a: B._lanes_control_unit(st, pl, ws, a, bs),
+            (st, pl, ws, a),
+        ),
         "Bosch cycle (1.10b)": (
             lambda st, pl, ws, live: B._lanes_bosch(st, pl, ws, live, 0.0, bs),
             (st, pl, ws, live),
         ),
         "table index (1.6a)": (lambda st, pl, ws: B._lanes_index(st, pl, ws, bs), (st, pl, ws)),
+        "table index, load factors 1": (
+            lambda st, pl, ws: B._lanes_index_unit(st, pl, ws, bs),
+            (st, pl, ws),
+        ),
         "table gather": (
             lambda ws, vp, krow, live: B._gather(ws, vp, krow, live, 0.0, bs),
             (ws, vp, krow, live),
         ),
         "step, common path": (
             lambda st, pl, ws, live: B._lanes_step_common(st, pl, ws, live, 0.0, bs),
+            (st, pl, ws, live),
+        ),
+        "step, common, load factors 1": (
+            lambda st, pl, ws, live: B._lanes_step_common_unit(st, pl, ws, live, 0.0, bs),
             (st, pl, ws, live),
         ),
         "step, full path": (

@@ -191,7 +191,8 @@ W_CAP_D = 34  #: CAP_TOL D [-] (1.11a)
 W_EBD_K = 35  #: (keep R_e) D [m] (1.9b)
 W_RE2 = 36  #: R_e R_e [m^2] (1.11)
 W_SHARE_R = 37  #: 1 - the front share of the brake force [-] (1.8)
-W_G0 = 38  #: first gathered tyre field; per axle (front, then rear) the fields below
+W_PITCHED = 38  #: at lane 0 only: 1.0 if some lane of the block has the pitch mode (1.3b)
+W_G0 = 39  #: first gathered tyre field; per axle (front, then rear) the fields below
 G_T = 0  #: position t in the table interval [-]
 G_Y0 = 1  #: mu at the interval's left node
 G_M0 = 2  #: its slope times the node spacing
@@ -342,9 +343,12 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
         ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
     nmax = 0.0
+    pitched = 0.0
     for j in range(nl):
         nf = ws[W_NF * BS + j]
         nmax = nf if (live[j] & (nf > nmax)) else nmax
+        pitched = 1.0 if pl[P_PITCH_ON * BS + j] > 0.5 else pitched
+    ws[W_PITCHED * BS] = pitched
     return nmax
 
 
@@ -363,16 +367,20 @@ def _lanes_exact_lags(pl, ws, nl):
         ws[W_LAG_D * BS + j] = -math.expm1(-h * pl[P_INV_TAU_D * BS + j]) if ex_d else 0.0
 
 
-@_jit
 def _lanes_loads(st, pl, ws, live, sub, nl):
     """(1.3) quasi-static or (1.3b) pitch-mode axle loads (:func:`.lane.axle_loads`); the
     load factors stay 1 from :func:`prepare_lanes` (:func:`_lanes_load_scales` sets them
-    every step when needed)."""
+    every step when needed).
+
+    Compiled twice (:func:`_copy_with`): with ``_PITCH`` False, :func:`_lanes_loads_flat`,
+    for a block without a lane in the pitch mode (``W_PITCHED``): the pitch mode's
+    arithmetic (a division per lane), whose results such a block never keeps, is left
+    out."""
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
         th = st[S_PITCH * BS + j]
         om = st[S_PITCH_RATE * BS + j]
-        pitch = pl[P_PITCH_ON * BS + j] > 0.5
+        pitch = (pl[P_PITCH_ON * BS + j] > 0.5) if _PITCH else False
         fz_f, fz_r, th_n, om_n = axle_loads(
             st[S_A * BS + j], th, om, ws[W_H * BS + j], ws[W_MG * BS + j],
             pl[P_FZ0_F * BS + j], pl[P_AD_MH_L * BS + j], pl[P_MH_L * BS + j],
@@ -718,6 +726,11 @@ _lanes_index_unit = _jit(
     _copy_with(_lanes_index, "_lanes_index_unit", _lanes_index.__doc__, _UNIT=True)
 )
 _lanes_index = _jit(_copy_with(_lanes_index, "_lanes_index", _lanes_index.__doc__, _UNIT=False))
+_PITCH = True  #: the constant of :func:`_lanes_loads` (False in :func:`_lanes_loads_flat`)
+_lanes_loads_flat = _jit(
+    _copy_with(_lanes_loads, "_lanes_loads_flat", _lanes_loads.__doc__, _PITCH=False)
+)
+_lanes_loads = _jit(_copy_with(_lanes_loads, "_lanes_loads", _lanes_loads.__doc__, _PITCH=True))
 
 
 # ----------------------------------------------------------------------------- the step
@@ -753,7 +766,10 @@ def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch
     n = np.int64(nmax)
     for sub in range(n):
         fsub = float(sub)
-        _lanes_loads(st, pl, ws, live, fsub, nl)
+        if ws[W_PITCHED * BS] > 0.5:  # (prepare_lanes)
+            _lanes_loads(st, pl, ws, live, fsub, nl)
+        else:
+            _lanes_loads_flat(st, pl, ws, live, fsub, nl)
         if _ALL and any_ld:
             _lanes_load_scales(st, pl, ws, nl)
         _lanes_control(st, pl, ws, a_req, nl)
