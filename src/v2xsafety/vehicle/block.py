@@ -459,10 +459,11 @@ def _lanes_control(st, pl, ws, a_req, nl):
 def _lanes_index(st, pl, ws, nl):
     """Table arguments (:func:`.tyre.table_arg`) of every lane (vectorized); returns the
     number of axles that need the formula (1.6) or PAC2002 (1.6c) instead of the table
-    (``_UNIT``: compiled twice, as :func:`_lanes_control`)."""
+    (compiled twice, as :func:`_lanes_control`: the copy :func:`_lanes_index_unit` of the
+    lite step with the load factors 1 and no PAC2002 lane, ``_UNIT``, ``_NOPAC``)."""
     n_special = 0
     for j in range(nl):
-        pac = pl[P_PAC * BS + j] > 0.5
+        pac = False if _NOPAC else pl[P_PAC * BS + j] > 0.5
         ld_f = 1.0 if _UNIT else ws[W_LD_F * BS + j]
         lb_f = 1.0 if _UNIT else ws[W_LB_F * BS + j]
         ld_r = 1.0 if _UNIT else ws[W_LD_R * BS + j]
@@ -585,6 +586,7 @@ def _lanes_step(st, pl, ws, live, sub, nl):
     """
     full = bool(_FULL)  # a run-time bool to the helpers: each compiles once (LLVM folds it)
     unit = bool(_UNIT)
+    nopac = bool(_NOPAC)
     n_rare = 0
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
@@ -627,14 +629,17 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         # (1.5), (1.6a) tyre forces at the start of the step, (1.11) their Jacobian
         gf0 = W_G0 * BS + j  # the front axle's gathered fields, then the rear's
         gr0 = (W_G0 + NG) * BS + j
+        # the lite step's lanes are all on the table (mode 0: no PAC2002, load factors 1)
+        mode_f = 0.0 if nopac else ws[gf0 + G_MODE * BS]
+        mode_r = 0.0 if nopac else ws[gr0 + G_MODE * BS]
         mu_f, dmu_f = axle_mu(ws[gf0 + G_X * BS], ws[gf0 + G_T * BS], ws[gf0 + G_Y0 * BS],
                               ws[gf0 + G_M0 * BS], ws[gf0 + G_Y1 * BS], ws[gf0 + G_M1 * BS],
-                              ws[gf0 + G_MODE * BS], ws[gf0 + G_MU * BS], ws[gf0 + G_DMU * BS],
-                              ld_f, lb_f)  # fmt: skip
+                              mode_f, 0.0 if nopac else ws[gf0 + G_MU * BS],
+                              0.0 if nopac else ws[gf0 + G_DMU * BS], ld_f, lb_f)  # fmt: skip
         mu_r, dmu_r = axle_mu(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
                               ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
-                              ws[gr0 + G_MODE * BS], ws[gr0 + G_MU * BS], ws[gr0 + G_DMU * BS],
-                              ld_r, lb_r)  # fmt: skip
+                              mode_r, 0.0 if nopac else ws[gr0 + G_MU * BS],
+                              0.0 if nopac else ws[gr0 + G_DMU * BS], ld_r, lb_r)  # fmt: skip
         fx_f = fz_f * mu_f
         fx_r = fz_r * mu_r
         q_f, q_r = jacobian(fz_f, fz_r, dmu_f, dmu_r, r_e, wf, wr, v)
@@ -700,6 +705,9 @@ _FULL = False  #: the constant of :func:`_lanes_step`: each compiled copy has it
 #: in their copies for blocks without load-dependent tyres (load factors 1, the peak slip
 #: of the guard kappa*: exactly the values prepare_lanes leaves in ``ws`` for them)
 _UNIT = False
+#: the constant of :func:`_lanes_step`, :func:`_lanes_index`: True in their copies for the
+#: lite step (no PAC2002 lane, load factors 1: every axle on the table, mode 0)
+_NOPAC = False
 
 #: :func:`_lanes_step` on its common path (returns the number of lanes left to
 #: :func:`_lanes_step_rare`)
@@ -709,7 +717,14 @@ _lanes_step_common = _jit(
 #: :func:`_lanes_step_common` for a block without load-dependent tyres (of
 #: :func:`step_prepared_lite`)
 _lanes_step_common_unit = _jit(
-    _copy_with(_lanes_step, "_lanes_step_common_unit", _lanes_step.__doc__, _FULL=False, _UNIT=True)
+    _copy_with(
+        _lanes_step,
+        "_lanes_step_common_unit",
+        _lanes_step.__doc__,
+        _FULL=False,
+        _UNIT=True,
+        _NOPAC=True,
+    )
 )
 #: :func:`_lanes_step` with every branch, for the lanes marked ``W_RARE`` (of both steps:
 #: it reads the load factors from ``ws``)
@@ -723,9 +738,11 @@ _lanes_control = _jit(
     _copy_with(_lanes_control, "_lanes_control", _lanes_control.__doc__, _UNIT=False)
 )
 _lanes_index_unit = _jit(
-    _copy_with(_lanes_index, "_lanes_index_unit", _lanes_index.__doc__, _UNIT=True)
+    _copy_with(_lanes_index, "_lanes_index_unit", _lanes_index.__doc__, _UNIT=True, _NOPAC=True)
 )
-_lanes_index = _jit(_copy_with(_lanes_index, "_lanes_index", _lanes_index.__doc__, _UNIT=False))
+_lanes_index = _jit(
+    _copy_with(_lanes_index, "_lanes_index", _lanes_index.__doc__, _UNIT=False, _NOPAC=False)
+)
 _PITCH = True  #: the constant of :func:`_lanes_loads` (False in :func:`_lanes_loads_flat`)
 _lanes_loads_flat = _jit(
     _copy_with(_lanes_loads, "_lanes_loads_flat", _lanes_loads.__doc__, _PITCH=False)
