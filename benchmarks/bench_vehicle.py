@@ -56,7 +56,7 @@ def vectorization() -> None:
     a = np.full(bs, -np.inf)
     loops = {
         "internal-step count": (
-            lambda pl, ws, live: B._lanes_substeps(pl, ws, 0.001, live, bs),
+            lambda pl, ws, live: B._lanes_substeps(pl, ws, 0.001, live, bs, False),
             (pl, ws, live),
         ),
         "loads, pitch (1.3)/(1.3b)": (

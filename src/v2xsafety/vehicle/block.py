@@ -296,13 +296,17 @@ def block_flags(pl, live, nl):
 
 # ------------------------------------------------------------------------ lane loops
 @_jit
-def _lanes_substeps(pl, ws, dt, live, nl):
+def _lanes_substeps(pl, ws, dt, live, nl, any_exact):
     """(1.11b) n = ceil(dt / h_max) internal steps of h = dt / n per lane; returns the
     largest n of the live lanes.
 
     Two loops: the fields (a vector loop), then the maximum over the live lanes (a
     float maximum is a reduction LLVM does not vectorize without fastmath, and in the
-    first loop it would keep the divisions scalar)."""
+    first loop it would keep the divisions scalar).  With ``any_exact``, a third: the
+    lags updated exactly over an internal step, the shares 1 - exp(-h / tau) of the brake
+    lag (1.9) and the powertrain lag (1.8) for the lanes whose flags ``L_EXACT_P``,
+    ``L_EXACT_D`` are set (scalar ``expm1`` calls; in this function rather than one of its
+    own: a cold run compiles one function less)."""
     for j in range(nl):
         h_max = pl[P_H_MAX * BS + j]
         nf = np.ceil(dt / h_max)
@@ -349,22 +353,15 @@ def _lanes_substeps(pl, ws, dt, live, nl):
         nmax = nf if (live[j] & (nf > nmax)) else nmax
         pitched = 1.0 if pl[P_PITCH_ON * BS + j] > 0.5 else pitched
     ws[W_PITCHED * BS] = pitched
+    if any_exact:
+        for j in range(nl):
+            h = ws[W_H * BS + j]
+            ex_p = pl[L_EXACT_P * BS + j] >= 0.5
+            ex_d = pl[L_EXACT_D * BS + j] >= 0.5
+            lag_p = -math.expm1(-h * pl[P_INV_TAU_P * BS + j]) if ex_p else ws[W_LAG_P * BS + j]
+            ws[W_LAG_P * BS + j] = lag_p
+            ws[W_LAG_D * BS + j] = -math.expm1(-h * pl[P_INV_TAU_D * BS + j]) if ex_d else 0.0
     return nmax
-
-
-@_jit
-def _lanes_exact_lags(pl, ws, nl):
-    """(1.11b) the lags updated exactly over an internal step: the shares 1 - exp(-h / tau)
-    of the brake lag (1.9) and the powertrain lag (1.8), for the lanes whose flags
-    ``L_EXACT_P``, ``L_EXACT_D`` are set (scalar ``expm1`` calls: run only for blocks with
-    such lanes)."""
-    for j in range(nl):
-        h = ws[W_H * BS + j]
-        ex_p = pl[L_EXACT_P * BS + j] >= 0.5
-        ex_d = pl[L_EXACT_D * BS + j] >= 0.5
-        lag_p = -math.expm1(-h * pl[P_INV_TAU_P * BS + j]) if ex_p else ws[W_LAG_P * BS + j]
-        ws[W_LAG_P * BS + j] = lag_p
-        ws[W_LAG_D * BS + j] = -math.expm1(-h * pl[P_INV_TAU_D * BS + j]) if ex_d else 0.0
 
 
 def _lanes_loads(st, pl, ws, live, sub, nl):
@@ -767,10 +764,7 @@ def prepare_lanes(pl, ws, dt, live, nl, any_exact):
     The fields it writes stay valid for every later step of the same ``dt`` and rows, so
     a driver of a fixed ``dt`` calls it once per run (hoisted out of the time loop), then
     :func:`step_prepared` per step, with lanes only ever leaving ``live``."""
-    nmax = _lanes_substeps(pl, ws, dt, live, nl)
-    if any_exact:
-        _lanes_exact_lags(pl, ws, nl)
-    return nmax
+    return _lanes_substeps(pl, ws, dt, live, nl, any_exact)
 
 
 _ALL = True  #: the constant of :func:`step_prepared` (False in :func:`step_prepared_lite`)
