@@ -582,8 +582,8 @@ def _lanes_step(st, pl, ws, live, sub, nl):
     branch.  Either way a lane gets the row step's arithmetic.
     """
     full = bool(_FULL)  # a run-time bool to the helpers: each compiles once (LLVM folds it)
-    unit = bool(_UNIT)
-    nopac = bool(_NOPAC)
+    # _UNIT and _NOPAC are used as the constants themselves: numba prunes the dead loads
+    # before LLVM sees them (the lite callback's cold compile about 0.15 CPU-s less)
     n_rare = 0
     for j in range(nl):
         act = live[j] & (sub < ws[W_NF * BS + j])
@@ -595,15 +595,15 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         wr = st[S_OMEGA_R * BS + j]
         fz_f = st[S_FZ_F * BS + j]
         fz_r = st[S_FZ_R * BS + j]
-        ld_f = 1.0 if unit else ws[W_LD_F * BS + j]
-        ld_r = 1.0 if unit else ws[W_LD_R * BS + j]
-        lb_f = 1.0 if unit else ws[W_LB_F * BS + j]
-        lb_r = 1.0 if unit else ws[W_LB_R * BS + j]
+        ld_f = 1.0 if _UNIT else ws[W_LD_F * BS + j]
+        ld_r = 1.0 if _UNIT else ws[W_LD_R * BS + j]
+        lb_f = 1.0 if _UNIT else ws[W_LB_F * BS + j]
+        lb_r = 1.0 if _UNIT else ws[W_LB_R * BS + j]
         kp = pl[P_KAPPA_PEAK * BS + j]
-        kp_f = kp if unit else ws[W_KP_F * BS + j]
-        kp_r = kp if unit else ws[W_KP_R * BS + j]
+        kp_f = kp if _UNIT else ws[W_KP_F * BS + j]
+        kp_r = kp if _UNIT else ws[W_KP_R * BS + j]
         # the reapply rate times h: the slip cycle's (prepared), or a Bosch lane's pulses
-        reap_dt = ws[W_REAP_H * BS + j] if unit else ws[W_REAPPLY * BS + j] * dt
+        reap_dt = ws[W_REAP_H * BS + j] if _UNIT else ws[W_REAPPLY * BS + j] * dt
         tb_f0 = st[S_TB_F * BS + j]
         tb_r0 = st[S_TB_R * BS + j]
         td0 = st[S_TD * BS + j]
@@ -627,16 +627,16 @@ def _lanes_step(st, pl, ws, live, sub, nl):
         gf0 = W_G0 * BS + j  # the front axle's gathered fields, then the rear's
         gr0 = (W_G0 + NG) * BS + j
         # the lite step's lanes are all on the table (mode 0: no PAC2002, load factors 1)
-        mode_f = 0.0 if nopac else ws[gf0 + G_MODE * BS]
-        mode_r = 0.0 if nopac else ws[gr0 + G_MODE * BS]
+        mode_f = 0.0 if _NOPAC else ws[gf0 + G_MODE * BS]
+        mode_r = 0.0 if _NOPAC else ws[gr0 + G_MODE * BS]
         mu_f, dmu_f = axle_mu(ws[gf0 + G_X * BS], ws[gf0 + G_T * BS], ws[gf0 + G_Y0 * BS],
                               ws[gf0 + G_M0 * BS], ws[gf0 + G_Y1 * BS], ws[gf0 + G_M1 * BS],
-                              mode_f, 0.0 if nopac else ws[gf0 + G_MU * BS],
-                              0.0 if nopac else ws[gf0 + G_DMU * BS], ld_f, lb_f)  # fmt: skip
+                              mode_f, 0.0 if _NOPAC else ws[gf0 + G_MU * BS],
+                              0.0 if _NOPAC else ws[gf0 + G_DMU * BS], ld_f, lb_f)  # fmt: skip
         mu_r, dmu_r = axle_mu(ws[gr0 + G_X * BS], ws[gr0 + G_T * BS], ws[gr0 + G_Y0 * BS],
                               ws[gr0 + G_M0 * BS], ws[gr0 + G_Y1 * BS], ws[gr0 + G_M1 * BS],
-                              mode_r, 0.0 if nopac else ws[gr0 + G_MU * BS],
-                              0.0 if nopac else ws[gr0 + G_DMU * BS], ld_r, lb_r)  # fmt: skip
+                              mode_r, 0.0 if _NOPAC else ws[gr0 + G_MU * BS],
+                              0.0 if _NOPAC else ws[gr0 + G_DMU * BS], ld_r, lb_r)  # fmt: skip
         fx_f = fz_f * mu_f
         fx_r = fz_r * mu_r
         q_f, q_r = jacobian(fz_f, fz_r, dmu_f, dmu_r, r_e, wf, wr, v)
