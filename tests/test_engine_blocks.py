@@ -233,6 +233,44 @@ def test_run_blocks_runs_every_block_once_and_hands_on_an_error():
         batch._run_blocks(failing, 63, (), n_threads=2)
 
 
+def test_an_interrupt_outside_a_kernel_call_stops_the_helper_threads():
+    """An interrupt that reaches the caller's thread between two kernel calls (here while
+    it takes its third chunk) is raised only after the other threads have stopped: they
+    take no further chunk, and none runs on in the background."""
+    import threading
+    import time
+
+    from v2xsafety.experiments.engine import batch
+
+    main = threading.get_ident()
+
+    class Chunks:
+        """Single blocks; the caller's thread is interrupted as it takes its third."""
+
+        def __iter__(self):
+            taken = 0
+            for b in range(400):
+                if threading.get_ident() == main:
+                    taken += 1
+                    if taken == 3:
+                        raise KeyboardInterrupt
+                yield (b, b + 1)
+
+    seen = []
+
+    def kernel(lo, hi):
+        time.sleep(0.002)
+        seen.append(lo)
+
+    before = threading.active_count()
+    with pytest.raises(KeyboardInterrupt):
+        batch._run_blocks(kernel, 400, (), n_threads=2, chunks=Chunks())
+    assert threading.active_count() == before  # the helper ended before the raise
+    n_done = len(seen)
+    time.sleep(0.05)
+    assert len(seen) == n_done < 400  # and it took no chunk after the interrupt
+
+
 @pytest.mark.parametrize("name", ["consensus-nc", "aeb", "plugin"])
 def test_a_run_does_not_depend_on_the_order_of_the_batch(name, monkeypatch):
     """The kernel's inputs permuted (runs in another order and other blocks): each run's

@@ -74,7 +74,7 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
     """
     n_thr = numba.get_num_threads() if n_threads is None else n_threads
     n_thr = max(1, min(n_thr, n_blocks))
-    todo = guided_chunks(n_blocks, n_thr) if chunks is None else list(chunks)
+    todo = guided_chunks(n_blocks, n_thr) if chunks is None else chunks
     lock = threading.Lock()
     shared = [args]
 
@@ -113,9 +113,15 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
     helpers = [threading.Thread(target=work, daemon=True) for _ in range(n_thr - 1)]
     for h in helpers:
         h.start()
-    work()
-    for h in helpers:
-        h.join()
+    try:
+        work()
+        for h in helpers:
+            h.join()
+    except BaseException as e:  # e.g. an interrupt outside a kernel call: stop the helpers
+        failed.append(e)
+        for h in helpers:
+            h.join()  # each ends after its current chunk
+        raise
     if failed:
         raise failed[0]
 
