@@ -1,9 +1,10 @@
 """The engine's glue to compiled code: views without reference counts, and the vehicle's
 block step behind a C function pointer.
 
-* :func:`_row` and :func:`_plane` are ``a[i]`` of a C array as a view that carries no
-  reference count (numba's views increment and decrement their parent's count
-  atomically, several times the engine's own work per lane).
+* :func:`_row` and :func:`_plane` are ``a[i]`` of a C array, :func:`_view` the whole
+  array, as a view that carries no reference count (numba's views increment and
+  decrement their parent's count atomically, several times the engine's own work per
+  lane).
 * :func:`block_step_cfunc` compiles a block step (the signature of
   :func:`v2xsafety.vehicle.block.step_prepared`: the block's arrays, its work array
   prepared once per run by :func:`~v2xsafety.vehicle.block.prepare_lanes`, and the
@@ -256,6 +257,29 @@ def _law_address(law) -> int:
         c = (law, law_cfunc(law, cache=any(law is b for b in BUILTIN_LAWS)))
         _law_c_cache[id(law)] = c
     return c[1].address
+
+
+@intrinsic
+def _view(typingctx, arr):
+    """The whole C array ``arr`` as a view without a reference count (as
+    :func:`_row`: no meminfo, no parent): the arrays the kernel hands to
+    :func:`.loop.control` and :func:`.loop.advance` once per block and controller step would each
+    cost an atomic increment and decrement per call (a callee takes a reference to every
+    array argument; measured: a fifth of the engine's own time, ``bench_engine_cpu.py
+    --trivial-step``); only for immediate use while ``arr`` is alive.  An intrinsic, not
+    ``carray`` inlined at numba's IR level: one struct copy, nothing to type or inline
+    per call site (compile time)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        return None
+    sig = arr(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+
+    return sig, codegen
 
 
 # The impacts behind a C function pointer, as the block step: lanes.contacts (about 1

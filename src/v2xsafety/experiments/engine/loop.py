@@ -27,9 +27,7 @@ metrics) is in :mod:`.lanes`, separately compiled functions called when due.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
 from v2xsafety.control.laws.base import N_OBS
 from v2xsafety.control.trigger import trigger
@@ -39,6 +37,7 @@ from v2xsafety.experiments.engine.callback import (
     _call_step,
     _plane,
     _row,
+    _view,
 )
 from v2xsafety.experiments.engine.lanes import (
     _observe,
@@ -94,29 +93,6 @@ B_ENGAGED = 0  #: informed of the danger (acts on it)
 B_HELD = 1  #: stood still after being informed: holds its brakes from then on
 B_STANDING = 2  #: held and standing still now (the metrics' "stopped")
 NVB = 3
-
-
-@intrinsic
-def _view(typingctx, arr):
-    """The whole C array ``arr`` as a view without a reference count (as
-    :func:`.callback._row`: no meminfo, no parent): the arrays the kernel hands to
-    :func:`control` and :func:`advance` once per block and controller step would each
-    cost an atomic increment and decrement per call (a callee takes a reference to every
-    array argument; measured: a fifth of the engine's own time, ``bench_engine_cpu.py
-    --trivial-step``); only for immediate use while ``arr`` is alive.  An intrinsic, not
-    ``carray`` inlined at numba's IR level: one struct copy, nothing to type or inline
-    per call site (compile time)."""
-    if not (isinstance(arr, types.Array) and arr.layout == "C"):
-        return None
-    sig = arr(arr)
-
-    def codegen(context, builder, signature, args):
-        ary = context.make_array(signature.args[0])(context, builder, args[0])
-        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-        ary.parent = cgutils.get_null_value(ary.parent.type)
-        return ary._getvalue()
-
-    return sig, codegen
 
 
 _ALIGN = 64  #: [bytes] a cache line: one 8-lane zmm load or store never spans two
