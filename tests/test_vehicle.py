@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
 from tests.helpers import run_main
+from v2xsafety.errors import InputError
 from v2xsafety.scenario import Scenario, load_scenario
 from v2xsafety.vehicle import (
     MAGIC_FORMULA,
@@ -283,6 +284,24 @@ def test_bit_identical_across_repeats_batch_sizes_and_threads():
             assert np.array_equal(run_braking_batch(vp, v0, ar, dt, steps), ref)
     finally:
         nb.set_num_threads(old)
+
+
+@pytest.mark.parametrize(
+    ("v0", "a_req", "dt", "field"),
+    [
+        (20.0, 0.0, 0.001, "a_req"),  # holds its speed: no stop, no end
+        (20.0, 2.5, 0.001, "a_req"),  # a drive request
+        (20.0, np.nan, 0.001, "a_req"),
+        (-1.0, -3.0, 0.001, "v0_mps"),
+        (np.inf, -3.0, 0.001, "v0_mps"),
+        (20.0, -3.0, 0.0, "dt"),
+    ],
+)
+def test_internal_batch_refuses_what_never_stops_before_running(v0, a_req, dt, field):
+    # before, a request >= 0 ran to a step budget of ~1.3e8 steps (it looked like a hang)
+    vp = pack_vehicle_params(scen())[None, :]
+    with pytest.raises(InputError, match=rf"^{field} = .* is out of range: allowed"):
+        run_braking_batch(vp, np.array([20.0, v0]), np.array([-3.0, a_req]), dt)
 
 
 @nb.njit(cache=True)

@@ -521,7 +521,13 @@ def _step_budget(vp: np.ndarray, v0: np.ndarray, a_req: np.ndarray, dt: float) -
 def run_braking_batch(
     vp: np.ndarray, v0_mps: np.ndarray, a_req: np.ndarray, dt: float, max_steps: int | None = None
 ) -> np.ndarray:
-    """Run :func:`kernels.brake_batch` on validated arrays; returns ``out[n, NM]``."""
+    """Run :func:`kernels.brake_batch` on checked arrays; returns ``out[n, NM]``.
+
+    ``v0_mps`` [m/s] finite and >= 0; ``a_req`` [m/s^2] a braking request, < 0 (at or
+    below :data:`~v2xsafety.vehicle.layout.FULL_BRAKE_MPS2`, or -inf: full braking); ``dt``
+    [s] > 0.  A request >= 0 never stops the vehicle (the low-level controller holds the
+    speed against the road load), so it is refused rather than run to the step budget.
+    """
     vp = np.ascontiguousarray(np.atleast_2d(vp), dtype=np.float64)
     n = max(vp.shape[0], np.size(v0_mps), np.size(a_req))
     if vp.shape[0] not in (1, n):
@@ -530,6 +536,14 @@ def run_braking_batch(
     # second specialisation of the drivers' _run_block beside brake_trace's)
     v0 = np.array(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
     ar = np.array(np.broadcast_to(np.asarray(a_req, float), (n,)))
+    if not np.all(np.isfinite(v0) & (v0 >= 0.0)):
+        raise InputError(f"v0_mps = {v0[~(np.isfinite(v0) & (v0 >= 0.0))][0]!r} is out of range: "
+                         "allowed [0, inf) m/s")  # fmt: skip
+    if not np.all(ar < 0.0):  # also refuses nan
+        raise InputError(f"a_req = {ar[~(ar < 0.0)][0]!r} is out of range: allowed (-inf, 0) "
+                         "m/s^2 (a braking request; -inf is full braking)")  # fmt: skip
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise InputError(f"dt = {dt!r} is out of range: allowed (0, inf) s")
     if max_steps is None:
         max_steps = _step_budget(vp, v0, ar, dt)
     out = np.zeros((n, k.NM))
