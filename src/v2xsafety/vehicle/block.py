@@ -346,6 +346,9 @@ def _lanes_substeps(pl, ws, dt, live, nl, any_exact):
         ws[W_KP_F * BS + j] = pl[P_KAPPA_PEAK * BS + j]
         ws[W_KP_R * BS + j] = pl[P_KAPPA_PEAK * BS + j]
         ws[W_REAPPLY * BS + j] = pl[P_REAPPLY_RATE * BS + j]
+        # no table interval yet: the first step gathers the nodes (_lanes_index)
+        ws[(W_G0 + G_J) * BS + j] = -1.0
+        ws[(W_G0 + NG + G_J) * BS + j] = -1.0
     nmax = 0.0
     pitched = 0.0
     for j in range(nl):
@@ -456,9 +459,13 @@ def _lanes_control(st, pl, ws, a_req, nl):
 def _lanes_index(st, pl, ws, nl):
     """Table arguments (:func:`.tyre.table_arg`) of every lane (vectorized); returns the
     number of axles that need the formula (1.6) or PAC2002 (1.6c) instead of the table
-    (compiled twice, as :func:`_lanes_control`: the copy :func:`_lanes_index_unit` of the
-    lite step with the load factors 1 and no PAC2002 lane, ``_UNIT``, ``_NOPAC``)."""
+    and the number of lanes whose table interval changed on either axle since the last
+    step (-1 after :func:`prepare_lanes`): with none, :func:`_gather` would store the
+    values its fields hold, and is skipped (compiled twice, as :func:`_lanes_control`: the
+    copy :func:`_lanes_index_unit` of the lite step with the load factors 1 and no PAC2002
+    lane, ``_UNIT``, ``_NOPAC``)."""
     n_special = 0
+    n_new = 0
     for j in range(nl):
         pac = False if _NOPAC else pl[P_PAC * BS + j] > 0.5
         ld_f = 1.0 if _UNIT else ws[W_LD_F * BS + j]
@@ -466,17 +473,20 @@ def _lanes_index(st, pl, ws, nl):
         ld_r = 1.0 if _UNIT else ws[W_LD_R * BS + j]
         lb_r = 1.0 if _UNIT else ws[W_LB_R * BS + j]
         t, jf, x, mode_f = table_arg(st[S_KAPPA_F * BS + j], ld_f, lb_f, pac)
+        new_f = jf != ws[(W_G0 + G_J) * BS + j]
         ws[(W_G0 + G_T) * BS + j] = t
         ws[(W_G0 + G_J) * BS + j] = jf
         ws[(W_G0 + G_X) * BS + j] = x
         ws[(W_G0 + G_MODE) * BS + j] = mode_f
         t, jf, x, mode_r = table_arg(st[S_KAPPA_R * BS + j], ld_r, lb_r, pac)
+        new_r = jf != ws[(W_G0 + NG + G_J) * BS + j]
         ws[(W_G0 + NG + G_T) * BS + j] = t
         ws[(W_G0 + NG + G_J) * BS + j] = jf
         ws[(W_G0 + NG + G_X) * BS + j] = x
         ws[(W_G0 + NG + G_MODE) * BS + j] = mode_r
         n_special += (1 if mode_f > 0.5 else 0) + (1 if mode_r > 0.5 else 0)
-    return n_special
+        n_new += 1 if (new_f | new_r) else 0
+    return n_special, n_new
 
 
 @_jit
@@ -532,7 +542,15 @@ def _gather(ws, vp, krow, live, sub, nl):
     Branch-free over all ``nl`` lanes: every lane's row ``krow[j]`` is a valid row (the
     block was filled from it, :func:`lane_params`) and :func:`.tyre.table_arg` keeps every
     interval in the table, so the inactive lanes read in bounds (their fields are not
-    used); unsigned indices spare numba's negative-index wrap-around."""
+    used); unsigned indices spare numba's negative-index wrap-around.
+
+    Called only when some lane's interval changed (:func:`_lanes_index`): the fields it
+    stores are a function of the rows, the table and the intervals alone, and the rows
+    and the table change only through :func:`prepare_lanes`, which resets the intervals.
+    Its 8 scalar stores per lane (about one a cycle) were a fifth of a lite block step in
+    Case 2 (perf); the interval (1/N_TAB in slip) of some lane of a block changes in
+    1-12 % of its steps there under consensus, 21-42 % under aeb (a block's lanes move
+    nearly together)."""
     hh = 1.0 / N_TAB
     tab = np.uint64(P_TAB)
     for j in range(nl):
@@ -786,10 +804,11 @@ def step_prepared(st, pl, vp, krow, a_req, live, ws, nl, nmax, any_ld, any_bosch
         _lanes_control(st, pl, ws, a_req, nl)
         if _ALL and any_bosch:
             _lanes_bosch(st, pl, ws, live, fsub, nl)
-        n_special = _lanes_index(st, pl, ws, nl)
+        n_special, n_new = _lanes_index(st, pl, ws, nl)
         if _ALL and n_special > 0:
             _gather_special(st, ws, vp, krow, live, fsub, nl)
-        _gather(ws, vp, krow, live, fsub, nl)
+        if n_new > 0:
+            _gather(ws, vp, krow, live, fsub, nl)
         if _lanes_step_common(st, pl, ws, live, fsub, nl) > 0:
             _lanes_step_rare(st, pl, ws, live, fsub, nl)
 
