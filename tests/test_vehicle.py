@@ -289,19 +289,24 @@ def test_bit_identical_across_repeats_batch_sizes_and_threads():
 @pytest.mark.parametrize(
     ("v0", "a_req", "dt", "field"),
     [
-        (20.0, 0.0, 0.001, "a_req"),  # holds its speed: no stop, no end
-        (20.0, 2.5, 0.001, "a_req"),  # a drive request
-        (20.0, np.nan, 0.001, "a_req"),
-        (-1.0, -3.0, 0.001, "v0_mps"),
-        (np.inf, -3.0, 0.001, "v0_mps"),
-        (20.0, -3.0, 0.0, "dt"),
+        (20.0, 0.0, 0.001, r"a_req\[1\] = 0.0 "),  # holds its speed: no stop, no end
+        (20.0, 2.5, 0.001, r"a_req\[1\] = 2.5 "),  # a drive request
+        (20.0, -1e-300, 0.001, r"a_req\[1\] = -1e-300 "),  # stops after ~1e301 s
+        (20.0, np.nan, 0.001, r"a_req\[1\] = nan "),
+        (-1.0, -3.0, 0.001, r"v0_mps\[1\] = -1.0 "),
+        (np.inf, -3.0, 0.001, r"v0_mps\[1\] = inf "),
+        (20.0, -3.0, 0.0, "dt = 0.0 "),
+        (20.0, -3.0, "1 ms", "dt = '1 ms' is not a number"),
     ],
 )
 def test_internal_batch_refuses_what_never_stops_before_running(v0, a_req, dt, field):
     # before, a request >= 0 ran to a step budget of ~1.3e8 steps (it looked like a hang)
     vp = pack_vehicle_params(scen())[None, :]
-    with pytest.raises(InputError, match=rf"^{field} = .* is out of range: allowed"):
+    with pytest.raises(InputError, match=rf"^{field}.*allowed"):
         run_braking_batch(vp, np.array([20.0, v0]), np.array([-3.0, a_req]), dt)
+    # the bounds themselves run: full braking (-inf) and the smallest request
+    out = run_braking_batch(vp, np.array([20.0, 20.0]), np.array([-np.inf, -0.1]), 0.001)
+    assert np.all(out[:, k.M_STOPPED] == 1.0)
 
 
 @nb.njit(cache=True)
@@ -442,6 +447,13 @@ def test_simulate_braking_rejects_bad_input():
         simulate_braking(None, [-1.0])
     with pytest.raises(InputError, match="decel_request"):
         simulate_braking(None, [50.0], decel_request=0.0)
+    # before, 1e-6 m/s^2 ran ~18 s to the step budget and returned stopped=False
+    for tiny in (1e-6, 0.099, True):
+        with pytest.raises(InputError, match=r"decel_request = .* allowed \[0.1, 50\] m/s\^2"):
+            simulate_braking(None, [50.0], decel_request=tiny)
+    # the smallest request stops as the closed form v^2 / (2 a) says (0.1 %: the lag's share)
+    smallest = simulate_braking(None, [50.0], decel_request=0.1).metrics["stopping_distance_m"]
+    assert smallest[0] == pytest.approx((50.0 / 3.6) ** 2 / 0.2, rel=1e-3)
     with pytest.raises(InputError, match=r"dt = 0.06 is out of range: allowed \(0, 0.05\]"):
         simulate_braking(None, [50.0], dt=0.06)
     with pytest.raises(InputError, match="abs.reapply_slip_factor"):
@@ -510,7 +522,8 @@ def test_cli_brake_trace_and_resolved_scenario(tmp_path):
     [
         (("--speed-kph", "0"), ("--speed-kph", "(0, 300] km/h")),
         (("--speed-kph", "abc"), ("--speed-kph", "not a number")),
-        (("--decel-request", "-2"), ("--decel-request", "(0, 50] m/s^2")),
+        (("--decel-request", "-2"), ("--decel-request", "[0.1, 50] m/s^2")),
+        (("--decel-request", "1e-6"), ("--decel-request", "[0.1, 50] m/s^2", "hours")),
         (("--dt", "0.07"), ("--dt", "sim.dt_s", "(0, 0.05] s")),
         (("--surface", "mud"), ("--surface", "dry, wet, snow, ice")),
         (("--set", "abs.cutoff_speed_mps=20"), ("abs.cutoff_speed_mps", "[0, 10] m/s")),

@@ -57,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=_float,
         default=None,
         metavar="A",
-        help="requested deceleration in (0, 50] m/s^2 (default: full braking)",
+        help="requested deceleration in [0.1, 50] m/s^2 (default: full braking)",
     )
     p.add_argument(
         "--dt", type=_float, default=None, metavar="S", help="integration step in s (sim.dt_s)"
@@ -82,12 +82,16 @@ def run(args: argparse.Namespace) -> int:
     from v2xsafety.io import check_output_file, write_table
     from v2xsafety.scenario import dump_scenario, write_scenario
     from v2xsafety.vehicle import simulate_braking
+    from v2xsafety.vehicle.braking import MIN_DECEL_REQUEST_MPS2
 
     if not 0.0 < args.speed_kph <= 300.0:
         raise InputError(f"--speed-kph = {args.speed_kph!r} is out of range: allowed (0, 300] km/h")
-    if args.decel_request is not None and not 0.0 < args.decel_request <= 50.0:
+    if args.decel_request is not None and not (
+        MIN_DECEL_REQUEST_MPS2 <= args.decel_request <= 50.0
+    ):
         raise InputError(
-            f"--decel-request = {args.decel_request!r} is out of range: allowed (0, 50] m/s^2"
+            f"--decel-request = {args.decel_request!r} is out of range: allowed "
+            f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (below, the stop lasts hours)"
         )
     extra = []
     if args.surface is not None:

@@ -523,10 +523,12 @@ def run_braking_batch(
 ) -> np.ndarray:
     """Run :func:`kernels.brake_batch` on checked arrays; returns ``out[n, NM]``.
 
-    ``v0_mps`` [m/s] finite and >= 0; ``a_req`` [m/s^2] a braking request, < 0 (at or
-    below :data:`~v2xsafety.vehicle.layout.FULL_BRAKE_MPS2`, or -inf: full braking); ``dt``
-    [s] > 0.  A request >= 0 never stops the vehicle (the low-level controller holds the
-    speed against the road load), so it is refused rather than run to the step budget.
+    ``v0_mps`` [m/s] finite and >= 0; ``a_req`` [m/s^2] a braking request, at most
+    ``-MIN_DECEL_REQUEST_MPS2`` (at or below :data:`~v2xsafety.vehicle.layout.FULL_BRAKE_MPS2`,
+    or -inf: full braking); ``dt`` [s] > 0.  A request >= 0 never stops the vehicle (the
+    low-level controller holds the speed against the road load), and a smaller one than
+    that bound runs for hours of simulated time: both are refused rather than run to the
+    step budget.
     """
     vp = np.ascontiguousarray(np.atleast_2d(vp), dtype=np.float64)
     n = max(vp.shape[0], np.size(v0_mps), np.size(a_req))
@@ -536,12 +538,19 @@ def run_braking_batch(
     # second specialisation of the drivers' _run_block beside brake_trace's)
     v0 = np.array(np.broadcast_to(np.asarray(v0_mps, float), (n,)))
     ar = np.array(np.broadcast_to(np.asarray(a_req, float), (n,)))
-    if not np.all(np.isfinite(v0) & (v0 >= 0.0)):
-        raise InputError(f"v0_mps = {v0[~(np.isfinite(v0) & (v0 >= 0.0))][0]!r} is out of range: "
-                         "allowed [0, inf) m/s")  # fmt: skip
-    if not np.all(ar < 0.0):  # also refuses nan
-        raise InputError(f"a_req = {ar[~(ar < 0.0)][0]!r} is out of range: allowed (-inf, 0) "
-                         "m/s^2 (a braking request; -inf is full braking)")  # fmt: skip
+    bad = np.flatnonzero(~(np.isfinite(v0) & (v0 >= 0.0)))
+    if bad.size:
+        raise InputError(f"v0_mps[{bad[0]}] = {float(v0[bad[0]])!r} is out of range: allowed "
+                         "[0, inf) m/s")  # fmt: skip
+    bad = np.flatnonzero(~(ar <= -MIN_DECEL_REQUEST_MPS2))  # also nan
+    if bad.size:
+        raise InputError(f"a_req[{bad[0]}] = {float(ar[bad[0]])!r} is out of range: allowed "
+                         f"[-inf, -{MIN_DECEL_REQUEST_MPS2}] m/s^2 (a braking request; -inf "
+                         "is full braking)")  # fmt: skip
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise InputError(f"dt = {dt!r} is not a number: allowed (0, inf) s") from None
     if not (math.isfinite(dt) and dt > 0.0):
         raise InputError(f"dt = {dt!r} is out of range: allowed (0, inf) s")
     if max_steps is None:
@@ -555,6 +564,12 @@ def run_braking_batch(
     kernel(vp, v0, ar, float(dt), int(max_steps), out)
     return out
 
+
+#: Smallest requested deceleration of a stop [m/s^2] (:func:`simulate_braking`, ``brake
+#: --decel-request``, :func:`run_braking_batch`): about the road load's own deceleration
+#: (f_r g = 0.098 m/s^2 for the car); a smaller request stops a car from 100 km/h only
+#: after thousands of seconds, so it is refused rather than run to the step budget.
+MIN_DECEL_REQUEST_MPS2 = 0.1
 
 #: Time step and trace thinning of :func:`simulate_braking` without a scenario: the
 #: defaults of ``sim.dt_s`` [s] and ``sim.trace_every`` (a test pins them together).
@@ -643,9 +658,12 @@ def simulate_braking(
     if decel_request is None:
         a_req = -math.inf
     else:
-        if not (math.isfinite(decel_request) and 0.0 < decel_request <= 50.0):
+        if isinstance(decel_request, bool) or not (
+            math.isfinite(decel_request) and MIN_DECEL_REQUEST_MPS2 <= decel_request <= 50.0
+        ):
             raise InputError(
-                f"decel_request = {decel_request!r} is out of range: allowed (0, 50] m/s^2"
+                f"decel_request = {decel_request!r} is out of range: allowed "
+                f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (below, the stop lasts hours)"
             )
         a_req = -float(decel_request)
     secs, default_dt, default_every = _braking_source(scenario, vehicle)
