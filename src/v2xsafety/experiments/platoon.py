@@ -156,7 +156,9 @@ def _moving_warning(stopped: np.ndarray, horizon_s: float) -> None:
         f"vehicle{'s' if veh.size > 1 else ''} {names} still "
         f"move{'' if veh.size > 1 else 's'} at sim.horizon_s = "
         f"{horizon_s:g} s in {runs} of {stopped.shape[0]} runs: their stopping_distance_m and "
-        "stop_time_s are null and min_gap_m covers only the horizon (lengthen sim.horizon_s)",
+        "stop_time_s are null and min_gap_m covers only the horizon (lengthen sim.horizon_s; a "
+        "law that closes on its standstill gap asymptotically, as acc while warned, stands "
+        "still only much later: docs/model.md, 'Laws compare by simulated time')",
         HorizonWarning,
         stacklevel=3,
     )
