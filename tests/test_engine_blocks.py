@@ -4,6 +4,10 @@ and the thread count; and the block kernels agree with the row kernels bit for b
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -487,3 +491,42 @@ def test_one_engine_kernel_serves_every_law():
     for name in ("consensus", "acc", "plugin"):
         _run(name, 0, 2)
     assert len(engine.kernel.signatures) == 1
+
+
+@pytest.mark.parametrize("name", ["consensus", "acc", "cacc", "aeb"])
+def test_call_law_is_the_law_bit_for_bit(name):
+    """callback.call_law (the law through the engine's C callback, as initial_requests and
+    so the equilibrium warning call it) gives the law's own value and memory bit for bit."""
+    from v2xsafety.control.laws.base import N_OBS, O_MEM, O_P, O_VE, O_X
+    from v2xsafety.experiments.engine.callback import call_law
+
+    sc = case_scenario("case2", [f"controller.law={name}"])
+    law = sc.law_part()
+    row = platoon_mod.parts.law_row(sc, law)
+    W = platoon_mod.adjacency(2, sc.controller.topology)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        obs = np.zeros((2, N_OBS))
+        obs[:, :O_MEM] = rng.normal(0.0, 10.0, (2, O_MEM))
+        obs[1, O_X], obs[1, O_P], obs[1, O_VE] = -20.0, rng.normal(), rng.normal()
+        mem_c, mem_d = obs.copy(), obs.copy()
+        got = call_law(law.kernel, 1, mem_c, W, 1.0, row)
+        want = float(law.kernel.py_func(1, mem_d, W, 1.0, row))  # the law's Python source
+        assert got == want or (np.isnan(got) and np.isnan(want))
+        assert np.array_equal(mem_c, mem_d, equal_nan=True)  # the memory it writes
+
+
+def test_the_equilibrium_check_compiles_no_law_dispatcher(tmp_path):
+    """initial_requests calls the law through its C callback: on an empty cache the law's
+    dispatcher is never compiled (it was, for aeb about 0.6 CPU-s of a cold first run)."""
+    code = (
+        "import warnings; warnings.simplefilter('ignore')\n"
+        "from v2xsafety.experiments.paper import case_scenario\n"
+        "from v2xsafety.experiments.platoon import initial_requests\n"
+        "sc = case_scenario('case2', ['controller.law=aeb'])\n"
+        "print(initial_requests(sc)[0], len(sc.law_part().kernel.signatures))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()  # fmt: skip
+    assert float(out[0]) < 0.0 and out[1] == "0"

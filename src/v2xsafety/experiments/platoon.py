@@ -94,6 +94,7 @@ def initial_requests(sc: Scenario, law=None, law_row=None, W=None) -> np.ndarray
     """
     from v2xsafety.control.laws.base import N_OBS, O_GAP, O_LEN, O_P, O_V, O_VE, O_X
     from v2xsafety.control.spacing import spacing_errors_array
+    from v2xsafety.experiments.engine.callback import call_law
 
     law = sc.law_part() if law is None else law
     law_row = parts.law_row(sc) if law_row is None else law_row
@@ -109,7 +110,9 @@ def initial_requests(sc: Scenario, law=None, law_row=None, W=None) -> np.ndarray
     obs[:, O_P], obs[:, O_VE] = spacing_errors_array(
         x, v, sc.controller.standstill_spacing_m, sc.controller.time_headway_s
     )
-    return np.array([float(law.kernel(i, obs, W, 1.0, law_row)) for i in range(1, n)])
+    # through the law's C callback, which the engine's run compiles (or loads) anyway: its
+    # dispatcher would compile the law a second time (callback.call_law)
+    return np.array([call_law(law.kernel, i, obs, W, 1.0, law_row) for i in range(1, n)])
 
 
 def _equilibrium_warning(sc: Scenario, law, law_row: np.ndarray, W: np.ndarray) -> None:

@@ -259,6 +259,24 @@ def _law_address(law) -> int:
     return c[1].address
 
 
+def call_law(law, i: int, obs: np.ndarray, W: np.ndarray, theta_i: float, row: np.ndarray) -> float:
+    """``law(i, obs, W, theta_i, row)`` [m/s^2] called from Python through the law's C
+    callback (:func:`_law_address`: the one the engine runs), not through its dispatcher.
+
+    The dispatcher would compile the law a second time, on its own: for ``aeb`` about
+    0.6 CPU-s of a cold first run.  ``obs`` (N, N_OBS) and ``W`` (N, N) are C-contiguous
+    float64 arrays; ``obs`` is written as the engine's kernel would (the law's memory).
+    """
+    _law_address(law)  # compiled or loaded once per process
+    fn = _law_c_cache[id(law)][1].ctypes
+    if not (obs.flags.c_contiguous and obs.dtype == np.float64 and obs.ndim == 2):
+        raise ValueError("obs must be a C-contiguous float64 array (N, N_OBS)")
+    w = np.ascontiguousarray(W, dtype=np.float64)
+    r = np.ascontiguousarray(row, dtype=np.float64)
+    return float(fn(int(i), obs.ctypes.data, obs.shape[0], obs.shape[1], w.ctypes.data,
+                    float(theta_i), r.ctypes.data, r.shape[0]))  # fmt: skip
+
+
 @intrinsic
 def _view(typingctx, arr):
     """The whole C array ``arr`` as a view without a reference count (as
