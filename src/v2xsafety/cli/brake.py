@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     ):
         raise InputError(
             f"--decel-request = {args.decel_request!r} is out of range: allowed "
-            f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (below, the stop lasts hours)"
+            f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (a smaller request brakes less than the "
+            "road load does)"
         )
     extra = []
     if args.surface is not None:

@@ -527,8 +527,8 @@ def run_braking_batch(
     ``-MIN_DECEL_REQUEST_MPS2`` (at or below :data:`~v2xsafety.vehicle.layout.FULL_BRAKE_MPS2`,
     or -inf: full braking); ``dt`` [s] > 0.  A request >= 0 never stops the vehicle (the
     low-level controller holds the speed against the road load), and a smaller one than
-    that bound runs for hours of simulated time: both are refused rather than run to the
-    step budget.
+    that bound asks less than the road load alone decelerates, its stop lasting minutes to
+    days: both are refused rather than run to the step budget.
     """
     vp = np.ascontiguousarray(np.atleast_2d(vp), dtype=np.float64)
     n = max(vp.shape[0], np.size(v0_mps), np.size(a_req))
@@ -567,8 +567,9 @@ def run_braking_batch(
 
 #: Smallest requested deceleration of a stop [m/s^2] (:func:`simulate_braking`, ``brake
 #: --decel-request``, :func:`run_braking_batch`): about the road load's own deceleration
-#: (f_r g = 0.098 m/s^2 for the car); a smaller request stops a car from 100 km/h only
-#: after thousands of seconds, so it is refused rather than run to the step budget.
+#: (f_r g = 0.098 m/s^2 for the car); a smaller request asks the brakes for less than
+#: rolling alone gives and its stop lasts minutes to days (1e-3 m/s^2 from 100 km/h:
+#: 7.7 h), so it is refused rather than run to the step budget.
 MIN_DECEL_REQUEST_MPS2 = 0.1
 
 #: Time step and trace thinning of :func:`simulate_braking` without a scenario: the
@@ -663,7 +664,8 @@ def simulate_braking(
         ):
             raise InputError(
                 f"decel_request = {decel_request!r} is out of range: allowed "
-                f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (below, the stop lasts hours)"
+                f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (a smaller request brakes less than the "
+                "road load does)"
             )
         a_req = -float(decel_request)
     secs, default_dt, default_every = _braking_source(scenario, vehicle)
