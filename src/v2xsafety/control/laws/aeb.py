@@ -222,14 +222,14 @@ class AebParams(Params):
 
 
 @njit(cache=True, inline="always")
-def _deliver(obs, i, t):
-    """The pending sensor sample becomes the held one once its delivery time has come."""
-    m = O_MEM
-    if obs[i, m + K_PEND] != 0.0 and t >= obs[i, m + K_DUE] - 1e-9:
-        obs[i, m + K_PEND] = 0.0
-        obs[i, m + K_VALID] = 1.0
-        obs[i, m + K_HGAP] = obs[i, m + K_PGAP]
-        obs[i, m + K_HDV] = obs[i, m + K_PDV]
+def _deliver(mem, t):
+    """The pending sensor sample becomes the held one once its delivery time has come
+    (``mem``: the vehicle's memory cells, ``obs[i, O_MEM:]``)."""
+    if mem[K_PEND] != 0.0 and t >= mem[K_DUE] - 1e-9:
+        mem[K_PEND] = 0.0
+        mem[K_VALID] = 1.0
+        mem[K_HGAP] = mem[K_PGAP]
+        mem[K_HDV] = mem[K_PDV]
 
 
 @njit(cache=True, inline="always")
@@ -242,43 +242,43 @@ def aeb_law(i, obs, W, theta_i, row):
     human), sensor phase [s], speed-hold gain [1/s]).  Keeps its state in
     ``obs[i, O_MEM + K_*]``.
     """
-    m = O_MEM
+    mem = obs[i, O_MEM:]  # the vehicle's memory cells (one row view: less to compile)
     t = obs[i, O_T]
     gap = obs[i, O_GAP]
     dv = obs[i, O_V] - obs[i - 1, O_V]
     eps = 1e-9
     # --- forward sensor: its phase, then deliver what is due, sample, deliver if no latency ---
-    if obs[i, m + K_INIT] == 0.0:
-        obs[i, m + K_INIT] = 1.0 + obs[i, O_V]  # 1 + the set speed the hold keeps
-        obs[i, m + K_NEXT] = t + row[R_PHASE]
-    _deliver(obs, i, t)
-    if t >= obs[i, m + K_NEXT] - eps:
-        obs[i, m + K_PEND] = 1.0
-        obs[i, m + K_DUE] = t + row[R_LATENCY]
-        obs[i, m + K_PGAP] = gap
-        obs[i, m + K_PDV] = dv
-        obs[i, m + K_NEXT] = obs[i, m + K_NEXT] + row[R_PERIOD]
-        if obs[i, m + K_NEXT] <= t + eps:  # a period below T_s
-            obs[i, m + K_NEXT] = t + row[R_PERIOD]
-        _deliver(obs, i, t)
-    seen = obs[i, m + K_VALID] != 0.0 and obs[i, m + K_HGAP] <= row[R_RANGE]
-    hdv = obs[i, m + K_HDV]
+    if mem[K_INIT] == 0.0:
+        mem[K_INIT] = 1.0 + obs[i, O_V]  # 1 + the set speed the hold keeps
+        mem[K_NEXT] = t + row[R_PHASE]
+    _deliver(mem, t)
+    if t >= mem[K_NEXT] - eps:
+        mem[K_PEND] = 1.0
+        mem[K_DUE] = t + row[R_LATENCY]
+        mem[K_PGAP] = gap
+        mem[K_PDV] = dv
+        mem[K_NEXT] = mem[K_NEXT] + row[R_PERIOD]
+        if mem[K_NEXT] <= t + eps:  # a period below T_s
+            mem[K_NEXT] = t + row[R_PERIOD]
+        _deliver(mem, t)
+    seen = mem[K_VALID] != 0.0 and mem[K_HGAP] <= row[R_RANGE]
+    hdv = mem[K_HDV]
     ttc = np.inf
     if seen and hdv > 0.0:
-        ttc = max(obs[i, m + K_HGAP], 0.0) / hdv
+        ttc = max(mem[K_HGAP], 0.0) / hdv
     # --- release: the gap opens behind a moving target ---
     if seen and hdv < 0.0 and obs[i - 1, O_V] > 0.5:
-        obs[i, m + K_STAGE] = 0.0
-        obs[i, m + K_ALERT] = 0.0
+        mem[K_STAGE] = 0.0
+        mem[K_ALERT] = 0.0
         return 0.0
     enabled = row[R_ENABLED] != 0.0
     resp = row[R_RESP]
     # --- FCW and the warning ---
     fcw_now = enabled and ttc <= row[R_FCW]
     warned = theta_i >= 0.5 and resp >= 1.0
-    if (fcw_now or warned) and obs[i, m + K_FCW] == 0.0:
-        obs[i, m + K_FCW] = 1.0
-        obs[i, m + K_TFCW] = t
+    if (fcw_now or warned) and mem[K_FCW] == 0.0:
+        mem[K_FCW] = 1.0
+        mem[K_TFCW] = t
     # --- the driver's alert: FCW, warning (robot and human), brake lights, looming (human) ---
     drv = row[R_DRIVER]
     lights = obs[i - 1, O_U] < -BRAKE_LIGHT_MPS2
@@ -289,11 +289,11 @@ def aeb_law(i, obs, W, theta_i, row):
         alert = fcw_now or warned
     else:
         alert = False
-    if alert and obs[i, m + K_ALERT] == 0.0:
-        obs[i, m + K_ALERT] = 1.0
-        obs[i, m + K_TALERT] = t
+    if alert and mem[K_ALERT] == 0.0:
+        mem[K_ALERT] = 1.0
+        mem[K_TALERT] = t
     # --- automatic stages (latched while the conflict lasts) ---
-    stage = obs[i, m + K_STAGE]
+    stage = mem[K_STAGE]
     if enabled:
         if ttc <= row[R_FTTC]:
             stage = 2.0
@@ -301,19 +301,19 @@ def aeb_law(i, obs, W, theta_i, row):
             stage = 1.0
     if theta_i >= 0.5 and resp >= 2.0 and stage < 1.0:
         stage = 1.0
-    obs[i, m + K_STAGE] = stage
+    mem[K_STAGE] = stage
     u = 0.0
     if stage >= 2.0:
         u = FULL_BRAKE_MPS2
     elif stage >= 1.0:
         u = -row[R_PDEC]
-    if obs[i, m + K_ALERT] != 0.0 and t >= obs[i, m + K_TALERT] + row[R_RT] - eps:
+    if mem[K_ALERT] != 0.0 and t >= mem[K_TALERT] + row[R_RT] - eps:
         u = min(u, -row[R_DDEC])
-    if u < 0.0 and obs[i, m + K_BRAKED] == 0.0:
-        obs[i, m + K_BRAKED] = 1.0
-        obs[i, m + K_TBRAKE] = t
-    if obs[i, m + K_BRAKED] == 0.0 and u == 0.0:  # the robot holds the test speed
-        u = max(row[R_HOLD] * (obs[i, m + K_INIT] - 1.0 - obs[i, O_V]), 0.0)
+    if u < 0.0 and mem[K_BRAKED] == 0.0:
+        mem[K_BRAKED] = 1.0
+        mem[K_TBRAKE] = t
+    if mem[K_BRAKED] == 0.0 and u == 0.0:  # the robot holds the test speed
+        u = max(row[R_HOLD] * (mem[K_INIT] - 1.0 - obs[i, O_V]), 0.0)
     return u
 
 
