@@ -249,26 +249,30 @@ def _call_law(typingctx, addr, i, obs, w, theta_i, row):
 _law_c_cache: dict[int, tuple[object, object]] = {}
 
 
-def _law_address(law) -> int:
-    """Address of ``law``'s C callback, compiled (or, for the package's laws, loaded from
-    numba's cache) once per process; the law is kept alive beside it."""
+def _law_callback(law):
+    """``law``'s C callback (:func:`law_cfunc`), compiled (or, for the package's laws,
+    loaded from numba's cache) once per process; the law is kept alive beside it."""
     c = _law_c_cache.get(id(law))
     if c is None:
         c = (law, law_cfunc(law, cache=any(law is b for b in BUILTIN_LAWS)))
         _law_c_cache[id(law)] = c
-    return c[1].address
+    return c[1]
+
+
+def _law_address(law) -> int:
+    """Address of ``law``'s C callback (:func:`_law_callback`)."""
+    return _law_callback(law).address
 
 
 def call_law(law, i: int, obs: np.ndarray, W: np.ndarray, theta_i: float, row: np.ndarray) -> float:
     """``law(i, obs, W, theta_i, row)`` [m/s^2] called from Python through the law's C
-    callback (:func:`_law_address`: the one the engine runs), not through its dispatcher.
+    callback (:func:`_law_callback`: the one the engine runs), not through its dispatcher.
 
     The dispatcher would compile the law a second time, on its own: for ``aeb`` about
     0.6 CPU-s of a cold first run.  ``obs`` (N, N_OBS) and ``W`` (N, N) are C-contiguous
     float64 arrays; ``obs`` is written as the engine's kernel would (the law's memory).
     """
-    _law_address(law)  # compiled or loaded once per process
-    fn = _law_c_cache[id(law)][1].ctypes
+    fn = _law_callback(law).ctypes
     if not (obs.flags.c_contiguous and obs.dtype == np.float64 and obs.ndim == 2):
         raise ValueError("obs must be a C-contiguous float64 array (N, N_OBS)")
     w = np.ascontiguousarray(W, dtype=np.float64)
