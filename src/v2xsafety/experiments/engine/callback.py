@@ -2,9 +2,9 @@
 block step behind a C function pointer.
 
 * :func:`_row` and :func:`_plane` are ``a[i]`` of a C array, :func:`_view` the whole
-  array, as a view that carries no reference count (numba's views increment and
-  decrement their parent's count atomically, several times the engine's own work per
-  lane).
+  array, :func:`_c_array` a callback's pointer argument as an array, each a view that
+  carries no reference count (numba's views increment and decrement their parent's
+  count atomically, several times the engine's own work per lane).
 * :func:`block_step_cfunc` compiles a block step (the signature of
   :func:`v2xsafety.vehicle.block.step_prepared`: the block's arrays, its work array
   prepared once per run by :func:`~v2xsafety.vehicle.block.prepare_lanes`, and the
@@ -14,9 +14,9 @@ block step behind a C function pointer.
 * :func:`law_cfunc` does the same for a control law (:func:`_call_law`), so one cached
   engine kernel serves every law and a user's plugin law compiles only its callback.
 * :func:`contacts_cfunc` does it for the impacts of a block's lanes
-  (:func:`.lanes.contacts`, :func:`_call_contacts`), compiled (or loaded from the cache)
-  only when a run's bumpers first meet in the process: a batch without contact never
-  compiles it (:func:`.batch._run_blocks` redoes the block that needed it).
+  (:func:`.lanes.contacts`, inlined into it; :func:`_call_contacts`), compiled (or
+  loaded from the cache) only when a run's bumpers first meet in the process: a batch
+  without contact never compiles it (:func:`.batch._run_blocks` redoes the block that needed it).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import inspect
 
 import numpy as np
 from llvmlite import ir
-from numba import carray, cfunc, types
+from numba import cfunc, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 from numba.np.arrayobj import populate_array
@@ -70,6 +70,49 @@ def _sub_view(ndim):
         return sig, codegen
 
     return sub
+
+
+@intrinsic
+def _c_array(typingctx, ptr, shape, dtype):
+    """``carray(ptr, shape, dtype)`` of a C callback's argument, built in place: the C array
+    of ``shape`` (an int or a tuple of ints) and ``dtype`` (``float64``, ``int64``,
+    ``bool_``) at ``ptr``, with no meminfo and no parent (as :func:`_sub_view`).  numba's
+    ``carray`` compiles one implementation per dtype and ndim on a cold start (five in a
+    Case 2 run); this is only a struct."""
+    if not (isinstance(ptr, types.RawPointer) and isinstance(dtype, types.NumberClass)):
+        return None
+    if isinstance(shape, types.Integer):
+        ndim = 1
+    elif isinstance(shape, types.BaseTuple) and all(
+        isinstance(t, types.Integer) for t in shape.types
+    ):
+        ndim = len(shape.types)
+    else:
+        return None
+    sig = types.Array(dtype.instance_type, ndim, "C")(ptr, shape, dtype)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.return_type
+        if ndim == 1 and isinstance(signature.args[1], types.Integer):
+            dims = [context.cast(builder, args[1], signature.args[1], types.intp)]
+        else:
+            vals = cgutils.unpack_tuple(builder, args[1], ndim)
+            tys = signature.args[1].types
+            dims = [context.cast(builder, vals[d], tys[d], types.intp) for d in range(ndim)]
+        itemsize = context.get_abi_sizeof(context.get_data_type(aryty.dtype))
+        strides, acc = [], context.get_constant(types.intp, itemsize)
+        for d in reversed(dims):  # C order: the last dimension's stride is the item's size
+            strides.append(acc)
+            acc = builder.mul(acc, d)
+        strides.reverse()
+        out = context.make_array(aryty)(context, builder)
+        data = builder.bitcast(args[0], context.get_data_type(aryty.dtype).as_pointer())
+        populate_array(out, data=data, shape=dims, strides=strides,
+                       itemsize=context.get_constant(types.intp, itemsize),
+                       meminfo=None)  # fmt: skip
+        return out._getvalue()
+
+    return sig, codegen
 
 
 #: ``a[i]`` of a 2-D C array as a view without a reference count (numba's views
@@ -120,7 +163,7 @@ def block_step_cfunc(step, cache=True):
     bytecode, not by the globals it calls, so two callbacks of one name over two steps
     of one file would share one entry, and the one saved first would be loaded for both.
     """
-    ns = {"__name__": step.py_func.__module__, "step": step, "carray": carray,
+    ns = {"__name__": step.py_func.__module__, "step": step, "carray": _c_array,
           "float64": np.float64, "int64": np.int64, "bool_": np.bool_, "NSL": vk.NS * BS,
           "NPLL": NPL * BS, "NWL": NW * BS, "BS": BS}  # fmt: skip
     name = f"_step_c_{step.py_func.__name__}"
@@ -207,7 +250,7 @@ def law_cfunc(law, cache=False):
     law's own source file, so numba keys its cache entry on that file; a user's law is
     compiled once per process.
     """
-    ns = {"__name__": law.py_func.__module__, "law": law, "carray": carray,
+    ns = {"__name__": law.py_func.__module__, "law": law, "carray": _c_array,
           "float64": np.float64}  # fmt: skip
     where = inspect.getfile(law.py_func) if cache else "<v2xsafety law callback>"
     # named after the law: two laws of one file get two cache entries (see block_step_cfunc)
@@ -310,7 +353,11 @@ def _view(typingctx, arr):
 # meet, so the kernel gets its address, 0 until a run of the process needed it: the
 # kernel then stops at the block that did (loop.advance returns -1), and
 # batch._run_blocks compiles or loads the callback and runs that block again from its
-# start (a block is set up from the batch's inputs alone: the same bits).
+# start (a block is set up from the batch's inputs alone: the same bits).  contacts is
+# inlined at numba's IR level into the callback (no dispatcher of its own, compiled and
+# cached once beside it), and the callbacks build their arrays with _c_array, not carray:
+# a cold run of Case 2 under aeb (whose SV2I run collides) 0.2-1.0 CPU-s less,
+# run:all-laws 1.1-1.3 less (bench_compile.py, alternated with 3132fde).
 _CONTACTS_C_SIG = types.void(
     types.voidptr, types.voidptr, types.intp, types.voidptr, types.voidptr, types.intp,
     types.float64, types.float64, types.float64, types.voidptr, types.voidptr, types.voidptr,
@@ -331,7 +378,7 @@ def contacts_cfunc(cache=True):
     NS * BS), ``live`` (BS,), ``acc`` (NACC, N, BS), ``n_imp`` and ``dv_imp`` (BS, N)),
     compiled as if written in ``contacts``'s own source file (its cache entry is keyed
     on that file)."""
-    ns = {"__name__": contacts.py_func.__module__, "contacts": contacts, "carray": carray,
+    ns = {"__name__": contacts.py_func.__module__, "contacts": contacts, "carray": _c_array,
           "float64": np.float64, "bool_": np.bool_, "NSL": vk.NS * BS, "BS": BS,
           "NACC": NACC}  # fmt: skip
     exec(compile(_CONTACTS_C_SRC, inspect.getfile(contacts.py_func), "exec"), ns)

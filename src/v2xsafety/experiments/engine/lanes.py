@@ -244,12 +244,13 @@ def accumulate_metrics(st, live, n, gap_len, dt, tt, acc):
 
 
 # ----------------------------------------------------------------------------- rarely
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contacts(st, live, n, gap_len, mass, contact, e, count_speed, tt, acc, n_imp, dv_imp):
     """The live lanes whose bumpers meet, lane by lane (called only when some do): each
     vehicle's first contact at ``tt`` [s] (before the impact is resolved: its time and
     closing speed), then, with ``contact``, the impacts resolved in place (eq. (C.2),
-    :func:`v2xsafety.vehicle.contact.resolve_contacts_lane`)."""
+    :func:`v2xsafety.vehicle.contact.resolve_contacts_lane`).  Inlined at numba's IR level
+    into its C callback (:func:`.callback.contacts_cfunc`), its one caller."""
     for j in range(BS):
         if not live[j]:
             continue
