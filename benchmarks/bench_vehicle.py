@@ -15,6 +15,9 @@ vectorize"); ``V2XSAFETY_SIMD=256`` gives LLVM's default width (v2xsafety/_simd.
 actuators (``brakes.tau_p_s = 0.001``, ``brakes.max_torque_rate_nmps = 1e7``), with and
 without ABS, against the default stop, and their ratio (docs/model.md, (1.11b): the fast
 brake lag is updated exactly and forces no internal steps; the issue's target: at most 3).
+With ``--bosch`` the ABS-on stops use the Bosch cycle, whose phase 2 stops the build-up on
+the wheel's deceleration and so needs internal steps of its own with a fast actuator
+(``vehicle.braking.internal_step``).
 
 ``--bosch`` runs the same stops with the Bosch ABS cycle (``abs.cycle = "bosch"``, eq. 1.10b)
 instead of the default slip cycle (1.10).
@@ -23,7 +26,7 @@ Usage::
 
     python benchmarks/bench_vehicle.py [--runs 10000] [--repeat 3] [--threads N] [--bosch]
     python benchmarks/bench_vehicle.py --vectorization
-    python benchmarks/bench_vehicle.py --fast-actuators [--runs 2000] [--repeat 3]
+    python benchmarks/bench_vehicle.py --fast-actuators [--runs 2000] [--repeat 3] [--bosch]
 """
 
 from __future__ import annotations
@@ -120,15 +123,17 @@ def vectorization() -> None:
         print(f"{name:30s} {zmm:7d} {ymm:7d} {scalar:7d} {divp:7d}")
 
 
-def fast_actuators(runs: int, repeat: int, dt: float) -> None:
-    """CPU-s per simulated second of fast-actuator stops against default stops."""
+def fast_actuators(runs: int, repeat: int, dt: float, bosch: bool = False) -> None:
+    """CPU-s per simulated second of fast-actuator stops against default stops (with
+    ``bosch``, the ABS-on stops under the Bosch cycle, eq. 1.10b)."""
     from v2xsafety.vehicle import AbsParams, BrakeParams
 
     fast = BrakeParams(tau_p_s=0.001, max_torque_rate_nmps=1e7)
+    on = {"abs": AbsParams(cycle="bosch")} if bosch else {}
     cases = {
-        "default": {},
+        "default": dict(on),
         "default, ABS off": {"abs": AbsParams(enabled=False)},
-        "fast actuators": {"brakes": fast},
+        "fast actuators": {"brakes": fast, **on},
         "fast actuators, ABS off": {"brakes": fast, "abs": AbsParams(enabled=False)},
     }
     v0 = np.full(runs, 100.0 / 3.6)
@@ -150,8 +155,10 @@ def fast_actuators(runs: int, repeat: int, dt: float) -> None:
         base = ref["default, ABS off" if "ABS off" in name else "default"]
         h = vp[0, k.P_H_MAX]
         print(f"{name:34s} {h * 1e3:7.3f}ms {best[name]:20.3e} {best[name] / base:6.2f}")
+    cycle = "Bosch cycle (1.10b)" if bosch else "slip cycle (1.10)"
     print(f"({runs} stops per batch, {numba.get_num_threads()} threads, best of {repeat}; "
-          "ratio against the default stop with the same ABS setting)")  # fmt: skip
+          f"ABS on: the {cycle}; ratio against the default stop with the same ABS "
+          "setting)")  # fmt: skip
 
 
 def main() -> None:
@@ -169,7 +176,7 @@ def main() -> None:
         return
     numba.set_num_threads(args.threads)
     if args.fast_actuators:
-        fast_actuators(args.runs, args.repeat, args.dt)
+        fast_actuators(args.runs, args.repeat, args.dt, args.bosch)
         return
 
     if args.bosch:
