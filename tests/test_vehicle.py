@@ -458,6 +458,13 @@ def test_simulate_braking_rejects_bad_input():
         simulate_braking(None, [50.0], dt=0.06)
     with pytest.raises(InputError, match="abs.reapply_slip_factor"):
         scen("abs.reapply_slip_factor=1.5")
+    # a vehicle index means something only with a scenario's platoon (it was ignored)
+    for source in (None, scen().vehicle_sections(0)):
+        for bad in (5, 1, True, 0.0):
+            with pytest.raises(InputError, match=r"^vehicle = .* allowed 0 \("):
+                simulate_braking(source, [50.0], vehicle=bad)
+    with pytest.raises(InputError, match=r"vehicle 5 is out of range: allowed 0 to 1"):
+        simulate_braking(scen(), [50.0], vehicle=5)
 
 
 # ---------------------------------------------------------------------------------- CLI

@@ -580,6 +580,14 @@ DEFAULT_TRACE_EVERY = 10
 
 def _braking_source(source: Any, vehicle: int) -> tuple[VehicleSections, float, int]:
     """The vehicle's own sections and the default dt [s] and thinning of ``source``."""
+    if (source is None or isinstance(source, VehicleSections)) and not (
+        isinstance(vehicle, (int, np.integer)) and not isinstance(vehicle, bool) and vehicle == 0
+    ):
+        given = "the default vehicle" if source is None else "VehicleSections"
+        raise InputError(
+            f"vehicle = {vehicle!r} is out of range: allowed 0 ({given} hold one vehicle; "
+            "give a Scenario to choose one of its platoon)"
+        )
     if source is None:
         return VehicleSections(VehicleParams(), TyreParams(), BrakeParams(), AbsParams()), (
             DEFAULT_DT_S
