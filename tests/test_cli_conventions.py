@@ -216,3 +216,17 @@ def test_latency_text_is_readable_not_python_dicts(capsys):
 def test_outputs_doc_names_only_options_that_exist():
     text = (Path(__file__).resolve().parents[1] / "docs" / "outputs.md").read_text()
     assert "--parts" not in text
+
+
+def test_run_text_line_prints_no_negative_zero_gap():
+    """A contact leaves a min gap of a few mm below 0: printed 0.00 m, not -0.00 m."""
+    from v2xsafety.cli.run import _row_line
+
+    row = dict(run=0, vehicle=1, scheme="NC", warning_delay_s=0.7, collision=True,
+               collision_time_s=1.96, crossing_time_s=float("nan"), min_gap_m=-0.004,
+               max_slip_front=0.25, max_slip_rear=0.24, lateral_reserve_front=0.44,
+               lateral_reserve_rear=0.46, max_decel_mps2=10.1,
+               max_requested_decel_mps2=23.3)  # fmt: skip
+    assert "min gap 0.00 m" in _row_line(row, weighted=False)
+    row["min_gap_m"] = -0.006  # a real overlap of 6 mm keeps its sign
+    assert "min gap -0.01 m" in _row_line(row, weighted=False)

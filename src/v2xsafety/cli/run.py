@@ -312,7 +312,7 @@ def _row_line(row: dict, weighted: bool) -> str:
     return (
         f"run {row['run']} vehicle {row['vehicle']} [{row['scheme']}]: "
         f"delay {row['warning_delay_s']:.3f} s, {coll}, "
-        f"min gap {row['min_gap_m']:.2f} m, slip front/rear "
+        f"min gap {round(row['min_gap_m'], 2) + 0.0:.2f} m, slip front/rear "  # no "-0.00"
         f"{100 * row['max_slip_front']:.1f}/{100 * row['max_slip_rear']:.1f} %, "
         f"lateral grip left {100 * row['lateral_reserve_front']:.0f}/"
         f"{100 * row['lateral_reserve_rear']:.0f} %, "
