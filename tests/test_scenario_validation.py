@@ -65,7 +65,7 @@ def test_unknown_section_suggests():
         ("tyre.friction_scale=0", "tyre.friction_scale"),
         ("tyre.surface=gravel", "tyre.surface = 'gravel' is not allowed: choose one of dry"),
         ("sim.dt_s=0", "sim.dt_s = 0.0 is out of range"),
-        ("sim.dt_s=0.09", "sim.dt_s = 0.09 is out of range: allowed (0, 0.05] s"),
+        ("sim.dt_s=0.09", "sim.dt_s = 0.09 is out of range: allowed [1e-05, 0.05] s"),
         ("comm.arrival_rate_hz=100", "comm.arrival_rate_hz = 100.0 makes the queue unstable"),
         ("comm.arrival_rate_hz=150", "service_rate_hz"),
         ("comm.tau_ul_s=-0.001", "comm.tau_ul_s = -0.001 is out of range: allowed [0, 1] s"),

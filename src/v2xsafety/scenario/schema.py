@@ -399,8 +399,9 @@ class Scenario:
             self.brakes.values_of("tau_p_s") + self.vehicle.values_of("powertrain_tau_s")
         )
         if self.sim.dt_s > fastest:
+            lo = next(f for f in fields(self.sim) if f.name == "dt_s").metadata["ge"]
             raise InputError(
-                f"sim.dt_s = {self.sim.dt_s!r} is out of range: allowed (0, {fastest!r}] s "
+                f"sim.dt_s = {self.sim.dt_s!r} is out of range: allowed [{lo!r}, {fastest!r}] s "
                 "(no larger than the fastest actuator time constant, brakes.tau_p_s or "
                 "vehicle.powertrain_tau_s)"
             )
