@@ -140,3 +140,31 @@ def test_the_cli_prints_the_notice_before_the_work(tmp_path, monkeypatch):
     assert main(["scenario", "scenarios/case2.toml"]) == 0
     assert err.getvalue() == "compiling kernels once, about 5 s (cached for later runs)\n"
     assert 'name = "case2"' in out.getvalue()
+
+
+def test_brake_notice_follows_the_drivers_the_vehicle_needs(tmp_path, monkeypatch):
+    """``brake`` gives its notice once the vehicle is read: a Bosch (or load-dependent,
+    PAC2002) vehicle runs the full drivers, so a cache holding only the lite ones is cold
+    for it, and the other way round; with --trace the trace driver counts too."""
+    from v2xsafety.cli.brake import _notice
+    from v2xsafety.progress import LATE_NOTICE, cold_kernels
+    from v2xsafety.scenario import load_scenario
+
+    assert "brake" in LATE_NOTICE  # the CLI leaves the up-front notice to the command
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    plain = load_scenario(None, []).vehicle_sections(0)
+    bosch = load_scenario(None, ["abs.cycle=bosch"]).vehicle_sections(0)
+    _fake_index(tmp_path, "vehicle/kernels.py", "brake_batch_serial_lite", newer=True)
+
+    def shown(secs, trace=False):
+        err = _Tty()
+        monkeypatch.setattr(sys, "stderr", err)
+        _notice(secs, trace)
+        return err.getvalue()
+
+    assert shown(plain) == ""  # its lite driver is cached
+    assert shown(plain, trace=True).startswith("compiling kernels once, about 11 s")
+    assert shown(bosch) == "compiling kernels once, about 15 s (cached for later runs)\n"
+    _fake_index(tmp_path, "vehicle/kernels.py", "brake_batch_serial", newer=True)
+    assert shown(bosch) == ""
+    assert cold_kernels("brake") is None  # the command's default entry: the lite driver

@@ -19,7 +19,9 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
-__all__ = ["progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_notice"]
+__all__ = [
+    "progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_notice", "LATE_NOTICE",
+]  # fmt: skip
 
 #: Per command: the kernels (source file under the package, function) whose cache
 #: entries it loads, and the CPU seconds a first call spends compiling them when the
@@ -28,7 +30,9 @@ __all__ = ["progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_n
 #: other simulating commands compile the run's kernels, counted as the run's; run 41 s
 #: once the prange index is int64, benchmarks/bench_compile.py, 2026-12-18; with the
 #: block kernels of issue 20, bench_compile.py 2026-12-18: brake 15.2, run 25.5 CPU-s;
-#: with the lite step of the same issue, 2026-12-18: brake 11.1, run 18.7-20.5 CPU-s).
+#: with the lite step of the same issue, 2026-12-18: brake 11.1, run 18.7-20.5 CPU-s;
+#: brake of a Bosch, load-dependent or PAC2002 vehicle, whose full drivers compile: 14.6
+#: CPU-s, 2026-12-18, against 11.5 for the default vehicle in the same round).
 _ENGINE = (("experiments/engine/loop.py", "kernel"),)
 COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "latency": ((("comm/delivery.py", "_fallback"),), 3.0),
@@ -41,6 +45,10 @@ COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "tune": (_ENGINE, 20.0),
     "ncap": (_ENGINE, 20.0),
 }
+#: Commands whose kernels are known only once their input is read (``brake``: the lite or
+#: the full drivers, by the vehicle's rows): the CLI does not give their notice up front;
+#: they call :func:`compile_notice` with the kernels themselves.
+LATE_NOTICE = frozenset({"brake"})
 
 
 def _cache_dir(source: str) -> str:
@@ -54,17 +62,22 @@ def _cache_dir(source: str) -> str:
     return os.path.join(os.path.abspath(user), sub)
 
 
-def cold_kernels(command: str) -> float | None:
+def cold_kernels(
+    command: str, kernels: tuple[tuple[str, str], ...] | None = None, seconds: float | None = None
+) -> float | None:
     """The compile time [CPU s] ``command`` is about to spend, or None when cached.
 
     Cheap (a few ``stat`` calls): a kernel counts as cached when numba's index file of it
     (``<module>.<function>-<line>.py<XY>.nbi``) exists and is not older than its source
-    (numba recompiles a kernel whose source changed).
+    (numba recompiles a kernel whose source changed).  ``kernels`` ((source file under
+    the package, function), ...) and ``seconds`` replace the command's entry of
+    :data:`COMPILE_KERNELS`.
     """
     entry = COMPILE_KERNELS.get(command)
-    if entry is None:
+    if entry is None and kernels is None:
         return None
-    kernels, seconds = entry
+    kernels = entry[0] if kernels is None else kernels
+    seconds = entry[1] if seconds is None else seconds
     root = os.path.dirname(os.path.abspath(__file__))
     tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
     for rel, func in kernels:
@@ -80,15 +93,21 @@ def cold_kernels(command: str) -> float | None:
     return None
 
 
-def compile_notice(command: str, stream=None) -> bool:
-    """On a terminal, one line when ``command`` will compile kernels first; True if shown."""
+def compile_notice(
+    command: str,
+    stream=None,
+    kernels: tuple[tuple[str, str], ...] | None = None,
+    seconds: float | None = None,
+) -> bool:
+    """On a terminal, one line when ``command`` will compile kernels first; True if shown
+    (``kernels``, ``seconds``: as for :func:`cold_kernels`)."""
     stream = sys.stderr if stream is None else stream
     try:
         if not stream.isatty():
             return False
     except (AttributeError, ValueError):
         return False
-    seconds = cold_kernels(command)
+    seconds = cold_kernels(command, kernels, seconds)
     if seconds is None:
         return False
     print(

@@ -104,9 +104,10 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         from v2xsafety.outdir import invocation
-        from v2xsafety.progress import compile_notice
+        from v2xsafety.progress import LATE_NOTICE, compile_notice
 
-        compile_notice(args.command)  # a cold numba cache: one line on a terminal
+        if args.command not in LATE_NOTICE:  # those give it once their input is read
+            compile_notice(args.command)  # a cold numba cache: one line on a terminal
         # the manifests record command and argv; an output left open is aborted at the end
         with invocation(args.command, sys.argv[1:] if argv is None else argv):
             return int(args.handler(args) or 0)

@@ -114,9 +114,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--dt: {msg}") from None
         raise
     try:
-        sc.vehicle_sections(args.vehicle)  # an InputError when K is not a vehicle
+        secs = sc.vehicle_sections(args.vehicle)  # an InputError when K is not a vehicle
     except InputError as exc:
         raise InputError(f"--vehicle: {exc}") from None
+    _notice(secs, args.trace is not None)
     res = simulate_braking(
         sc,
         [args.speed_kph],
@@ -132,3 +133,19 @@ def run(args: argparse.Namespace) -> int:
         write_scenario(sc, f"{path}.scenario.toml")
     emit(args, out)
     return 0
+
+
+def _notice(secs, trace: bool) -> None:
+    """The cold-cache notice (``progress.compile_notice``) for the drivers this stop runs:
+    the lite ones, or the full ones for a vehicle with the Bosch cycle, a load-dependent
+    tyre or PAC2002 (``vehicle.block.needs_full_step``), each with its own compile time."""
+    from v2xsafety.progress import compile_notice
+    from v2xsafety.vehicle import kernels as k
+    from v2xsafety.vehicle.braking import pack_vehicle_params
+
+    full = k.needs_full_step(pack_vehicle_params(secs)[None, :])
+    suffix = "" if full else "_lite"
+    kernels = (("vehicle/kernels.py", f"brake_batch_serial{suffix}"),)
+    if trace:
+        kernels += (("vehicle/kernels.py", f"brake_trace{suffix}"),)
+    compile_notice("brake", kernels=kernels, seconds=15.0 if full else 11.0)
