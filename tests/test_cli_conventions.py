@@ -181,6 +181,44 @@ def test_ctrl_c_says_what_was_kept_and_how_to_resume(monkeypatch, capsys):
     assert "no output was written" in err and "rerun" in err
 
 
+def test_an_interrupt_swallowed_in_a_c_callback_is_reported(monkeypatch, capsys):
+    """Ctrl-C while LLVM calls back into Python (numba's object cache, as a kernel is
+    generated): the KeyboardInterrupt is swallowed in the callback and numba then fails
+    with a RuntimeError of its own.  The command reports the interrupt, one line, exit
+    130: no traceback and no "Exception ignored" report.  Any other error is raised."""
+    import ctypes
+    import os
+    import signal
+
+    import v2xsafety.cli.sweep as sweep_cli
+    from v2xsafety.cli import main
+
+    @ctypes.CFUNCTYPE(None)
+    def callback():  # as llvmlite's: an exception raised in it is only reported
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):  # the handler runs between two bytecodes, here
+            pass
+
+    def compile_like_numba(args):
+        callback()
+        raise RuntimeError("no compiled object yet for <Library 'kernel'>")
+
+    monkeypatch.setattr(sweep_cli, "run", compile_like_numba)
+    argv = ["sweep", "scenarios/case2.toml", "--param", "danger.lead_decel_mps2=3,5"]
+    assert main([*argv, "--out", "somewhere"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: interrupted") and "somewhere/parts" in err
+    assert len(err.splitlines()) == 1, err  # nor the swallowed interrupt's report
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+    def failing(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(sweep_cli, "run", failing)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(argv)
+
+
 def test_run_help_names_the_scenarios_law_not_always_consensus(capsys):
     from v2xsafety.cli import main
 

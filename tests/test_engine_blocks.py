@@ -275,6 +275,46 @@ def test_an_interrupt_outside_a_kernel_call_stops_the_helper_threads():
     assert len(seen) == n_done < 400  # and it took no chunk after the interrupt
 
 
+def test_the_kernel_compiles_in_the_callers_thread_and_no_helper_compiles_after_an_interrupt(
+    monkeypatch,
+):
+    """With two threads the kernel is first called on an empty range in the caller's
+    thread (its cold compile happens there, where an interrupt stops it), and a helper
+    that meets bumpers after the caller was interrupted compiles no impacts' callback
+    (before, it did, and the interrupt waited for that compile)."""
+    import threading
+    import time
+
+    from v2xsafety.experiments.engine import batch
+
+    main = threading.get_ident()
+    calls = []
+
+    def kernel(lo, hi, addr):
+        calls.append((threading.get_ident(), lo, hi))
+        if lo == hi:
+            return hi
+        time.sleep(0.1)
+        return lo  # bumpers met in its first block, no callback yet (addr 0)
+
+    compiled = []
+    monkeypatch.setattr(batch, "_contacts_address", lambda: compiled.append(1) or 7)
+
+    class Chunks:
+        """Single blocks; the caller's thread is interrupted as it takes its first."""
+
+        def __iter__(self):
+            for b in range(40):
+                if threading.get_ident() == main:
+                    raise KeyboardInterrupt
+                yield (b, b + 1)
+
+    with pytest.raises(KeyboardInterrupt):
+        batch._run_blocks(kernel, 40, (np.int64(0),), n_threads=2, chunks=Chunks())
+    assert calls[0] == (main, 0, 0)  # the compile's call: the caller's, before any other
+    assert compiled == []  # nothing compiled once the caller was interrupted
+
+
 @pytest.mark.parametrize("name", ["consensus-nc", "aeb", "plugin"])
 def test_a_run_does_not_depend_on_the_order_of_the_batch(name, monkeypatch):
     """The kernel's inputs permuted (runs in another order and other blocks): each run's

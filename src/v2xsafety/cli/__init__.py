@@ -91,8 +91,50 @@ def interrupted_message(args: argparse.Namespace | None) -> str:
     )
 
 
+@contextlib.contextmanager
+def _sigint_watch():
+    """Record an interrupt (SIGINT) while the command runs: yields a list that holds True
+    once one came.  An interrupt that lands in one of LLVM's callbacks into Python
+    (numba's object cache, while a kernel is generated) is swallowed there and numba then
+    fails with a RuntimeError of its own; :func:`main` reports that as the interrupt it
+    was, and the swallowed interrupt's "Exception ignored" report is not printed.  Python's
+    own handler stays in charge where another one is set (or SIGINT ignored)."""
+    import signal
+
+    seen: list[bool] = []
+    prev_hook = sys.unraisablehook
+
+    def on_sigint(signum, frame):
+        seen.append(True)
+        signal.default_int_handler(signum, frame)  # raises KeyboardInterrupt
+
+    def hook(u):
+        if not (seen and isinstance(u.exc_value, KeyboardInterrupt)):
+            prev_hook(u)
+
+    installed = False
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        with contextlib.suppress(ValueError):  # ValueError: not the main thread
+            signal.signal(signal.SIGINT, on_sigint)
+            installed = True
+    if installed:
+        sys.unraisablehook = hook
+    try:
+        yield seen
+    finally:
+        if installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            sys.unraisablehook = prev_hook
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    with _sigint_watch() as interrupted:
+        return _main(argv, interrupted)
+
+
+def _main(argv: list[str] | None, interrupted: list[bool]) -> int:
+    """:func:`main` inside the interrupt's watch (``interrupted``: :func:`_sigint_watch`)."""
     warnings.showwarning = _one_line_warning
     args = None
     try:
@@ -130,6 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(interrupted_message(args), file=sys.stderr)
         return 130
+    except Exception:
+        if interrupted:  # swallowed in a callback of LLVM's, and numba failed after it
+            print(interrupted_message(args), file=sys.stderr)
+            return 130
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -67,6 +67,10 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
     A call costs about 2 us of Python (numba's dispatch of the ~20 arguments, under the
     GIL) against about 7 ms a block of Case 2; the kernel runs without the GIL.
 
+    With more than one thread the kernel is first called on an empty range (``kernel(0,
+    0, *args)``) in the caller's thread, so that its cold compile happens there, where an
+    interrupt stops it.
+
     The last argument is the address of the impacts' C callback, 0 while no run of the
     process has needed them (:func:`.loop.kernel`): a call that returns a block ``b <
     hi`` stopped there because bumpers met, and the range is run again from ``b`` with
@@ -77,6 +81,7 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
     todo = guided_chunks(n_blocks, n_thr) if chunks is None else chunks
     lock = threading.Lock()
     shared = [args]
+    failed: list[BaseException] = []
 
     def run(lo, hi):
         while True:
@@ -85,6 +90,8 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
             if done is None or done >= hi:
                 return
             with lock:  # bumpers met in block `done`: the impacts' callback, then again
+                if failed:  # another thread failed or the caller was interrupted
+                    return  # (it may have been compiling the callback: not again here)
                 if shared[0][-1] == 0:
                     shared[0] = shared[0][:-1] + (np.int64(_contacts_address()),)
                 elif a[-1] != 0:
@@ -95,8 +102,11 @@ def _run_blocks(kernel, n_blocks, args, n_threads=None, chunks=None):
         for lo, hi in todo:
             run(lo, hi)
         return
+    # compiled (or loaded) here, in the caller's thread, on an empty range: an interrupt
+    # of a cold compile stops the call at once, where a helper waiting on numba's
+    # compiler lock would have compiled the kernel again (about 10 s) before it stopped
+    kernel(0, 0, *shared[0])
     queue = iter(todo)
-    failed: list[BaseException] = []
 
     def work():
         while not failed:
