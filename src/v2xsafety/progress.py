@@ -77,7 +77,8 @@ def cold_kernels(
     if entry is None and kernels is None:
         return None
     kernels = entry[0] if kernels is None else kernels
-    seconds = entry[1] if seconds is None else seconds
+    if seconds is None:
+        seconds = entry[1] if entry is not None else 0.0
     root = os.path.dirname(os.path.abspath(__file__))
     tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
     for rel, func in kernels:
