@@ -121,7 +121,7 @@ def test_lists_of_one_section_must_agree_in_length():
 
 def test_dt_check_uses_the_fastest_vehicle():
     with pytest.raises(
-        InputError, match=r"^sim\.dt_s = 0\.001 is out of range: allowed \(0, 0\.0005\]"
+        InputError, match=r"^sim\.dt_s = 0\.001 is out of range: allowed \[1e-05, 0\.0005\]"
     ):
         load_scenario(None, ["brakes.tau_p_s=[0.05, 0.0005]"])
 

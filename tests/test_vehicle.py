@@ -531,7 +531,7 @@ def test_cli_brake_trace_and_resolved_scenario(tmp_path):
         (("--speed-kph", "abc"), ("--speed-kph", "not a number")),
         (("--decel-request", "-2"), ("--decel-request", "[0.1, 50] m/s^2")),
         (("--decel-request", "1e-6"), ("--decel-request", "[0.1, 50] m/s^2", "road load")),
-        (("--dt", "0.07"), ("--dt", "sim.dt_s", "(0, 0.05] s")),
+        (("--dt", "0.07"), ("--dt", "sim.dt_s", "[1e-05, 0.05] s")),
         (("--surface", "mud"), ("--surface", "dry, wet, snow, ice")),
         (("--set", "abs.cutoff_speed_mps=20"), ("abs.cutoff_speed_mps", "[0, 10] m/s")),
         (("--trace", "x.txt"), ("x.txt", ".parquet or .csv")),
