@@ -183,12 +183,14 @@ def test_ctrl_c_says_what_was_kept_and_how_to_resume(monkeypatch, capsys):
 
 def test_an_interrupt_swallowed_in_a_c_callback_is_reported(monkeypatch, capsys):
     """Ctrl-C while LLVM calls back into Python (numba's object cache, as a kernel is
-    generated): the KeyboardInterrupt is swallowed in the callback and numba then fails
-    with a RuntimeError of its own.  The command reports the interrupt, one line, exit
-    130: no traceback and no "Exception ignored" report.  Any other error is raised."""
+    generated): the KeyboardInterrupt is swallowed in the callback.  If numba then fails
+    (a RuntimeError of its own), or if it goes on, the command reports the interrupt: one
+    line, exit 130, no traceback and no "Exception ignored" report.  Any other error is
+    raised.  (SIGINT is given Python's handler here: a runner may start with it ignored.)"""
     import ctypes
     import os
     import signal
+    import time
 
     import v2xsafety.cli.sweep as sweep_cli
     from v2xsafety.cli import main
@@ -199,24 +201,38 @@ def test_an_interrupt_swallowed_in_a_c_callback_is_reported(monkeypatch, capsys)
         for _ in range(1000):  # the handler runs between two bytecodes, here
             pass
 
-    def compile_like_numba(args):
+    def compile_like_numba(args):  # numba fails after the swallowed interrupt
         callback()
         raise RuntimeError("no compiled object yet for <Library 'kernel'>")
 
-    monkeypatch.setattr(sweep_cli, "run", compile_like_numba)
-    argv = ["sweep", "scenarios/case2.toml", "--param", "danger.lead_decel_mps2=3,5"]
-    assert main([*argv, "--out", "somewhere"]) == 130
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("error: interrupted") and "somewhere/parts" in err
-    assert len(err.splitlines()) == 1, err  # nor the swallowed interrupt's report
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    def compile_on(args):  # numba goes on: the interrupt is delivered again
+        callback()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 5.0:
+            pass
+        return 0
 
-    def failing(args):
-        raise RuntimeError("a bug")
+    prev = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        argv = ["sweep", "scenarios/case2.toml", "--param", "danger.lead_decel_mps2=3,5"]
+        for handler in (compile_like_numba, compile_on):
+            monkeypatch.setattr(sweep_cli, "run", handler)
+            t0 = time.monotonic()
+            assert main([*argv, "--out", "somewhere"]) == 130
+            assert time.monotonic() - t0 < 2.0  # not the 5 s of work
+            err = capsys.readouterr().err.strip()
+            assert err.startswith("error: interrupted") and "somewhere/parts" in err
+            assert len(err.splitlines()) == 1, err  # nor the swallowed interrupt's report
+            assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
-    monkeypatch.setattr(sweep_cli, "run", failing)
-    with pytest.raises(RuntimeError, match="a bug"):
-        main(argv)
+        def failing(args):
+            raise RuntimeError("a bug")
+
+        monkeypatch.setattr(sweep_cli, "run", failing)
+        with pytest.raises(RuntimeError, match="a bug"):
+            main(argv)
+    finally:
+        signal.signal(signal.SIGINT, prev)
 
 
 def test_run_help_names_the_scenarios_law_not_always_consensus(capsys):

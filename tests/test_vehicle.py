@@ -461,7 +461,7 @@ def test_simulate_braking_rejects_bad_input():
     # a vehicle index means something only with a scenario's platoon (it was ignored)
     for source in (None, scen().vehicle_sections(0)):
         for bad in (5, 1, True, 0.0):
-            with pytest.raises(InputError, match=r"^vehicle = .* allowed 0 \("):
+            with pytest.raises(InputError, match=r"^vehicle .* out of range: allowed 0 \("):
                 simulate_braking(source, [50.0], vehicle=bad)
     with pytest.raises(InputError, match=r"vehicle 5 is out of range: allowed 0 to 1"):
         simulate_braking(scen(), [50.0], vehicle=5)

@@ -9,11 +9,13 @@ progress bar when stderr is a terminal.
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import contextlib
 import importlib
 import os
 import sys
+import threading
 import warnings
 
 from v2xsafety import __version__
@@ -91,25 +93,58 @@ def interrupted_message(args: argparse.Namespace | None) -> str:
     )
 
 
+class _Interrupts:
+    """What :func:`main` knows of Ctrl-C (SIGINT) while a command runs
+    (:func:`_sigint_watch`): true once one came; ``reported`` once its line is printed."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self.reported = False
+        self._lock = threading.Lock()
+        self._open = True
+
+    def __bool__(self) -> bool:
+        return self.seen
+
+    def redeliver(self) -> None:
+        """Deliver a swallowed interrupt again, 10 ms on (once the C callback it landed in
+        has returned); none once the command has ended (:meth:`close`)."""
+
+        def fire():
+            with self._lock:
+                if self._open:
+                    _thread.interrupt_main()  # runs the handler in the main thread
+
+        t = threading.Timer(0.01, fire)
+        t.daemon = True
+        t.start()
+
+    def close(self) -> None:
+        with self._lock:
+            self._open = False
+
+
 @contextlib.contextmanager
-def _sigint_watch():
-    """Record an interrupt (SIGINT) while the command runs: yields a list that holds True
-    once one came.  An interrupt that lands in one of LLVM's callbacks into Python
-    (numba's object cache, while a kernel is generated) is swallowed there and numba then
-    fails with a RuntimeError of its own; :func:`main` reports that as the interrupt it
-    was, and the swallowed interrupt's "Exception ignored" report is not printed.  Python's
-    own handler stays in charge where another one is set (or SIGINT ignored)."""
+def _sigint_watch(state: _Interrupts):
+    """Ctrl-C while the command runs, recorded in ``state``.  An interrupt that lands in a
+    C callback into Python (LLVM's into numba's object cache, while a kernel is
+    generated) is swallowed there ("Exception ignored on calling ctypes callback"): it is
+    delivered again once the callback has returned (:meth:`_Interrupts.redeliver`), and
+    where numba fails first (a RuntimeError of its own) :func:`_main` reports the
+    interrupt it was.  Installed only over Python's own handler, in the main thread (not
+    where SIGINT is ignored or handled otherwise); restored at the end."""
     import signal
 
-    seen: list[bool] = []
     prev_hook = sys.unraisablehook
 
     def on_sigint(signum, frame):
-        seen.append(True)
+        state.seen = True
         signal.default_int_handler(signum, frame)  # raises KeyboardInterrupt
 
     def hook(u):
-        if not (seen and isinstance(u.exc_value, KeyboardInterrupt)):
+        if state.seen and isinstance(u.exc_value, KeyboardInterrupt):
+            state.redeliver()
+        else:
             prev_hook(u)
 
     installed = False
@@ -120,8 +155,9 @@ def _sigint_watch():
     if installed:
         sys.unraisablehook = hook
     try:
-        yield seen
+        yield state
     finally:
+        state.close()
         if installed:
             signal.signal(signal.SIGINT, signal.default_int_handler)
             sys.unraisablehook = prev_hook
@@ -129,11 +165,17 @@ def _sigint_watch():
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
-    with _sigint_watch() as interrupted:
-        return _main(argv, interrupted)
+    state = _Interrupts()
+    try:
+        with _sigint_watch(state):
+            return _main(argv, state)
+    except KeyboardInterrupt:  # delivered again (_sigint_watch) as the command ended
+        if not state.reported:
+            print(interrupted_message(None), file=sys.stderr)
+        return 130
 
 
-def _main(argv: list[str] | None, interrupted: list[bool]) -> int:
+def _main(argv: list[str] | None, interrupted: _Interrupts) -> int:
     """:func:`main` inside the interrupt's watch (``interrupted``: :func:`_sigint_watch`)."""
     warnings.showwarning = _one_line_warning
     args = None
@@ -171,10 +213,12 @@ def _main(argv: list[str] | None, interrupted: list[bool]) -> int:
         return 2
     except KeyboardInterrupt:
         print(interrupted_message(args), file=sys.stderr)
+        interrupted.reported = True
         return 130
     except Exception:
         if interrupted:  # swallowed in a callback of LLVM's, and numba failed after it
             print(interrupted_message(args), file=sys.stderr)
+            interrupted.reported = True
             return 130
         raise
 

@@ -583,10 +583,10 @@ def _braking_source(source: Any, vehicle: int) -> tuple[VehicleSections, float, 
     if (source is None or isinstance(source, VehicleSections)) and not (
         isinstance(vehicle, (int, np.integer)) and not isinstance(vehicle, bool) and vehicle == 0
     ):
-        given = "the default vehicle" if source is None else "VehicleSections"
+        given = "the default vehicle" if source is None else "one VehicleSections"
         raise InputError(
-            f"vehicle = {vehicle!r} is out of range: allowed 0 ({given} hold one vehicle; "
-            "give a Scenario to choose one of its platoon)"
+            f"vehicle {vehicle!r} is out of range: allowed 0 ({given}: give a Scenario "
+            "to choose a vehicle of its platoon)"
         )
     if source is None:
         return VehicleSections(VehicleParams(), TyreParams(), BrakeParams(), AbsParams()), (
@@ -653,7 +653,8 @@ def simulate_braking(
         :data:`DEFAULT_TRACE_EVERY`).
     vehicle : int
         Which vehicle of the scenario's platoon brakes (0 = lead): its parameters when
-        the sections hold one value per vehicle (not used with VehicleSections).
+        the sections hold one value per vehicle; only 0 with VehicleSections or the
+        default vehicle (another value is refused).
 
     Returns
     -------
