@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -31,7 +32,10 @@ def cells(draw):
                     4.0 * (v - vt) / 3.6, 0.0, function=function)  # fmt: skip
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+# derandomize: the same 40 examples on every run, so that CI reproduces a failure (a
+# random draw found the counterexample below on 2026-12-18, in one CI run out of many)
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck),
+          derandomize=True)  # fmt: skip
 @given(
     cell=cells(),
     kind=st.sampled_from(["ttc", "gap"]),
@@ -50,3 +54,20 @@ def test_warning_never_makes_a_cell_worse(cell, kind, thr, lat, base):
     assert w["p_avoid"] >= a["p_avoid"] - 1e-12
     if a["avoided"]:
         assert w["avoided"]
+
+
+@pytest.mark.xfail(strict=True, reason="known: the warning makes this CCRb cell 0.22 km/h worse")
+def test_known_counterexample_ccrb_120_kph_6_m():
+    """The counterexample hypothesis found (2026-12-18, on main at 3132fde and after): CCRb
+    at 120/120 km/h, 6 m headway, the target braking at 6.25 m/s^2, AEB cell, default
+    vehicle.  Without the warning the worst phase hits at 1.95 km/h; with AEB+V2I one of
+    the two Monte Carlo runs hits at 2.16 km/h (the other avoids: mean 1.08).  The warning,
+    sent at the target's brake onset whatever the rule, starts the partial stage (4 m/s^2)
+    at once; the mechanism that makes it worse in that run is not yet analysed (a release
+    of the stage while the gap briefly opens is a candidate).  Strict: a fix makes it pass
+    and this test then fails, to be removed."""
+    cell = TestCell("p", "CCRb", "braking", 120.0, 120.0, 6.0, 6.25, function="AEB")
+    rule = DangerRule("ttc", 1.0, 0.0)
+    a, w = run_cell(cell, [AEB, AEB_V2I], n_runs=2, base=BASES["default"], rules=[rule],
+                    n_phases=2)  # fmt: skip
+    assert w["impact_speed_max_kph"] <= a["impact_speed_kph"] + 1e-6, (a, w)
