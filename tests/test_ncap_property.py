@@ -63,9 +63,13 @@ def test_known_counterexample_ccrb_120_kph_6_m():
     vehicle.  Without the warning the worst phase hits at 1.95 km/h; with AEB+V2I one of
     the two Monte Carlo runs hits at 2.16 km/h (the other avoids: mean 1.08).  The warning,
     sent at the target's brake onset whatever the rule, starts the partial stage (4 m/s^2)
-    at once; the mechanism that makes it worse in that run is not yet analysed (a release
-    of the stage while the gap briefly opens is a candidate).  Strict: a fix makes it pass
-    and this test then fails, to be removed."""
+    at once and full braking comes at 1.6-1.7 s instead of 1.0 s.  Both impacts are bumps
+    of the AEB law's release cycle behind a target that still brakes: once the VUT is the
+    slower, the gap opens and the law releases ("release: the gap opens behind a moving
+    target", aeb.py), the VUT coasts, closes in again, and brakes again; the impact comes
+    in a later cycle, at 3.34 s without the warning and 5.11 s with it (traces of
+    cell_scenario, 2026-12-18).  Strict: a fix makes it pass and this test then fails, to
+    be removed."""
     cell = TestCell("p", "CCRb", "braking", 120.0, 120.0, 6.0, 6.25, function="AEB")
     rule = DangerRule("ttc", 1.0, 0.0)
     a, w = run_cell(cell, [AEB, AEB_V2I], n_runs=2, base=BASES["default"], rules=[rule],
