@@ -289,12 +289,14 @@ def test_the_kernel_compiles_in_the_callers_thread_and_no_helper_compiles_after_
 
     main = threading.get_ident()
     calls = []
+    interrupted = threading.Event()
 
     def kernel(lo, hi, addr):
         calls.append((threading.get_ident(), lo, hi))
         if lo == hi:
             return hi
-        time.sleep(0.1)
+        interrupted.wait(10.0)  # meets bumpers only after the caller was interrupted
+        time.sleep(0.2)
         return lo  # bumpers met in its first block, no callback yet (addr 0)
 
     compiled = []
@@ -306,6 +308,7 @@ def test_the_kernel_compiles_in_the_callers_thread_and_no_helper_compiles_after_
         def __iter__(self):
             for b in range(40):
                 if threading.get_ident() == main:
+                    interrupted.set()
                     raise KeyboardInterrupt
                 yield (b, b + 1)
 
