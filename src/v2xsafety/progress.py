@@ -21,6 +21,7 @@ T = TypeVar("T")
 
 __all__ = [
     "progress", "progress_bar", "bar_enabled", "cold_kernels", "compile_notice", "LATE_NOTICE",
+    "brake_kernels",
 ]  # fmt: skip
 
 #: Per command: the kernels (source file under the package, function) whose cache
@@ -45,6 +46,16 @@ COMPILE_KERNELS: dict[str, tuple[tuple[tuple[str, str], ...], float]] = {
     "tune": (_ENGINE, 20.0),
     "ncap": (_ENGINE, 20.0),
 }
+def brake_kernels(full: bool, trace: bool) -> tuple[tuple[tuple[str, str], ...], float]:
+    """The drivers of one ``brake`` stop and their cold compile time [CPU s]: the lite ones
+    (the command's entry above), or with ``full`` those of a Bosch, load-dependent or
+    PAC2002 vehicle (14.6 CPU-s, see above); with ``trace`` also the trace driver."""
+    suffix = "" if full else "_lite"
+    names = ("brake_batch_serial", "brake_trace") if trace else ("brake_batch_serial",)
+    kernels = tuple(("vehicle/kernels.py", f"{name}{suffix}") for name in names)
+    return kernels, 15.0 if full else COMPILE_KERNELS["brake"][1]
+
+
 #: Commands whose kernels are known only once their input is read (``brake``: the lite or
 #: the full drivers, by the vehicle's rows): the CLI does not give their notice up front;
 #: they call :func:`compile_notice` with the kernels themselves.

@@ -82,18 +82,12 @@ def run(args: argparse.Namespace) -> int:
     from v2xsafety.io import check_output_file, write_table
     from v2xsafety.scenario import dump_scenario, write_scenario
     from v2xsafety.vehicle import simulate_braking
-    from v2xsafety.vehicle.braking import MIN_DECEL_REQUEST_MPS2
+    from v2xsafety.vehicle.braking import check_decel_request
 
     if not 0.0 < args.speed_kph <= 300.0:
         raise InputError(f"--speed-kph = {args.speed_kph!r} is out of range: allowed (0, 300] km/h")
-    if args.decel_request is not None and not (
-        MIN_DECEL_REQUEST_MPS2 <= args.decel_request <= 50.0
-    ):
-        raise InputError(
-            f"--decel-request = {args.decel_request!r} is out of range: allowed "
-            f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (a smaller request brakes less than the "
-            "road load does)"
-        )
+    if args.decel_request is not None:
+        check_decel_request(args.decel_request, "--decel-request")
     extra = []
     if args.surface is not None:
         extra.append(f"tyre.surface={args.surface}")
@@ -136,16 +130,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _notice(secs, trace: bool) -> None:
-    """The cold-cache notice (``progress.compile_notice``) for the drivers this stop runs:
-    the lite ones, or the full ones for a vehicle with the Bosch cycle, a load-dependent
-    tyre or PAC2002 (``vehicle.block.needs_full_step``), each with its own compile time."""
-    from v2xsafety.progress import compile_notice
+    """The cold-cache notice (``progress.compile_notice``) for the drivers this stop runs
+    (``progress.brake_kernels``: the full ones for a vehicle with the Bosch cycle, a
+    load-dependent tyre or PAC2002, ``vehicle.block.needs_full_step``)."""
+    from v2xsafety.progress import brake_kernels, compile_notice
     from v2xsafety.vehicle import kernels as k
     from v2xsafety.vehicle.braking import pack_vehicle_params
 
-    full = k.needs_full_step(pack_vehicle_params(secs)[None, :])
-    suffix = "" if full else "_lite"
-    kernels = (("vehicle/kernels.py", f"brake_batch_serial{suffix}"),)
-    if trace:
-        kernels += (("vehicle/kernels.py", f"brake_trace{suffix}"),)
-    compile_notice("brake", kernels=kernels, seconds=15.0 if full else 11.0)
+    kernels, seconds = brake_kernels(k.needs_full_step(pack_vehicle_params(secs)[None, :]), trace)
+    compile_notice("brake", kernels=kernels, seconds=seconds)

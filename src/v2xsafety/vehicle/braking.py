@@ -572,6 +572,19 @@ def run_braking_batch(
 #: 7.7 h), so it is refused rather than run to the step budget.
 MIN_DECEL_REQUEST_MPS2 = 0.1
 
+
+def check_decel_request(value: Any, name: str = "decel_request") -> None:
+    """Refuse a requested deceleration [m/s^2] outside [``MIN_DECEL_REQUEST_MPS2``, 50]
+    (``name``: the field or option to name in the one-line error)."""
+    if isinstance(value, bool) or not (
+        math.isfinite(value) and MIN_DECEL_REQUEST_MPS2 <= value <= 50.0
+    ):
+        raise InputError(
+            f"{name} = {value!r} is out of range: allowed [{MIN_DECEL_REQUEST_MPS2}, 50] "
+            "m/s^2 (a smaller request brakes less than the road load does)"
+        )
+
+
 #: Time step and trace thinning of :func:`simulate_braking` without a scenario: the
 #: defaults of ``sim.dt_s`` [s] and ``sim.trace_every`` (a test pins them together).
 DEFAULT_DT_S = 1e-3
@@ -668,14 +681,7 @@ def simulate_braking(
     if decel_request is None:
         a_req = -math.inf
     else:
-        if isinstance(decel_request, bool) or not (
-            math.isfinite(decel_request) and MIN_DECEL_REQUEST_MPS2 <= decel_request <= 50.0
-        ):
-            raise InputError(
-                f"decel_request = {decel_request!r} is out of range: allowed "
-                f"[{MIN_DECEL_REQUEST_MPS2}, 50] m/s^2 (a smaller request brakes less than the "
-                "road load does)"
-            )
+        check_decel_request(decel_request)
         a_req = -float(decel_request)
     secs, default_dt, default_every = _braking_source(scenario, vehicle)
     dt = float(default_dt if dt is None else dt)

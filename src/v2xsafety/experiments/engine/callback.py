@@ -356,8 +356,9 @@ def _view(typingctx, arr):
 # start (a block is set up from the batch's inputs alone: the same bits).  contacts is
 # inlined at numba's IR level into the callback (no dispatcher of its own, compiled and
 # cached once beside it), and the callbacks build their arrays with _c_array, not carray:
-# a cold run of Case 2 under aeb (whose SV2I run collides) 0.2-1.0 CPU-s less,
-# run:all-laws 1.1-1.3 less (bench_compile.py, alternated with 3132fde).
+# a cold run of Case 2 under aeb (whose SV2I run collides) about 0.7 CPU-s less in paired
+# in-process runs; bench_compile.py rounds alternated with 3132fde read -1.0 to +0.9 for
+# run:aeb, within the machine's swing.
 _CONTACTS_C_SIG = types.void(
     types.voidptr, types.voidptr, types.intp, types.voidptr, types.voidptr, types.intp,
     types.float64, types.float64, types.float64, types.voidptr, types.voidptr, types.voidptr,
