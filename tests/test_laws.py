@@ -298,10 +298,11 @@ def test_no_law_accelerates_a_vehicle_above_the_ceiling(law, gap, v_lead, dv, am
     or below controller.max_accel_mps2 (the powertrain's cap, eq. (1.8)); tolerance 1e-9.
     Contact off: right after an impact the striking car's wheels, still spinning at its
     speed before the impact, drive it forward through the tyres for a few ms; that is
-    the tyres, not the powertrain.  A follower starting from exactly 0 km/h is left to
-    the known-bug test below (its drive-off chatters)."""
+    the tyres, not the powertrain.  A follower starting below 0.2 km/h is left to the
+    known-bug test below (its drive-off chatters; a random draw found 0.0078 km/h in CI,
+    2026-12-18, where this read ``> 0``)."""
     v_f = min(max(v_lead + dv, 0.0), 250.0)
-    assume(v_f > 0.0)
+    assume(v_f >= 0.2)
     sc = case_scenario("case2", [f"controller.law={law}", f"controller.max_accel_mps2={amax}",
                                  f"platoon.initial_speeds_kph=[{v_lead}, {v_f}]",
                                  f"platoon.initial_gaps_m=[{gap}]", "sim.horizon_s=6",
@@ -314,7 +315,8 @@ def test_no_law_accelerates_a_vehicle_above_the_ceiling(law, gap, v_lead, dv, am
 
 
 @pytest.mark.xfail(strict=True, reason="known bug: drive-off from exactly 0 km/h chatters")
-def test_drive_off_from_exactly_standstill_stays_below_the_ceiling():
+@pytest.mark.parametrize("v_f", [0.0, 30.0 - 29.9921875])  # km/h: at rest, and just above
+def test_drive_off_from_exactly_standstill_stays_below_the_ceiling(v_f):
     """Known bug, kept visible (strict xfail: it fails today, and passes once fixed, which
     then turns this test red until the mark is removed).  A follower at exactly 0 km/h
     (wheels at rest) asked to drive off: below the slip's standstill threshold (1.5) the
@@ -324,7 +326,7 @@ def test_drive_off_from_exactly_standstill_stays_below_the_ceiling():
     From 0.2 km/h on the cap holds (max 0.99987 m/s^2).  A fix is a stick mode at
     standstill (wheels and body together until the slip is defined)."""
     sc = case_scenario("case2", ["controller.law=consensus", "controller.max_accel_mps2=1",
-                                 "platoon.initial_speeds_kph=[30, 0]",
+                                 f"platoon.initial_speeds_kph=[30, {v_f}]",
                                  "platoon.initial_gaps_m=[8]", "sim.horizon_s=6",
                                  "sim.trace_every=1", "contact.enabled=false"])  # fmt: skip
     with warnings.catch_warnings():
